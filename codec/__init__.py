@@ -1,0 +1,12 @@
+"""facecodec: a model-based face video codec after Akyuz (1995).
+
+Conventions held everywhere in the package:
+
+* Points are float64 arrays shaped (M, 2) holding (x, y) in pixels of the frame.
+* Image planes are (H, W) uint8 arrays; a frame is a :class:`codec.y4m.Frame` of Y, U, V planes
+  in 4:2:0.
+* Angles are in radians.
+* Equation numbers in comments and docstrings are those of the thesis ("eq. 2.14").
+"""
+
+__version__ = "0.1.0"
