@@ -1,0 +1,243 @@
+"""Potential field that pulls snakes onto image edges (thesis §2.4.2, Appendix C).
+
+Pipeline, one function per step, composed by :func:`potential_field`::
+
+    region of interest ─► upsample ─► Gaussian smoothing ─► edge operator + threshold
+        ─► Euclidean distance transform ─► sigmoid Q (eq. 2.13-2.14) ─► P and its gradient
+
+Conventions: images are (H, W) planes (uint8 or float); points are float64 arrays shaped (M, 2)
+holding (x, y) in pixels of the *frame* (pixel centres at integer coordinates).  The field may be
+computed on an upsampled region of interest (the "grid"); :class:`PotentialField` converts between
+frame and grid coordinates so callers never see the grid.  Distances, σ and forces are all in frame
+pixels, so snake parameters do not change with the upsampling factor.
+
+Public API
+----------
+potential_field(image, edge="sobel", ...) -> PotentialField
+    The whole pipeline; the encoder's entry point.
+PotentialField.sample(points) -> (forces (M, 2), potential (M,))
+    Bilinear sampling of -∇P and P at sub-pixel points (one cv2.remap call).
+smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / sigmoid_q(d, ...)
+    The individual steps, for tests, figures and experiments.
+
+Distance transform: Appendix C gives two-pass recursive chamfer operators (eq. C7-C8); with
+Montanari's weights d1 = 1, d2 = √2 they are exact only along rows, columns and diagonals.
+OpenCV's ``distanceTransform(..., DIST_L2, DIST_MASK_3)`` is that same two-pass 3x3 chamfer (with
+Borgefors' weights 0.955 / 1.3693 instead of 1 / √2); we use ``DIST_MASK_PRECISE`` instead, the
+exact Euclidean transform the chamfer approximates, because the snake's sub-pixel accuracy
+depends on the distance being exact in every direction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from codec.errors import AnalysisError
+
+EDGE_OPERATORS = ("sobel", "horizontal", "canny")
+
+__all__ = [
+    "EDGE_OPERATORS",
+    "PotentialField",
+    "distance_to_edges",
+    "edge_map",
+    "potential_field",
+    "sigmoid_q",
+    "smooth",
+]
+
+
+def smooth(image: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing (§2.4.2: "first the image is smoothed"); returns float32.
+
+    ``sigma`` is in pixels of ``image``; ``sigma <= 0`` returns a float32 copy.
+    """
+    img = np.asarray(image, dtype=np.float32)
+    if sigma <= 0:
+        return img.copy()
+    return cv2.GaussianBlur(img, (0, 0), sigmaX=float(sigma), borderType=cv2.BORDER_REPLICATE)
+
+
+def edge_map(
+    image: np.ndarray,
+    edge: str = "sobel",
+    threshold: float = 0.25,
+    low_threshold: float | None = None,
+    thin: bool = True,
+) -> np.ndarray:
+    """Binary edge map (uint8, 255 on edges) of an already smoothed image.
+
+    Parameters
+    ----------
+    image : (H, W) array
+        Smoothed image plane.
+    edge : {"sobel", "horizontal", "canny"}
+        ``"sobel"``: gradient magnitude of 3x3 Sobel derivatives (the thesis's choice for eyes);
+        ``"horizontal"``: magnitude of the vertical derivative only, i.e. horizontal edges (its
+        choice for lips); ``"canny"``: Canny's hysteresis on the Sobel gradient (§2.7).
+    threshold : float
+        Edge threshold as a fraction of the largest gradient magnitude in the image (relative, so
+        it does not depend on contrast or on the upsampling factor).
+    low_threshold : float, optional
+        Canny's lower hysteresis threshold (fraction of the maximum); default ``threshold / 2``.
+        Ignored by the other operators.
+    thin : bool
+        Keep only local maxima of the magnitude across the edge (non-maximum suppression), giving
+        one-pixel lines.  The thesis thresholds without thinning; §2.7 notes that thick edges
+        create spurious forces, and thin lines locate the edge to half a grid pixel.
+    """
+    if edge not in EDGE_OPERATORS:
+        raise ValueError(f"edge must be one of {EDGE_OPERATORS}, got {edge!r}")
+    img = np.asarray(image, dtype=np.float32)
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    if edge == "horizontal":
+        gx[:] = 0.0
+    mag = np.sqrt(gx * gx + gy * gy)
+    peak = float(mag.max())
+    if peak <= 0.0:
+        return np.zeros(img.shape, np.uint8)
+    hi = threshold * peak
+    lo = hi if edge != "canny" else (low_threshold if low_threshold is not None else threshold / 2) * peak
+    if not thin and edge != "canny":
+        return np.where(mag >= hi, 255, 0).astype(np.uint8)
+    # cv2.Canny on given derivatives performs non-maximum suppression and hysteresis; with
+    # lo == hi the hysteresis is a plain threshold.  Derivatives are rescaled to int16.
+    scale = 16000.0 / peak
+    dx = np.round(gx * scale).astype(np.int16)
+    dy = np.round(gy * scale).astype(np.int16)
+    return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True)
+
+
+def distance_to_edges(edges: np.ndarray) -> np.ndarray:
+    """Euclidean distance (pixels, float32) from every pixel to the nearest edge pixel (App. C).
+
+    ``edges`` is nonzero on edge pixels.  Without any edge pixel the distance is undefined and
+    :class:`~codec.errors.AnalysisError` is raised.
+    """
+    edges = np.asarray(edges)
+    if not edges.any():
+        raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
+    background = np.where(edges != 0, 0, 255).astype(np.uint8)
+    return cv2.distanceTransform(background, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+
+def sigmoid_q(d: np.ndarray, sigma: float = 4.0, i_max: float = 1.0) -> np.ndarray:
+    """Sigmoid Q of eq. 2.14: ``Q(d) = 2 I_max (1 / (1 + exp(-d / σ)) - 1/2)``.
+
+    Q(0) = 0, Q → I_max as d → ∞, slope I_max / (2σ) at d = 0, so P = Q(distance) (eq. 2.13)
+    pulls hardest near edges and flattens far away.
+    """
+    d = np.asarray(d, dtype=np.float32)
+    return (2.0 * i_max) * (1.0 / (1.0 + np.exp(-d / sigma)) - 0.5)
+
+
+@dataclass(frozen=True)
+class PotentialField:
+    """Potential P (eq. 2.13) and force -∇P of a frame region, sampled at frame coordinates.
+
+    Attributes
+    ----------
+    potential : (h, w) float32
+        P on the grid.
+    fields : (h, w, 3) float32
+        Channels (-∂P/∂x, -∂P/∂y, P) on the grid, derivatives per frame pixel.
+    origin : (x0, y0)
+        Frame coordinates of the region's top-left pixel centre.
+    scale : int
+        Grid pixels per frame pixel (upsampling factor).
+    """
+
+    potential: np.ndarray
+    fields: np.ndarray
+    origin: tuple[float, float]
+    scale: int
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the frame area the field covers."""
+        h, w = self.potential.shape
+        x0, y0 = self.origin
+        return (x0 - 0.5 + 0.5 / self.scale, y0 - 0.5 + 0.5 / self.scale,
+                x0 - 0.5 + (w - 0.5) / self.scale, y0 - 0.5 + (h - 0.5) / self.scale)
+
+    def to_grid(self, points: np.ndarray) -> np.ndarray:
+        """Frame (x, y) -> grid (x, y); cv2.resize's pixel-centre convention."""
+        x0, y0 = self.origin
+        s = self.scale
+        return (np.asarray(points, dtype=np.float64) - (x0 - 0.5, y0 - 0.5)) * s - 0.5
+
+    def sample(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bilinearly sampled force -∇P (M, 2) and potential P (M,) at frame points (M, 2).
+
+        Points outside the field are clamped to its border.
+        """
+        grid = self.to_grid(points).astype(np.float32).reshape(1, -1, 2)
+        out = cv2.remap(self.fields, grid, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        out = out.reshape(-1, 3).astype(np.float64)
+        return out[:, :2], out[:, 2]
+
+
+def potential_field(
+    image: np.ndarray,
+    edge: str = "sobel",
+    *,
+    smooth_sigma: float = 1.0,
+    threshold: float = 0.25,
+    low_threshold: float | None = None,
+    thin: bool = True,
+    q_sigma: float = 4.0,
+    i_max: float = 1.0,
+    roi: tuple[int, int, int, int] | None = None,
+    upsample: int = 1,
+) -> PotentialField:
+    """Build the potential field P = Q(distance to edges) of a frame or a region of it.
+
+    Parameters
+    ----------
+    image : (H, W) uint8 or float
+        Frame plane (luma).
+    edge, threshold, low_threshold, thin
+        Edge operator and its threshold, see :func:`edge_map`.
+    smooth_sigma : float
+        Gaussian smoothing σ in frame pixels (applied at the grid scale).
+    q_sigma, i_max : float
+        σ (frame pixels) and I_max of the sigmoid Q, eq. 2.14.
+    roi : (x, y, w, h), optional
+        Region of interest in frame pixels (clipped to the frame); default the whole frame.
+    upsample : int
+        Grid pixels per frame pixel; the region is enlarged by bicubic interpolation before
+        smoothing so that edges are located to ``0.5 / upsample`` frame pixels (an eye at QCIF is
+        ~10 px wide: use 4-8).
+
+    Returns
+    -------
+    PotentialField
+    """
+    img = np.asarray(image)
+    if img.ndim != 2 or img.size == 0:
+        raise AnalysisError(f"potential field needs a non-empty (H, W) plane, got shape {img.shape}")
+    if upsample < 1 or int(upsample) != upsample:
+        raise ValueError(f"upsample must be a positive integer, got {upsample}")
+    upsample = int(upsample)
+    H, W = img.shape
+    x, y, w, h = (0, 0, W, H) if roi is None else (int(v) for v in roi)
+    x1, y1 = min(W, x + w), min(H, y + h)
+    x, y = max(0, x), max(0, y)
+    if x1 - x < 2 or y1 - y < 2:
+        raise AnalysisError(f"region of interest {roi} leaves less than 2x2 pixels of a {W}x{H} frame")
+    region = img[y:y1, x:x1].astype(np.float32)
+    if upsample > 1:
+        region = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
+    smoothed = smooth(region, smooth_sigma * upsample)
+    edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
+    dist = distance_to_edges(edges) / upsample                        # frame pixels
+    p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13
+    # Central differences (no extra smoothing), per frame pixel.
+    gx = cv2.Sobel(p, cv2.CV_32F, 1, 0, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(p, cv2.CV_32F, 0, 1, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
+    fields = np.ascontiguousarray(np.dstack([-gx, -gy, p]).astype(np.float32))
+    return PotentialField(potential=p, fields=fields, origin=(float(x), float(y)), scale=upsample)

@@ -1,0 +1,283 @@
+"""Active contour ("snake") dynamics of thesis §2.4.1-2.6 (eq. 2.4-2.22).
+
+Points are float64 arrays shaped (M, 2) holding (x, y) in frame pixels; a closed contour joins its
+last point to its first.  The snake moves in a :class:`~codec.analysis.potential.PotentialField`.
+
+Dynamics.  With mass m = 0 (§2.4.1), damping γ and time step τ, eq. 2.11-2.12 become
+``γ (v_{t+1} - v_t) / τ = -A v_{t+1} + k f(v_t) + k1 n(v_t)``, where A is the pentadiagonal
+stiffness matrix of eq. 2.15-2.16 (cyclic for closed contours), f = -∇P the image force and n the
+outward unit normal of the balloon force (eq. 2.20).  Internal forces are implicit, image and
+balloon forces explicit, so each step is ``v_{t+1} = (I + τ/γ A)^{-1} (v_t + τ/γ (k f + k1 n))``.
+(The thesis's eq. 2.15 mixes old and new positions Gauss-Seidel style; the fully implicit internal
+term is unconditionally stable in α and β, and its inverse is computed once per parameter set.)
+
+Termination: the fit stops when no point has moved more than ``tol`` pixels over the last
+``check_every`` iterations, or after ``max_iter`` iterations.
+
+Public API
+----------
+SnakeParams(alpha, beta, gamma, tau, k_ext, balloon, closed, max_iter, tol, check_every,
+            resample_every, adaptive, record_energy)
+    Every setting of a fit, immutable.
+AdaptiveWeights(k_alpha, k_beta, length, curvature, alpha_range, beta_range, every)
+    Per-point α, β of eq. 2.17-2.19, clipped (Leymarie & Levine).
+Snake(params).fit(field, points, history_every=0) -> SnakeResult
+    Run the snake from ``points``; caches the matrix inverse across calls (and frames).
+SnakeResult(points, iterations, converged, energy_internal, energy_external, energy_total, history)
+stiffness_matrix(alpha, beta, m, closed) -> (M, M) A;  internal_energy(points, alpha, beta, closed)
+    The equations themselves (eq. 2.15-2.16, 2.22), for tests and figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dataclass_field
+
+import cv2
+import numpy as np
+
+from codec.analysis.potential import PotentialField
+from codec.analysis.snake_geometry import (check_points, resample, segment_lengths, turning_angles,
+                                           unit_normals)
+from codec.errors import AnalysisError
+
+__all__ = [
+    "AdaptiveWeights",
+    "Snake",
+    "SnakeParams",
+    "SnakeResult",
+    "internal_energy",
+    "stiffness_matrix",
+]
+
+
+def _per_point(value, m: int, name: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy() if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=np.float64)
+    if arr.shape != (m,):
+        raise AnalysisError(f"{name} must be a scalar or have one value per point ({m}), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise AnalysisError(f"{name} contains NaN or inf")
+    return arr
+
+
+def _difference_operators(m: int, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """D1 (row i: v_i - v_{i-1}) and D2 (row i: v_{i+1} - 2 v_i + v_{i-1}) as dense matrices.
+
+    Closed contours wrap around (M rows each); open contours keep only the rows whose
+    neighbours exist (rows 1..M-1 of D1, 1..M-2 of D2), i.e. free ends.
+    """
+    i = np.arange(m)
+    d1 = np.zeros((m, m))
+    d2 = np.zeros((m, m))
+    np.add.at(d1, (i, i), 1.0)
+    np.add.at(d1, (i, (i - 1) % m), -1.0)
+    np.add.at(d2, (i, (i - 1) % m), 1.0)
+    np.add.at(d2, (i, i), -2.0)
+    np.add.at(d2, (i, (i + 1) % m), 1.0)
+    if not closed:
+        d1[0] = 0.0
+        d2[[0, -1]] = 0.0
+    return d1, d2
+
+
+def stiffness_matrix(alpha, beta, m: int, closed: bool = True) -> np.ndarray:
+    """Pentadiagonal stiffness matrix A of eq. 2.15-2.16 (cyclic if ``closed``).
+
+    ``A = D1ᵀ diag(α) D1 + D2ᵀ diag(β) D2``: α_i weights segment (i-1, i) and β_i the bend at
+    point i, exactly the α_i, α_{i+1}, β_{i-1}, β_i, β_{i+1} pattern of eq. 2.15.  A is symmetric
+    and, for α, β ≥ 0, positive semi-definite; ``A @ v`` is the internal force -∂E_int/∂v.
+    """
+    a = _per_point(alpha, m, "alpha")
+    b = _per_point(beta, m, "beta")
+    d1, d2 = _difference_operators(m, closed)
+    return d1.T @ (a[:, None] * d1) + d2.T @ (b[:, None] * d2)
+
+
+def internal_energy(points: np.ndarray, alpha, beta, closed: bool = True) -> float:
+    """Average internal energy per point, eq. 2.22: (1/M) Σ α|v_i - v_{i-1}|² + β|v_{i+1} - 2v_i + v_{i-1}|²."""
+    m = len(points)
+    d1, d2 = _difference_operators(m, closed)
+    a = _per_point(alpha, m, "alpha")
+    b = _per_point(beta, m, "beta")
+    return float((a * ((d1 @ points) ** 2).sum(axis=1)).sum() + (b * ((d2 @ points) ** 2).sum(axis=1)).sum()) / m
+
+
+@dataclass(frozen=True)
+class AdaptiveWeights:
+    """Per-point α(s), β(s) of eq. 2.18-2.19, clipped to ranges as Leymarie & Levine propose.
+
+    ``α_i = clip(k_alpha (l_i - L / M))`` and ``β_i = clip(k_beta (c_i - C / M))`` with l_i the
+    segment lengths and c_i the turning angles (radians).  ``length`` L defaults to the
+    contour's current length (α then only evens out the spacing), ``curvature`` C to 2π for closed
+    contours and the current total turning for open ones.  Recomputed every ``every`` iterations
+    (each recomputation refactors the M x M system).
+    """
+
+    k_alpha: float = 0.02
+    k_beta: float = 0.02
+    length: float | None = None
+    curvature: float | None = None
+    alpha_range: tuple[float, float] = (0.0, 0.2)
+    beta_range: tuple[float, float] = (0.0, 0.2)
+    every: int = 10
+
+    def weights(self, points: np.ndarray, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(α, β) per point for the contour ``points``."""
+        m = len(points)
+        l = segment_lengths(points, closed)
+        c = turning_angles(points, closed)
+        length = float(l.sum()) if self.length is None else self.length
+        curv = (2 * np.pi if closed else float(c.sum())) if self.curvature is None else self.curvature
+        a = self.k_alpha * (l - length / len(l))                      # eq. 2.18
+        if not closed:
+            a = np.concatenate([[0.0], a])                           # no segment before point 0
+        b = self.k_beta * (c - curv / m)                             # eq. 2.19
+        return np.clip(a, *self.alpha_range), np.clip(b, *self.beta_range)
+
+
+@dataclass(frozen=True)
+class SnakeParams:
+    """Settings of a snake fit.
+
+    Attributes
+    ----------
+    alpha, beta : float or (M,) array
+        Tension and rigidity (eq. 2.5); ignored when ``adaptive`` is given.
+    gamma, tau : float
+        Damping γ (eq. 2.10) and time step τ; only τ/γ matters with m = 0.
+    k_ext : float
+        Weight k of the image force in eq. 2.20.
+    balloon : float
+        k1 of eq. 2.20, pixels per unit time: > 0 inflates along the outward normal, < 0 deflates.
+    closed : bool
+        Closed (cyclic) or open contour.
+    max_iter, tol, check_every
+        Termination: stop once no point moved more than ``tol`` px over ``check_every`` steps.
+    resample_every : int
+        Redistribute the points evenly along the contour every so many steps (0: never).
+    adaptive : AdaptiveWeights, optional
+        Per-point α, β by eq. 2.17-2.19 instead of the constants.
+    record_energy : bool
+        Record E_int, E_ext, E_total (eq. 2.21-2.22) after every step (costs a few µs per step).
+    """
+
+    alpha: float | np.ndarray = 0.02
+    beta: float | np.ndarray = 0.02
+    gamma: float = 1.0
+    tau: float = 1.0
+    k_ext: float = 1.0
+    balloon: float = 0.0
+    closed: bool = True
+    max_iter: int = 2000
+    tol: float = 0.02
+    check_every: int = 10
+    resample_every: int = 0
+    adaptive: AdaptiveWeights | None = None
+    record_energy: bool = True
+
+
+@dataclass
+class SnakeResult:
+    """Outcome of :meth:`Snake.fit`.
+
+    ``energy_*`` hold one value per state, the initial contour first (length iterations + 1)
+    when ``record_energy`` is set, else are empty; ``history`` holds snapshots of the contour
+    every ``history_every`` steps (initial and final included) when requested.
+    """
+
+    points: np.ndarray
+    iterations: int
+    converged: bool
+    energy_internal: np.ndarray
+    energy_external: np.ndarray
+    energy_total: np.ndarray
+    history: list[np.ndarray] = dataclass_field(default_factory=list)
+
+
+class Snake:
+    """A snake with fixed :class:`SnakeParams`; reuse one instance across frames.
+
+    The inverse of (I + τ/γ A) is cached per contour size, so repeated fits cost only the
+    iterations.
+    """
+
+    def __init__(self, params: SnakeParams | None = None):
+        self.params = params or SnakeParams()
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _system(self, alpha, beta, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """(A, (I + τ/γ A)^{-1}) for per-point weights."""
+        p = self.params
+        a = stiffness_matrix(alpha, beta, m, p.closed)
+        return a, np.linalg.inv(np.eye(m) + (p.tau / p.gamma) * a)
+
+    def _constant_system(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        if m not in self._cache:
+            self._cache[m] = self._system(self.params.alpha, self.params.beta, m)
+        return self._cache[m]
+
+    def fit(self, field: PotentialField, points, history_every: int = 0) -> SnakeResult:
+        """Move the contour ``points`` (M, 2) in ``field`` until it settles.
+
+        Raises AnalysisError for an empty contour, NaN/inf, or points outside the field.
+        Points are kept inside the field while iterating.
+        """
+        p = self.params
+        bounds = field.bounds
+        v = check_points(points, bounds, min_points=3)
+        m = len(v)
+        lo = np.array(bounds[:2])
+        hi = np.array(bounds[2:])
+        if p.adaptive is None:
+            a, inv = self._constant_system(m)
+        else:
+            alpha, beta = p.adaptive.weights(v, p.closed)
+            a, inv = self._system(alpha, beta, m)
+        step = p.tau / p.gamma
+        kf = step * p.k_ext
+        kb = step * p.balloon
+        # Inline of PotentialField.sample: frame -> grid is an affine map (speed matters here).
+        s = float(field.scale)
+        off = (0.5 - np.array(field.origin)) * s - 0.5
+        fields = field.fields
+        remap, interp, border = cv2.remap, cv2.INTER_LINEAR, cv2.BORDER_REPLICATE
+        record = p.record_energy
+        e_int, e_ext = [], []
+        history = [v.copy()] if history_every else []
+        last = v.copy()
+        converged = False
+        it = 0
+        while it < p.max_iter:
+            grid = (v * s + off).astype(np.float32).reshape(1, m, 2)
+            sampled = remap(fields, grid, None, interp, borderMode=border)[0]
+            if record:
+                e_int.append(float((v * (a @ v)).sum()) / m)          # eq. 2.22 = vᵀAv / M
+                e_ext.append(float(sampled[:, 2].mean()))             # eq. 2.21
+            rhs = v + kf * sampled[:, :2]
+            if kb:
+                rhs += kb * unit_normals(v, p.closed)                 # eq. 2.20 balloon
+            v = inv @ rhs
+            np.clip(v, lo, hi, out=v)
+            it += 1
+            if p.resample_every and it % p.resample_every == 0:
+                v = resample(v, p.closed)
+            if p.adaptive is not None and it % p.adaptive.every == 0:
+                alpha, beta = p.adaptive.weights(v, p.closed)
+                a, inv = self._system(alpha, beta, m)
+            if history_every and it % history_every == 0:
+                history.append(v.copy())
+            if it % p.check_every == 0:
+                if np.abs(v - last).max() < p.tol:
+                    converged = True
+                    break
+                last = v.copy()
+        if record:
+            grid = (v * s + off).astype(np.float32).reshape(1, m, 2)
+            e_int.append(float((v * (a @ v)).sum()) / m)
+            e_ext.append(float(remap(fields, grid, None, interp, borderMode=border)[0, :, 2].mean()))
+        if history_every and it % history_every:
+            history.append(v.copy())
+        ei, ee = np.array(e_int), np.array(e_ext)
+        return SnakeResult(points=v, iterations=it, converged=converged, energy_internal=ei,
+                           energy_external=ee, energy_total=ei + ee, history=history)
+
