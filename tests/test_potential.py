@@ -1,0 +1,89 @@
+"""Potential field: each step of §2.4.2 / Appendix C on small cases with known answers."""
+
+import numpy as np
+import pytest
+
+from codec.analysis.potential import (distance_to_edges, edge_map, potential_field, sigmoid_q,
+                                      smooth)
+from codec.errors import AnalysisError
+
+
+def test_distance_of_single_edge_pixel_is_euclidean():
+    edges = np.zeros((15, 21), np.uint8)
+    edges[4, 13] = 255                                   # row 4, column 13: (x, y) = (13, 4)
+    d = distance_to_edges(edges)
+    yy, xx = np.mgrid[0:15, 0:21]
+    np.testing.assert_allclose(d, np.hypot(xx - 13, yy - 4), atol=1e-4)
+
+
+def test_distance_without_edges_is_an_error():
+    with pytest.raises(AnalysisError, match="no edge"):
+        distance_to_edges(np.zeros((5, 5), np.uint8))
+
+
+def test_sigmoid_range_zero_and_slope():
+    sigma, i_max = 3.0, 2.5
+    d = np.linspace(0, 200, 2001)
+    q = sigmoid_q(d, sigma, i_max)
+    assert q[0] == 0.0
+    assert np.all(np.diff(q) >= 0) and q.max() <= i_max and q[-1] == pytest.approx(i_max, rel=1e-6)
+    assert np.all(sigmoid_q(-d, sigma, i_max) >= -i_max)
+    eps = 1e-3
+    slope = (sigmoid_q(eps, sigma, i_max) - sigmoid_q(-eps, sigma, i_max)) / (2 * eps)
+    assert slope == pytest.approx(i_max / (2 * sigma), rel=1e-3)
+
+
+def _step(vertical=True, n=32, at=15):
+    img = np.full((n, n), 60, np.uint8)
+    if vertical:
+        img[:, at + 1:] = 180                            # edge between columns at and at+1
+    else:
+        img[at + 1:, :] = 180
+    return img
+
+
+def test_sobel_edges_sit_on_the_step_and_horizontal_ignores_vertical_edges():
+    e = edge_map(smooth(_step(True), 1.0), "sobel")
+    cols = np.unique(np.nonzero(e)[1])
+    assert set(cols) <= {15, 16} and len(cols) == 1      # thinned: one column
+    assert not edge_map(smooth(_step(True), 1.0), "horizontal").any()
+    rows = np.unique(np.nonzero(edge_map(smooth(_step(False), 1.0), "horizontal"))[0])
+    assert set(rows) <= {15, 16}
+
+
+def test_canny_and_thick_threshold():
+    img = smooth(_step(True), 1.5)
+    assert np.unique(np.nonzero(edge_map(img, "canny"))[1]).size == 1
+    assert np.unique(np.nonzero(edge_map(img, "sobel", threshold=0.2, thin=False))[1]).size > 1
+    with pytest.raises(ValueError):
+        edge_map(img, "laplace")
+
+
+@pytest.mark.parametrize("up", [1, 4])
+def test_forces_point_to_the_edge_and_potential_is_lowest_there(up):
+    field = potential_field(_step(True), "sobel", upsample=up, q_sigma=3.0)
+    xs = np.linspace(3, 28, 1001)
+    pts = np.stack([xs, np.full_like(xs, 16.0)], axis=1)
+    force, p = field.sample(pts)
+    x_min = xs[np.argmin(p)]
+    assert abs(x_min - 15.5) <= 0.5 / up + 1e-9          # edge located to half a grid pixel
+    assert np.all(force[xs < 14.5, 0] > 0) and np.all(force[xs > 16.5, 0] < 0)
+    assert np.allclose(force[:, 1], 0, atol=1e-6)
+    assert p.min() >= 0 and p.max() <= 1.0
+
+
+def test_region_of_interest_matches_the_full_frame_field():
+    img = _step(True, n=40, at=20)
+    full = potential_field(img, "sobel", upsample=2)
+    part = potential_field(img, "sobel", upsample=2, roi=(10, 8, 20, 24))
+    x0, y0, x1, y1 = part.bounds
+    assert (x0, y0) == pytest.approx((9.75, 7.75)) and (x1, y1) == pytest.approx((29.25, 31.25))
+    pts = np.array([[18.3, 20.0], [21.0, 15.5], [25.7, 19.2]])
+    np.testing.assert_allclose(part.sample(pts)[1], full.sample(pts)[1], atol=1e-5)
+
+
+def test_bad_image():
+    with pytest.raises(AnalysisError):
+        potential_field(np.zeros((0, 0), np.uint8))
+    with pytest.raises(AnalysisError):
+        potential_field(np.zeros((10, 10), np.uint8))      # flat: no edges
