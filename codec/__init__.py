@@ -10,3 +10,21 @@ Conventions held everywhere in the package:
 """
 
 __version__ = "0.1.0"
+
+from codec.decoder import Decoder, decode  # noqa: E402
+from codec.encoder import encode  # noqa: E402
+from codec.errors import BitstreamError, CodecError, Y4MError  # noqa: E402
+from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter  # noqa: E402
+
+__all__ = [
+    "encode",
+    "decode",
+    "Decoder",
+    "Frame",
+    "StreamInfo",
+    "Y4MReader",
+    "Y4MWriter",
+    "CodecError",
+    "Y4MError",
+    "BitstreamError",
+]

@@ -24,3 +24,11 @@ class AnalysisError(CodecError):
 
 class ModelError(CodecError):
     """A face model or weights file is missing or malformed."""
+
+
+class CodecWarning(UserWarning):
+    """Input accepted with a change the user should know of (converted, dropped, concealed)."""
+
+
+class DecodeWarning(CodecWarning):
+    """A damaged, missing or unexpected packet was concealed or skipped while decoding."""

@@ -1,0 +1,68 @@
+"""Reading a .fcb stream: the signature and header first, then the packets that follow."""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import BinaryIO, Iterator
+
+from codec.bitstream.container import RawPacket, read_packets, read_signature
+from codec.bitstream.packets import StreamHeader
+from codec.bitstream.syntax import SIGNATURE, PacketType
+from codec.errors import BitstreamError
+
+
+class FcbReader:
+    """Opens a .fcb stream (a path, ``-`` for standard input, or a binary stream).
+
+    The signature and the HEADER packet are read at once, so ``header`` is available and a
+    stream that is not .fcb, damaged in its header, or of another major version fails here with
+    a :class:`BitstreamError`.  Iterating yields the remaining packets as :class:`RawPacket`.
+    """
+
+    def __init__(self, source: str | os.PathLike | BinaryIO):
+        if isinstance(source, (str, os.PathLike)):
+            self.name = "<stdin>" if str(source) == "-" else str(source)
+            if str(source) == "-":
+                self._stream, self._owns = sys.stdin.buffer, False
+            else:
+                try:
+                    self._stream, self._owns = open(source, "rb"), True
+                except OSError as exc:
+                    raise BitstreamError(f"{self.name}: cannot open: {exc.strerror}") from None
+        else:
+            self.name, self._stream, self._owns = getattr(source, "name", "<stream>"), source, False
+        try:
+            read_signature(self._stream, self.name)
+            self._packets = read_packets(self._stream, self.name)
+            try:
+                first = next(self._packets)
+            except StopIteration:
+                raise BitstreamError(f"{self.name}: truncated stream: no header packet") from None
+            if first.type != PacketType.HEADER:
+                raise BitstreamError(f"{self.name}: the first packet is {first.type_name}, not HEADER")
+            if not first.crc_ok:
+                raise BitstreamError(f"{self.name}: the stream header is damaged (CRC mismatch)")
+            self.header_packet = first
+            self.header = StreamHeader.from_payload(first.payload, self.name)
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def header_bytes(self) -> int:
+        """Bytes of the signature and the header packet."""
+        return len(SIGNATURE) + self.header_packet.size
+
+    def __iter__(self) -> Iterator[RawPacket]:
+        return self._packets
+
+    def close(self) -> None:
+        if self._owns:
+            self._stream.close()
+
+    def __enter__(self) -> "FcbReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,125 @@
+"""The .fcb syntax: the single source of truth for the bitstream, in construct.
+
+``spec/bitstream.md`` describes these definitions in prose and tables; ``tests/test_spec.py``
+checks that its tables list exactly the fields defined here, in order, with the same types.
+Multi-byte integers are little-endian.  ``varint`` is unsigned LEB128 (7 bits a byte, low
+group first, high bit set on every byte but the last), as construct's ``VarInt``.
+
+A stream is the 4-byte :data:`SIGNATURE` followed by packets.  Every packet is framed the same
+way (:data:`PacketHead`, payload, CRC) so a reader can skip a type it does not know and detect
+a damaged packet.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from construct import (
+    Bytes,
+    Enum,
+    GreedyBytes,
+    Int8ul,
+    Int16ul,
+    Int32ul,
+    PascalString,
+    Prefixed,
+    Struct,
+    VarInt,
+)
+
+#: First four bytes of every .fcb stream.  The high first byte catches 7-bit transfers.
+SIGNATURE = b"\x89FCB"
+
+#: The version this implementation writes.  A reader accepts any minor version of its major.
+VERSION_MAJOR = 1
+VERSION_MINOR = 0
+
+#: Largest payload a reader accepts, in bytes (checked before reading the payload).
+MAX_PAYLOAD = 1 << 24
+
+
+class PacketType(enum.IntEnum):
+    """Packet type codes (the first byte of every packet)."""
+
+    HEADER = 0x01
+    KEYFRAME = 0x02
+    FRAME = 0x03
+    END = 0x0F
+
+
+class Mode(enum.IntEnum):
+    """What the frame packets of a stream carry."""
+
+    FREEZE = 0  #: no parameters: every frame repeats the keyframe
+    MODEL = 1  #: pose and contour parameters animate the face model
+
+
+class ChromaSiting(enum.IntEnum):
+    """The Y4M 4:2:0 chroma tag of the source, written back on decoding."""
+
+    C420JPEG = 0
+    C420PALDV = 1
+    C420MPEG2 = 2
+    C420 = 3
+
+
+class ImageCodec(enum.IntEnum):
+    """How the keyframe picture is coded."""
+
+    WEBP = 1  #: a lossy WebP image of the frame, converted to 4:2:0 on decoding
+
+
+#: Framing of every packet: type, payload length, then ``length`` payload bytes and the CRC.
+#: The CRC covers the type byte, the length bytes and the payload: CRC-8 (polynomial 0x07,
+#: initial value 0, no reflection, no final XOR) for FRAME packets, which are small and
+#: frequent; CRC-32 (ISO-HDLC, as zlib.crc32) for every other type.
+PacketHead = Struct(
+    "type" / Int8ul,
+    "length" / VarInt,
+)
+
+#: HEADER payload: stream parameters, the face model the stream needs, the quantiser steps.
+HeaderPayload = Struct(
+    "version_major" / Int8ul,
+    "version_minor" / Int8ul,
+    "width" / Int16ul,
+    "height" / Int16ul,
+    "fps_num" / Int32ul,
+    "fps_den" / Int32ul,
+    "aspect_num" / Int16ul,
+    "aspect_den" / Int16ul,
+    "chroma_siting" / Enum(Int8ul, ChromaSiting),
+    "mode" / Enum(Int8ul, Mode),
+    "model_id" / PascalString(Int8ul, "ascii"),
+    "model_hash" / Bytes(8),
+    "angle_step_urad" / Int16ul,
+    "translation_step_mpx" / Int16ul,
+    "contour_step_mpx" / Int16ul,
+)
+
+#: KEYFRAME payload: the picture every later frame is rendered from, and the face-model fit.
+KeyframePayload = Struct(
+    "frame_number" / VarInt,
+    "image_codec" / Enum(Int8ul, ImageCodec),
+    "image" / Prefixed(VarInt, GreedyBytes),
+    "fit" / Prefixed(VarInt, GreedyBytes),
+)
+
+#: FRAME payload: one per frame.  ``params`` is empty in FREEZE mode.
+FramePayload = Struct(
+    "frame_lsb" / Int8ul,
+    "params" / GreedyBytes,
+)
+
+#: END payload: closes the stream.
+EndPayload = Struct(
+    "frame_count" / VarInt,
+)
+
+#: The payload structure of each known packet type.
+PAYLOADS = {
+    PacketType.HEADER: HeaderPayload,
+    PacketType.KEYFRAME: KeyframePayload,
+    PacketType.FRAME: FramePayload,
+    PacketType.END: EndPayload,
+}

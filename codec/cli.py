@@ -1,0 +1,176 @@
+"""The command-line tools: thin wrappers that parse arguments and call the codec's API.
+
+Every tool prints warnings as one line each on stderr, and turns an error the user can cause
+(a :class:`codec.errors.CodecError`) into one line on stderr naming the file and the problem,
+with exit status 2 and no partial output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import warnings
+from typing import Callable, Sequence
+
+from codec.decoder import Decoder
+from codec.encoder import MODES, encode
+from codec.errors import CodecError
+from codec.fileio import atomic_output
+from codec.inspect import inspect_packets
+from codec.keyframe import DEFAULT_QUALITY
+from codec.progress import progress_bar
+from codec.report import format_report, measure, plot_report
+from codec.y4m import Y4MWriter
+
+
+def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.ArgumentParser, argv) -> int:
+    args = parser.parse_args(argv)
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"{prog}: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        return main(args)
+    except CodecError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        # The reader of our stdout went away (e.g. `fc-decode x.fcb -o - | head`).
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _quality(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"{value} is outside 1-100")
+    return value
+
+
+def _box(text: str) -> tuple[int, int, int, int]:
+    try:
+        x0, y0, x1, y1 = (int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not x0,y0,x1,y1") from None
+    return x0, y0, x1, y1
+
+
+def encode_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc-encode",
+        description="Encode a Y4M clip of a talking head into a .fcb stream.",
+        epilog="Example: ffmpeg -i talk.mp4 -f yuv4mpegpipe - | fc-encode - talk.fcb",
+    )
+    p.add_argument("input", help="input .y4m (8-bit 4:2:0; 4:4:4, 4:2:2 and mono are converted), or - for stdin")
+    p.add_argument("output", help="output .fcb path (written only when complete), or - for stdout")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        default="freeze",
+        help="freeze: send the keyframe only, every frame repeats it (the baseline). Default: %(default)s",
+    )
+    p.add_argument(
+        "--keyframe-quality",
+        type=_quality,
+        default=DEFAULT_QUALITY,
+        metavar="Q",
+        help="WebP quality of the keyframe picture, 1-100 (default %(default)s)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary line")
+    return p
+
+
+def _encode(args: argparse.Namespace) -> int:
+    summary = encode(args.input, args.output, mode=args.mode, keyframe_quality=args.keyframe_quality, quiet=args.quiet)
+    if not args.quiet:
+        print(f"fc-encode: {args.output}: {summary.line()}", file=sys.stderr)
+    return 0
+
+
+def decode_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc-decode",
+        description="Decode a .fcb stream to Y4M with the source's frame rate, aspect and chroma siting.",
+        epilog="Example: fc-decode talk.fcb -o - | ffplay -",
+    )
+    p.add_argument("input", help="input .fcb, or - for stdin")
+    p.add_argument("-o", "--output", help="output .y4m, or - for stdout (default: the input with .y4m)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _decode(args: argparse.Namespace) -> int:
+    output = args.output
+    if output is None:
+        if args.input == "-":
+            raise CodecError("<stdin>: give -o OUT.y4m (or -o -) when reading from stdin")
+        output = os.path.splitext(args.input)[0] + ".y4m"
+    decoder = Decoder(args.input)
+    with atomic_output(output) as stream, progress_bar(None, "fc-decode", args.quiet) as bar:
+        writer = Y4MWriter(stream, decoder.info)
+        for frame in decoder:
+            writer.write(frame)
+            bar.update()
+    return 0
+
+
+def report_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc-report",
+        description="Bitrate by component, and PSNR/SSIM of a .fcb stream against its reference clip.",
+    )
+    p.add_argument("reference", help="the original .y4m")
+    p.add_argument("stream", help="the .fcb stream")
+    p.add_argument("--decoded", metavar="OUT.y4m", help="an existing decode of the stream (default: decode it here)")
+    p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
+    p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG")
+    return p
+
+
+def _report(args: argparse.Namespace) -> int:
+    report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)
+    if args.plot:
+        plot_report(report, args.plot)
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    return 0
+
+
+def inspect_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc-inspect",
+        description="List the packets of a .fcb stream, one JSON object per line (offset, type, size, fields).",
+    )
+    p.add_argument("input", help="input .fcb, or - for stdin")
+    return p
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    status = 0
+    for row in inspect_packets(args.input):
+        print(json.dumps(row))
+        if row["type"] == "error":
+            status = 2
+    return status
+
+
+def encode_main(argv: Sequence[str] | None = None) -> int:
+    return _run("fc-encode", _encode, encode_parser(), argv)
+
+
+def decode_main(argv: Sequence[str] | None = None) -> int:
+    return _run("fc-decode", _decode, decode_parser(), argv)
+
+
+def report_main(argv: Sequence[str] | None = None) -> int:
+    return _run("fc-report", _report, report_parser(), argv)
+
+
+def inspect_main(argv: Sequence[str] | None = None) -> int:
+    return _run("fc-inspect", _inspect, inspect_parser(), argv)

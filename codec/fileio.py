@@ -1,0 +1,38 @@
+"""Output files that appear only when complete, and ``-`` for standard output."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from typing import BinaryIO, Iterator
+
+from codec.errors import CodecError
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[BinaryIO]:
+    """Open ``path`` for writing so that it appears only if the block completes.
+
+    Data goes to a temporary file in the same folder, renamed over ``path`` at the end; on any
+    exception the temporary file is removed and ``path`` is left as it was.  ``-`` yields
+    standard output (which cannot be taken back).
+    """
+    if str(path) == "-":
+        yield sys.stdout.buffer
+        sys.stdout.buffer.flush()
+        return
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
+    except OSError as exc:
+        raise CodecError(f"{path}: cannot write: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            yield stream
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,12 @@
+"""Progress bars on stderr for long encodes and decodes (only when stderr is a terminal)."""
+
+from __future__ import annotations
+
+import sys
+
+from tqdm import tqdm
+
+
+def progress_bar(total: int | None, desc: str, quiet: bool = False) -> tqdm:
+    """A frame counter on stderr; silent when ``quiet`` or when stderr is not a terminal."""
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=True if quiet else None, leave=False)

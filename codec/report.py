@@ -1,0 +1,228 @@
+"""Bitrate and quality of a .fcb stream against its reference clip: the API behind ``fc-report``.
+
+Rates are in kbit/s at the stream's frame rate over the coded duration (frames / fps); bytes
+are split by component:
+
+* ``header``: the signature and HEADER packet;
+* ``keyframe``: the keyframe picture and face-model fit;
+* ``pose`` and ``contours``: the frame parameters (empty in FREEZE streams);
+* ``overhead``: packet framing, CRCs, frame numbers, keyframe fields and the END packet.
+
+``steady_state`` is everything after the keyframe packet: the rate the stream settles to.
+Quality is PSNR of Y, U and V per frame and their means (arithmetic mean of per-frame values,
+as x264 reports it; ``y_global`` is PSNR of the mean squared error), SSIM of Y, and PSNR of Y
+inside a face box ``(x0, y0, x1, y1)``, end-exclusive, when one is known.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections import Counter
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from codec.bitstream.packets import Keyframe
+from codec.bitstream.reader import FcbReader
+from codec.bitstream.syntax import PacketType
+from codec.decoder import Decoder
+from codec.errors import CodecError, CodecWarning
+from codec.metrics import mse, psnr_from_mse, ssim
+from codec.y4m import Frame, Y4MReader
+
+COMPONENTS = ("header", "keyframe", "pose", "contours", "overhead")
+
+
+@dataclass
+class StreamBreakdown:
+    """Bytes by component of a .fcb stream, and the bits of each frame packet in order."""
+
+    frames: int
+    fps: float
+    bytes_by_component: dict[str, int]
+    after_keyframe_bytes: int
+    frame_bits: list[int]
+
+
+def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
+    """Parse a .fcb stream (without decoding pictures) and count its bytes by component."""
+    counts: Counter[str] = Counter({c: 0 for c in COMPONENTS})
+    frame_bits: list[int] = []
+    after_keyframe = 0
+    seen_keyframe = False
+    with FcbReader(path) as reader:
+        counts["header"] += reader.header_bytes
+        frames = 0
+        for packet in reader:
+            if seen_keyframe:
+                after_keyframe += packet.size
+            if packet.type == PacketType.KEYFRAME and packet.crc_ok and not seen_keyframe:
+                seen_keyframe = True
+                image_and_fit = _keyframe_content_bytes(packet.payload, reader.name)
+                counts["keyframe"] += image_and_fit
+                counts["overhead"] += packet.size - image_and_fit
+            elif packet.type == PacketType.FRAME:
+                frames += 1
+                frame_bits.append(packet.size * 8)
+                # FREEZE streams carry no parameters: the whole packet is overhead.
+                counts["overhead"] += packet.size
+            else:
+                counts["overhead"] += packet.size
+        return StreamBreakdown(frames, float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
+
+
+def _keyframe_content_bytes(payload: bytes, name: str) -> int:
+    kf = Keyframe.from_payload(payload, name)
+    return len(kf.image) + len(kf.fit)
+
+
+def _kbps(nbytes: int, frames: int, fps: float) -> float:
+    return nbytes * 8 / (frames / fps) / 1000 if frames else 0.0
+
+
+def _paired(ref: Iterable[Frame], dec: Iterable[Frame]) -> Iterator[tuple[Frame, Frame]]:
+    ref_it, dec_it = iter(ref), iter(dec)
+    n = 0
+    while True:
+        a, b = next(ref_it, None), next(dec_it, None)
+        if a is None or b is None:
+            if a is not None or b is not None:
+                longer = "reference" if a is not None else "decoded clip"
+                warnings.warn(f"the {longer} has more frames; compared the first {n}", CodecWarning, stacklevel=3)
+            return
+        n += 1
+        yield a, b
+
+
+def measure(
+    reference: str | os.PathLike,
+    stream: str | os.PathLike,
+    decoded: str | os.PathLike | None = None,
+    box: tuple[int, int, int, int] | None = None,
+) -> dict:
+    """The report of ``stream`` against ``reference`` as a JSON-ready dict (see README).
+
+    ``decoded`` is a Y4M decode of the stream to measure; without it the stream is decoded
+    here, frame by frame.
+    """
+    breakdown = stream_breakdown(stream)
+    ref_reader = Y4MReader(reference)
+    concealed: list[int] = []
+    if decoded is not None:
+        dec_source = Y4MReader(decoded)
+        dec_frames: Iterable[Frame] = dec_source
+        dec_info = dec_source.info
+    else:
+        dec_source = Decoder(stream)
+        dec_frames, dec_info, concealed = dec_source, dec_source.info, dec_source.concealed
+    info = ref_reader.info
+    if (dec_info.width, dec_info.height) != (info.width, info.height):
+        raise CodecError(
+            f"{stream}: decoded size {dec_info.width}x{dec_info.height} differs from the reference's {info.width}x{info.height}"
+        )
+    if box is not None:
+        x0, y0, x1, y1 = box
+        if not (0 <= x0 < x1 <= info.width and 0 <= y0 < y1 <= info.height):
+            raise CodecError(f"face box {box} is not inside the {info.width}x{info.height} frame")
+    per_frame = []
+    sums = np.zeros(3)
+    try:
+        for i, (a, b) in enumerate(_paired(ref_reader, dec_frames)):
+            errs = [mse(p, q) for p, q in zip(a.planes, b.planes)]
+            sums += errs
+            row = {
+                "frame": i,
+                "bits": breakdown.frame_bits[i] if i < len(breakdown.frame_bits) else 0,
+                "psnr_y": psnr_from_mse(errs[0]),
+                "psnr_u": psnr_from_mse(errs[1]),
+                "psnr_v": psnr_from_mse(errs[2]),
+                "ssim_y": ssim(a.y, b.y),
+            }
+            if box is not None:
+                row["face_psnr_y"] = psnr_from_mse(mse(a.y[y0:y1, x0:x1], b.y[y0:y1, x0:x1]))
+            per_frame.append(row)
+    finally:
+        ref_reader.close()
+        if isinstance(dec_source, Y4MReader):
+            dec_source.close()
+    n = len(per_frame)
+    if n == 0:
+        raise CodecError(f"{reference}: no frames to compare")
+
+    def mean(key: str) -> float:
+        return float(np.mean([r[key] for r in per_frame]))
+
+    b = breakdown.bytes_by_component
+    frames, fps = breakdown.frames, breakdown.fps
+    return {
+        "reference": str(reference),
+        "stream": str(stream),
+        "width": info.width,
+        "height": info.height,
+        "fps": fps,
+        "frames": frames,
+        "frames_compared": n,
+        "duration_s": frames / fps,
+        "bytes": {"total": sum(b.values()), **b},
+        "kbps": {
+            "total": _kbps(sum(b.values()), frames, fps),
+            **{c: _kbps(b[c], frames, fps) for c in COMPONENTS},
+            "steady_state": _kbps(breakdown.after_keyframe_bytes, frames, fps),
+        },
+        "psnr": {
+            "y": mean("psnr_y"),
+            "u": mean("psnr_u"),
+            "v": mean("psnr_v"),
+            "y_global": psnr_from_mse(sums[0] / n),
+        },
+        "ssim_y": mean("ssim_y"),
+        "face_box": list(box) if box is not None else None,
+        "face_psnr_y": mean("face_psnr_y") if box is not None else None,
+        "concealed_frames": concealed,
+        "per_frame": per_frame,
+    }
+
+
+def format_report(report: dict) -> str:
+    """The report as a short human-readable table."""
+    b, k, p = report["bytes"], report["kbps"], report["psnr"]
+    lines = [
+        f"{report['stream']}: {report['frames']} frames {report['width']}x{report['height']} "
+        f"at {report['fps']:.3f} fps ({report['duration_s']:.2f} s)",
+        f"  {'component':<13}{'bytes':>9}{'kbit/s':>10}",
+    ]
+    for c in ("total",) + COMPONENTS:
+        lines.append(f"  {c:<13}{b[c]:>9}{k[c]:>10.3f}")
+    lines.append(f"  {'steady state':<13}{'':>9}{k['steady_state']:>10.3f}")
+    lines.append(f"  PSNR Y {p['y']:.2f} dB  U {p['u']:.2f} dB  V {p['v']:.2f} dB   SSIM Y {report['ssim_y']:.4f}")
+    if report["face_psnr_y"] is not None:
+        lines.append(f"  face-region PSNR Y {report['face_psnr_y']:.2f} dB in box {report['face_box']}")
+    if report["concealed_frames"]:
+        lines.append(f"  concealed frames: {len(report['concealed_frames'])}")
+    return "\n".join(lines)
+
+
+def plot_report(report: dict, path: str | os.PathLike) -> None:
+    """Draw per-frame PSNR (Y, U, V, face) and bits per frame to a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = report["per_frame"]
+    x = [r["frame"] for r in rows]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for key, label in (("psnr_y", "Y"), ("psnr_u", "U"), ("psnr_v", "V"), ("face_psnr_y", "face Y")):
+        if key in rows[0]:
+            top.plot(x, [r[key] for r in rows], label=label)
+    top.set_ylabel("PSNR (dB)")
+    top.legend()
+    top.set_title(os.path.basename(report["stream"]))
+    bottom.bar(x, [r["bits"] for r in rows], width=1.0)
+    bottom.set_ylabel("bits per frame packet")
+    bottom.set_xlabel("frame")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
