@@ -1,0 +1,245 @@
+"""Piecewise-affine triangle warp of the keyframe texture, and compositing (decoder side).
+
+The keyframe is texture-mapped onto the keyframe mesh; each frame, every triangle is warped
+affinely from its keyframe (source) position to its current (destination) position and the
+face is blended over the keyframe background with a feathered seam.  The warp is one dense
+``cv2.remap`` per plane: a triangle-index map is rasterised at the destination
+(``cv2.fillConvexPoly``, one call per triangle), each pixel takes the inverse affine map of
+its triangle, and the source coordinates it gives are sampled bilinearly.
+
+Conventions: points are float64 arrays (M, 2) holding (x, y) in pixels of the plane they
+address, pixel centres at integer coordinates (OpenCV's convention).  Planes are (H, W) uint8,
+or (H, W, C) uint8 to warp several planes of one size at once (U and V).  Chroma is 4:2:0
+with centre siting (the YUV4MPEG2 default, C420jpeg, as in JPEG and MPEG-1): chroma sample
+(i, j) lies at luma (2i + 0.5, 2j + 0.5), so luma point x maps to chroma (x - 0.5) / 2, and a
+W x H frame has ceil(W/2) x ceil(H/2) chroma planes.
+"""
+
+import cv2
+import numpy as np
+
+_SHIFT = 4  # fractional bits of the vertex coordinates given to cv2.fillConvexPoly
+_MIN_AREA2 = 1e-3  # |twice the area| (px^2) below which a destination triangle is degenerate
+
+
+def chroma_shape(height: int, width: int) -> tuple[int, int]:
+    """Shape (ceil(H/2), ceil(W/2)) of the 4:2:0 chroma planes of an H x W frame."""
+    return (height + 1) // 2, (width + 1) // 2
+
+
+def luma_to_chroma(points) -> np.ndarray:
+    """Map luma pixel coordinates to chroma pixel coordinates (4:2:0, centre siting)."""
+    return (np.asarray(points, dtype=np.float64) - 0.5) * 0.5
+
+
+def inverse_affines(src, dst, triangles):
+    """Affine maps taking each destination triangle onto its source triangle.
+
+    Parameters
+    ----------
+    src, dst : ndarray, shape (N, 2)
+        Source (keyframe) and destination (current) vertex positions.
+    triangles : ndarray, shape (T, 3), int
+        Vertex indices of the triangles.
+
+    Returns
+    -------
+    coeffs : ndarray, shape (T, 2, 3), float64
+        ``[sx, sy] = coeffs[t] @ [dx, dy, 1]``; zero for invalid triangles.
+    valid : ndarray, shape (T,), bool
+        False where the destination triangle is degenerate (|area| < 5e-4 px^2) or has a
+        non-finite vertex; such triangles cover no pixels (their neighbours do).
+    """
+    s = np.asarray(src, dtype=np.float64)[triangles]  # (T, 3, 2)
+    d = np.asarray(dst, dtype=np.float64)[triangles]
+    e1, e2 = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
+    area2 = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.all(np.isfinite(s), axis=(1, 2))
+    coeffs = np.zeros((len(triangles), 2, 3))
+    if valid.any():
+        homog = np.concatenate([d[valid], np.ones((int(valid.sum()), 3, 1))], axis=2)  # (V, 3, 3)
+        coeffs[valid] = np.linalg.solve(homog, s[valid]).transpose(0, 2, 1)
+    return coeffs, valid
+
+
+def rasterise(dst, triangles, valid, box):
+    """Triangle-index map of the destination mesh inside a box.
+
+    Parameters
+    ----------
+    dst : ndarray, shape (N, 2)
+        Destination vertex positions (plane pixels).
+    triangles : ndarray, shape (T, 3), int
+        Vertex indices.
+    valid : ndarray, shape (T,), bool
+        Triangles to draw.
+    box : tuple of int
+        (x0, y0, x1, y1), the half-open pixel box the map covers.
+
+    Returns
+    -------
+    ndarray, shape (y1 - y0, x1 - x0), int32
+        Index of the triangle covering each pixel, -1 where none; where triangles overlap
+        (a fold) the higher index wins.
+    """
+    x0, y0, x1, y1 = box
+    index = np.full((y1 - y0, x1 - x0), -1, dtype=np.int32)
+    limit = 8.0 * max(index.shape)  # keeps far-off vertices inside fillConvexPoly's int range
+    fixed = np.round(np.clip(dst - (x0, y0), -limit, limit) * (1 << _SHIFT)).astype(np.int32)
+    for t in np.flatnonzero(valid):
+        cv2.fillConvexPoly(index, fixed[triangles[t]], int(t), cv2.LINE_8, _SHIFT)
+    return index
+
+
+def _mesh_box(dst, valid_vertices, shape):
+    """Pixel box (x0, y0, x1, y1) holding the valid destination vertices, clipped to the plane."""
+    h, w = shape[:2]
+    if not valid_vertices.any():
+        return 0, 0, 0, 0
+    pts = dst[valid_vertices]
+    x0, y0 = np.clip(np.floor(pts.min(axis=0)).astype(int) - 1, 0, (w, h))
+    x1, y1 = np.clip(np.ceil(pts.max(axis=0)).astype(int) + 2, 0, (w, h))
+    return int(x0), int(y0), int(x1), int(y1)
+
+
+def warp_triangles(plane, src, dst, triangles):
+    """Warp a plane piecewise-affinely from the source mesh to the destination mesh.
+
+    Parameters
+    ----------
+    plane : ndarray, shape (H, W) or (H, W, C), uint8
+        Texture, addressed by the source positions.
+    src, dst : ndarray, shape (N, 2)
+        Source and destination vertex positions in pixels of ``plane``; triangles may lie
+        partly or wholly outside the plane (source samples beyond the edge repeat it).
+    triangles : ndarray, shape (T, 3), int
+        Vertex indices.
+
+    Returns
+    -------
+    warped : ndarray, like ``plane``
+        The warped texture; zero where no triangle covers the pixel.
+    coverage : ndarray, shape (H, W), bool
+        Pixels covered by a (non-degenerate) destination triangle.
+    """
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    dst = np.asarray(dst, dtype=np.float64)
+    coeffs, valid = inverse_affines(src, dst, triangles)
+    used = np.zeros(len(dst), dtype=bool)
+    used[triangles[valid].ravel()] = True
+    warped = np.zeros_like(plane)
+    coverage = np.zeros(plane.shape[:2], dtype=bool)
+    x0, y0, x1, y1 = _mesh_box(dst, used, plane.shape)
+    if x1 <= x0 or y1 <= y0:
+        return warped, coverage
+    index = rasterise(dst, triangles, valid, (x0, y0, x1, y1))
+    inside = index >= 0
+    table = np.concatenate([coeffs.reshape(-1, 6), np.zeros((1, 6))]).astype(np.float32)
+    a = table[index]  # index -1 picks the zero row: uncovered pixels sample (0, 0), unused
+    ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float32)
+    map_x = a[..., 0] * xs + a[..., 1] * ys + a[..., 2]
+    map_y = a[..., 3] * xs + a[..., 4] * ys + a[..., 5]
+    crop = cv2.remap(plane, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    crop[~inside] = 0
+    warped[y0:y1, x0:x1] = crop
+    coverage[y0:y1, x0:x1] = inside
+    return warped, coverage
+
+
+def feather_alpha(coverage, radius: float) -> np.ndarray:
+    """Blending weight of the warped face: the coverage mask, eroded and blurred.
+
+    Erosion by ``radius`` then a Gaussian of the same reach keeps the seam inside the face,
+    so pixels no triangle covers get weight 0.
+
+    Parameters
+    ----------
+    coverage : ndarray, shape (H, W), bool
+        Face region.
+    radius : float
+        Feather width in pixels of this plane; 0 gives a hard edge.
+
+    Returns
+    -------
+    ndarray, shape (H, W), float32
+        Weights in [0, 1].
+    """
+    mask = coverage.astype(np.float32)
+    r = int(np.ceil(radius))
+    if r <= 0 or not coverage.any():
+        return mask
+    x, y, w, h = cv2.boundingRect(coverage.astype(np.uint8))
+    pad = 2 * r + 1
+    y0, x0 = max(y - pad, 0), max(x - pad, 0)
+    y1, x1 = min(y + h + pad, mask.shape[0]), min(x + w + pad, mask.shape[1])
+    crop = mask[y0:y1, x0:x1]
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    core = cv2.erode(crop, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    soft = cv2.GaussianBlur(core, (2 * r + 1, 2 * r + 1), radius / 2.0, borderType=cv2.BORDER_CONSTANT)
+    alpha = np.zeros_like(mask)
+    alpha[y0:y1, x0:x1] = soft * crop
+    return alpha
+
+
+def composite(foreground, background, alpha) -> np.ndarray:
+    """Blend ``alpha * foreground + (1 - alpha) * background``, rounded to uint8.
+
+    Parameters
+    ----------
+    foreground, background : ndarray, shape (H, W) or (H, W, C), uint8
+    alpha : ndarray, shape (H, W), float32 in [0, 1]
+    """
+    a = alpha if foreground.ndim == 2 else alpha[..., None]
+    f = foreground.astype(np.float32)
+    out = background.astype(np.float32)
+    out += a * (f - out)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+class FaceRenderer:
+    """Renders frames by warping the keyframe's Y, U, V planes through the face mesh.
+
+    Parameters
+    ----------
+    y, u, v : ndarray, uint8
+        Keyframe planes: Y (H, W), U and V (ceil(H/2), ceil(W/2)).
+    src_vertices : ndarray, shape (N, 2)
+        The keyframe mesh in luma pixels (the texture coordinates).
+    triangles : ndarray, shape (T, 3), int
+        Vertex indices.
+    feather : float
+        Seam width in luma pixels (half of it in chroma).
+    """
+
+    def __init__(self, y, u, v, src_vertices, triangles, feather: float = 3.0):
+        h, w = y.shape
+        if u.shape != chroma_shape(h, w) or v.shape != u.shape:
+            raise ValueError(f"chroma planes must be {chroma_shape(h, w)} for a {w}x{h} frame")
+        self.y = np.ascontiguousarray(y)
+        self.uv = np.ascontiguousarray(np.dstack([u, v]))
+        self.src = np.asarray(src_vertices, dtype=np.float64)
+        self.src_chroma = luma_to_chroma(self.src)
+        self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.feather = float(feather)
+
+    def render(self, dst_vertices):
+        """Warp and composite one frame.
+
+        Parameters
+        ----------
+        dst_vertices : ndarray, shape (N, 2)
+            The current mesh in luma pixels (after deformation, pose and projection).
+
+        Returns
+        -------
+        tuple of ndarray
+            Y (H, W), U and V (ceil(H/2), ceil(W/2)), uint8.
+        """
+        dst = np.asarray(dst_vertices, dtype=np.float64)
+        y = self._plane(self.y, self.src, dst, self.feather)
+        uv = self._plane(self.uv, self.src_chroma, luma_to_chroma(dst), self.feather / 2.0)
+        return y, np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
+
+    def _plane(self, plane, src, dst, feather):
+        warped, coverage = warp_triangles(plane, src, dst, self.triangles)
+        return composite(warped, plane, feather_alpha(coverage, feather))
