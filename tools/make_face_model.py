@@ -23,7 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from codec.face.model import FaceModel, content_hash
+from codec.face.model import FEATURE_GROUPS, FaceModel, content_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
@@ -112,10 +112,13 @@ def build(obj: Path, fill: int) -> dict:
     for ids in GROUPS_MP.values():
         chosen += [i for i in ids if i not in chosen]
     chosen += farthest_points(canon, chosen, fill)
-    verts = canon[chosen]
-    verts = np.round(verts - verts.mean(0), 6) + 0.0  # origin at the model centre
     local = {mp: k for k, mp in enumerate(chosen)}
     groups = {name: [local[i] for i in ids] for name, ids in GROUPS_MP.items()}
+    verts = canon[chosen]
+    # Origin at the model centre: the centroid of the five feature points P1..P5.  About this
+    # point the pose translation is the mean displacement of P1..P5, independent of rotation.
+    centre = np.mean([verts[groups[g]].mean(0) for g in FEATURE_GROUPS], axis=0)
+    verts = np.round(verts - centre, 6) + 0.0
 
     tris = delaunay(verts[:, :2])
     cent = verts[tris][:, :, :2].mean(1)
@@ -138,7 +141,7 @@ def build(obj: Path, fill: int) -> dict:
         "licence": "Apache-2.0, derived from MediaPipe canonical_face_model.obj; see "
                    "LICENSE.mediapipe-Apache-2.0.txt and NOTICE.txt beside this file",
         "axes": "x to the image right (subject's left), y down, z away from the camera; "
-                "right-handed; origin at the vertex centroid",
+                "right-handed; origin at the model centre, the centroid of the five feature points",
         "units": "canonical-model units (about 1 cm)",
         "vertices": verts.tolist(),
         "mediapipe_index": [int(i) for i in chosen],

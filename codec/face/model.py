@@ -2,7 +2,8 @@
 
 Model coordinates are right-handed: x to the image right (the subject's left), y down, z away
 from the camera, so an orthographic view along +z maps model (x, y) straight onto image (x, y)
-pixels (y down).  The origin is the model centre (the vertex centroid).  Units are those of the
+pixels (y down).  The origin is the model centre, the centroid of the five feature points
+(:meth:`FaceModel.feature_points`).  Units are those of the
 source mesh (about 1 cm for the shipped model).
 
 A model is identified in the bitstream by its id string and its content hash
