@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from codec.synthesis.springs import SpringMesh, SpringParams, TwoLayerMesh, explicit_step_bound
+from codec.synthesis.springs import (
+    SpringMesh,
+    SpringParams,
+    TwoLayerMesh,
+    edges_from_triangles,
+    explicit_step_bound,
+)
 
 INTEGRATORS = ["explicit", "implicit"]
 
@@ -16,7 +22,7 @@ def grid_plane(n, dim):
     idx = np.arange(n * n).reshape(n, n)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
     tris = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
-    edges = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), 1), axis=0)
+    edges = edges_from_triangles(tris)
     border = np.zeros(n * n, dtype=bool)
     border[idx[0]] = border[idx[-1]] = border[idx[:, 0]] = border[idx[:, -1]] = True
     return vertices, edges, border, idx[n // 2, n // 2]

@@ -96,6 +96,13 @@ def explicit_step_bound(mass: float, damping: float, stiffness: float) -> float:
     return 4.0 / (g + np.sqrt(g * g + 4.0 * w2))
 
 
+def edges_from_triangles(triangles) -> np.ndarray:
+    """Unique undirected edges (E, 2), smaller index first, of a triangle list (T, 3)."""
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    pairs = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    return np.unique(pairs, axis=0)
+
+
 def greedy_colouring(n_vertices: int, edges: np.ndarray) -> np.ndarray:
     """Colour vertices so that no edge joins two of one colour (greedy, in index order).
 
@@ -324,7 +331,7 @@ class SpringMesh:
         p_ = self.params
         dt = p_.dt
         p, q = self.positions, self.velocities
-        r, length, e, over, magnitude = self._spring_terms(p)
+        r, length, _, over, magnitude = self._spring_terms(p)
         tangent = np.where(over > 0.0, p_.stiffness_large, p_.stiffness)
         rest_eff = length - magnitude / tangent
         rest_force = self._scatter(-(tangent * rest_eff / np.maximum(length, _TINY))[:, None] * r)

@@ -55,10 +55,14 @@ def inverse_affines(src, dst, triangles):
     e1, e2 = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
     area2 = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.all(np.isfinite(s), axis=(1, 2))
-    coeffs = np.zeros((len(triangles), 2, 3))
-    if valid.any():
-        homog = np.concatenate([d[valid], np.ones((int(valid.sum()), 3, 1))], axis=2)  # (V, 3, 3)
-        coeffs[valid] = np.linalg.solve(homog, s[valid]).transpose(0, 2, 1)
+    safe = np.where(valid, area2, 1.0)
+    adjugate = np.stack([np.stack([e2[:, 1], -e2[:, 0]], 1), np.stack([-e1[:, 1], e1[:, 0]], 1)], 1)
+    inv_e = adjugate / safe[:, None, None]  # inverse of the destination edge matrix
+    f = np.stack([s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]], 2)  # source edges as columns
+    linear = np.einsum("tij,tjk->tik", f, inv_e)
+    offset = s[:, 0] - np.einsum("tij,tj->ti", linear, d[:, 0])
+    coeffs = np.concatenate([linear, offset[:, :, None]], axis=2)
+    coeffs[~valid] = 0.0
     return coeffs, valid
 
 
@@ -86,8 +90,9 @@ def rasterise(dst, triangles, valid, box):
     index = np.full((y1 - y0, x1 - x0), -1, dtype=np.int32)
     limit = 8.0 * max(index.shape)  # keeps far-off vertices inside fillConvexPoly's int range
     fixed = np.round(np.clip(dst - (x0, y0), -limit, limit) * (1 << _SHIFT)).astype(np.int32)
-    for t in np.flatnonzero(valid):
-        cv2.fillConvexPoly(index, fixed[triangles[t]], int(t), cv2.LINE_8, _SHIFT)
+    drawn = np.flatnonzero(valid)
+    for t, polygon in zip(drawn.tolist(), fixed[triangles[drawn]]):
+        cv2.fillConvexPoly(index, polygon, t, cv2.LINE_8, _SHIFT)
     return index
 
 
@@ -136,7 +141,8 @@ def warp_triangles(plane, src, dst, triangles):
     inside = index >= 0
     table = np.concatenate([coeffs.reshape(-1, 6), np.zeros((1, 6))]).astype(np.float32)
     a = table[index]  # index -1 picks the zero row: uncovered pixels sample (0, 0), unused
-    ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float32)
+    xs = np.arange(x0, x1, dtype=np.float32)[None, :]
+    ys = np.arange(y0, y1, dtype=np.float32)[:, None]
     map_x = a[..., 0] * xs + a[..., 1] * ys + a[..., 2]
     map_y = a[..., 3] * xs + a[..., 4] * ys + a[..., 5]
     crop = cv2.remap(plane, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
