@@ -17,6 +17,8 @@ potential_field(image, edge="sobel", ...) -> PotentialField
     The whole pipeline; the encoder's entry point.
 PotentialField.sample(points) -> (forces (M, 2), potential (M,))
     Bilinear sampling of -∇P and P at sub-pixel points (one cv2.remap call).
+PotentialField.bounds, .critical_gain
+    Frame area covered; the image-force weight k that settles a point on an edge in one step.
 smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / sigmoid_q(d, ...)
     The individual steps, for tests, figures and experiments.
 
@@ -149,12 +151,27 @@ class PotentialField:
         Frame coordinates of the region's top-left pixel centre.
     scale : int
         Grid pixels per frame pixel (upsampling factor).
+    q_sigma, i_max, force_sigma : float
+        The sigmoid's σ and I_max (eq. 2.14) and the force smoothing the field was built with.
     """
 
     potential: np.ndarray
     fields: np.ndarray
     origin: tuple[float, float]
     scale: int
+    q_sigma: float = 4.0
+    i_max: float = 1.0
+    force_sigma: float = 0.0
+
+    @property
+    def critical_gain(self) -> float:
+        """Image-force weight k (eq. 2.20) for which k x (slope of the force across an edge) ≈ 1.
+
+        The force rises from 0 to Q'(0) = I_max / (2 q_sigma) (eq. 2.14) over about
+        ``max(force_sigma, 1 / scale)`` pixels; with this k (and τ/γ = 1) a point near an edge
+        lands on it in one step without overshoot.
+        """
+        return 2.0 * self.q_sigma * max(self.force_sigma, 1.0 / self.scale) / self.i_max
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -191,6 +208,7 @@ def potential_field(
     thin: bool = True,
     q_sigma: float = 4.0,
     i_max: float = 1.0,
+    force_sigma: float = 0.0,
     roi: tuple[int, int, int, int] | None = None,
     upsample: int = 1,
 ) -> PotentialField:
@@ -206,6 +224,12 @@ def potential_field(
         Gaussian smoothing σ in frame pixels (applied at the grid scale).
     q_sigma, i_max : float
         σ (frame pixels) and I_max of the sigmoid Q, eq. 2.14.
+    force_sigma : float
+        If > 0, P is smoothed by a Gaussian of this σ (frame pixels) before differentiation.  The
+        distance's V-shaped valley at an edge then has a rounded floor about ``force_sigma`` wide
+        whatever the upsampling, so the force grows linearly across the edge and a snake may take
+        steps of about a pixel without oscillating (a departure for speed; the valley floor stays
+        on the edge).  The stored potential P is not smoothed.
     roi : (x, y, w, h), optional
         Region of interest in frame pixels (clipped to the frame); default the whole frame.
     upsample : int
@@ -236,8 +260,10 @@ def potential_field(
     edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
     dist = distance_to_edges(edges) / upsample                        # frame pixels
     p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13
-    # Central differences (no extra smoothing), per frame pixel.
-    gx = cv2.Sobel(p, cv2.CV_32F, 1, 0, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.Sobel(p, cv2.CV_32F, 0, 1, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
-    fields = np.ascontiguousarray(np.dstack([-gx, -gy, p]).astype(np.float32))
-    return PotentialField(potential=p, fields=fields, origin=(float(x), float(y)), scale=upsample)
+    ps = smooth(p, force_sigma * upsample) if force_sigma > 0 else p
+    # Central differences, per frame pixel.
+    gx = cv2.Sobel(ps, cv2.CV_32F, 1, 0, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(ps, cv2.CV_32F, 0, 1, ksize=1, scale=0.5 * upsample, borderType=cv2.BORDER_REPLICATE)
+    fields = cv2.merge([-gx, -gy, p])
+    return PotentialField(potential=p, fields=fields, origin=(float(x), float(y)), scale=upsample,
+                          q_sigma=float(q_sigma), i_max=float(i_max), force_sigma=float(force_sigma))

@@ -11,8 +11,18 @@ balloon forces explicit, so each step is ``v_{t+1} = (I + τ/γ A)^{-1} (v_t + �
 (The thesis's eq. 2.15 mixes old and new positions Gauss-Seidel style; the fully implicit internal
 term is unconditionally stable in α and β, and its inverse is computed once per parameter set.)
 
-Termination: the fit stops when no point has moved more than ``tol`` pixels over the last
-``check_every`` iterations, or after ``max_iter`` iterations.
+Speed: the thesis takes k "smaller than a pixel" and needs ~600 steps (Fig. 2.11).  With a
+potential field smoothed by ``force_sigma`` (see :func:`~codec.analysis.potential.potential_field`)
+the force grows linearly across an edge over about ``force_sigma`` pixels, so
+``k_ext = 2 q_sigma force_sigma / I_max`` (the field's ``critical_gain``, the default) moves
+a point onto the edge in one step without overshoot, and ~``force_sigma`` pixels per step far from it:
+tens of steps instead of hundreds.  ``max_step`` optionally caps each point's explicit
+displacement per step (in pixels), e.g. to tame a strong balloon.
+
+Termination: every ``check_every`` iterations, the fit stops when no point has moved more than
+``tol`` pixels *along the contour's normal* since the last check (sliding along the contour
+changes only the parametrisation, not the contour, and is slow under small α), or after
+``max_iter`` iterations.
 
 Public API
 ----------
@@ -145,14 +155,17 @@ class SnakeParams:
         Tension and rigidity (eq. 2.5); ignored when ``adaptive`` is given.
     gamma, tau : float
         Damping γ (eq. 2.10) and time step τ; only τ/γ matters with m = 0.
-    k_ext : float
-        Weight k of the image force in eq. 2.20.
+    k_ext : float, optional
+        Weight k of the image force in eq. 2.20; ``None``: the field's ``critical_gain``.
     balloon : float
         k1 of eq. 2.20, pixels per unit time: > 0 inflates along the outward normal, < 0 deflates.
     closed : bool
         Closed (cyclic) or open contour.
     max_iter, tol, check_every
-        Termination: stop once no point moved more than ``tol`` px over ``check_every`` steps.
+        Termination: stop once no point moved more than ``tol`` px along the normal over
+        ``check_every`` steps.
+    max_step : float, optional
+        Cap, in pixels, on each point's explicit (image + balloon) displacement per iteration.
     resample_every : int
         Redistribute the points evenly along the contour every so many steps (0: never).
     adaptive : AdaptiveWeights, optional
@@ -165,12 +178,13 @@ class SnakeParams:
     beta: float | np.ndarray = 0.02
     gamma: float = 1.0
     tau: float = 1.0
-    k_ext: float = 1.0
+    k_ext: float | None = None
     balloon: float = 0.0
     closed: bool = True
     max_iter: int = 2000
     tol: float = 0.02
-    check_every: int = 10
+    check_every: int = 5
+    max_step: float | None = None
     resample_every: int = 0
     adaptive: AdaptiveWeights | None = None
     record_energy: bool = True
@@ -234,7 +248,7 @@ class Snake:
             alpha, beta = p.adaptive.weights(v, p.closed)
             a, inv = self._system(alpha, beta, m)
         step = p.tau / p.gamma
-        kf = step * p.k_ext
+        kf = step * (field.critical_gain if p.k_ext is None else p.k_ext)
         kb = step * p.balloon
         # Inline of PotentialField.sample: frame -> grid is an affine map (speed matters here).
         s = float(field.scale)
@@ -253,10 +267,13 @@ class Snake:
             if record:
                 e_int.append(float((v * (a @ v)).sum()) / m)          # eq. 2.22 = vᵀAv / M
                 e_ext.append(float(sampled[:, 2].mean()))             # eq. 2.21
-            rhs = v + kf * sampled[:, :2]
+            disp = kf * sampled[:, :2]
             if kb:
-                rhs += kb * unit_normals(v, p.closed)                 # eq. 2.20 balloon
-            v = inv @ rhs
+                disp += kb * unit_normals(v, p.closed)                # eq. 2.20 balloon
+            if p.max_step:
+                norm = np.sqrt((disp * disp).sum(axis=1))
+                disp *= np.minimum(1.0, p.max_step / np.maximum(norm, 1e-12))[:, None]
+            v = inv @ (v + disp)
             np.clip(v, lo, hi, out=v)
             it += 1
             if p.resample_every and it % p.resample_every == 0:
@@ -267,7 +284,7 @@ class Snake:
             if history_every and it % history_every == 0:
                 history.append(v.copy())
             if it % p.check_every == 0:
-                if np.abs(v - last).max() < p.tol:
+                if np.abs(((v - last) * unit_normals(v, p.closed)).sum(axis=1)).max() < p.tol:
                     converged = True
                     break
                 last = v.copy()
