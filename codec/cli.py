@@ -14,15 +14,12 @@ import sys
 import warnings
 from typing import Callable, Sequence
 
-from codec.decoder import Decoder
+from codec.decoder import decode_to_file
 from codec.encoder import MODES, encode
 from codec.errors import CodecError
-from codec.fileio import atomic_output
 from codec.inspect import inspect_packets
 from codec.keyframe import DEFAULT_QUALITY
-from codec.progress import progress_bar
 from codec.report import format_report, measure, plot_report
-from codec.y4m import Y4MWriter
 
 
 def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.ArgumentParser, argv) -> int:
@@ -111,12 +108,7 @@ def _decode(args: argparse.Namespace) -> int:
         if args.input == "-":
             raise CodecError("<stdin>: give -o OUT.y4m (or -o -) when reading from stdin")
         output = os.path.splitext(args.input)[0] + ".y4m"
-    decoder = Decoder(args.input)
-    with atomic_output(output) as stream, progress_bar(None, "fc-decode", args.quiet) as bar:
-        writer = Y4MWriter(stream, decoder.info)
-        for frame in decoder:
-            writer.write(frame)
-            bar.update()
+    decode_to_file(args.input, output, quiet=args.quiet)
     return 0
 
 

@@ -17,8 +17,10 @@ from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, pa
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import PacketType
 from codec.errors import BitstreamError, DecodeWarning
+from codec.fileio import atomic_output
 from codec.keyframe import decode_keyframe
-from codec.y4m import Frame, StreamInfo
+from codec.progress import progress_bar
+from codec.y4m import Frame, StreamInfo, Y4MWriter
 
 
 class Decoder:
@@ -104,3 +106,18 @@ class Decoder:
 def decode(source: str | os.PathLike | BinaryIO) -> Iterator[Frame]:
     """Yield the decoded frames of a .fcb stream."""
     yield from Decoder(source)
+
+
+def decode_to_file(source: str | os.PathLike | BinaryIO, output: str | os.PathLike, quiet: bool = True) -> Decoder:
+    """Decode a .fcb stream to a Y4M file (``-`` for stdout) that appears only when complete.
+
+    Returns the finished :class:`Decoder`, whose ``frame_count`` and ``concealed`` tell what
+    was written.
+    """
+    decoder = Decoder(source)
+    with atomic_output(output) as stream, progress_bar(None, "fc-decode", quiet) as bar:
+        writer = Y4MWriter(stream, decoder.info)
+        for frame in decoder:
+            writer.write(frame)
+            bar.update()
+    return decoder

@@ -1,0 +1,42 @@
+"""Shared fixtures: the real clips in ../shared/data and small synthetic Y4M files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+CLIPS = {
+    "foreman_qcif_100f": (176, 144, 100),
+    "suzie_qcif_120f": (176, 144, 120),
+    "akiyo_cif_60f": (352, 288, 60),
+}
+
+
+def clip_path(name: str) -> Path:
+    path = SHARED_DATA / f"{name}.y4m"
+    if not path.exists():
+        pytest.skip(f"{path} is not available")
+    return path
+
+
+def y4m_bytes(width: int, height: int, frames: int, header_extra: str = "C420jpeg", seed: int = 0,
+              plane_sizes: list[int] | None = None) -> bytes:
+    """A Y4M stream of random frames, written by hand (independent of codec.y4m)."""
+    rng = np.random.default_rng(seed)
+    sizes = plane_sizes or [width * height, (width // 2) * (height // 2), (width // 2) * (height // 2)]
+    out = f"YUV4MPEG2 W{width} H{height} F25:1 Ip A1:1 {header_extra}\n".encode()
+    for _ in range(frames):
+        out += b"FRAME\n" + rng.integers(0, 256, sum(sizes), dtype=np.uint8).tobytes()
+    return out
+
+
+@pytest.fixture
+def small_clip(tmp_path: Path) -> Path:
+    """A 32x24, 5-frame 4:2:0 clip of random pixels."""
+    path = tmp_path / "small.y4m"
+    path.write_bytes(y4m_bytes(32, 24, 5))
+    return path

@@ -1,0 +1,103 @@
+"""Packet framing, CRCs and payload values of the .fcb container."""
+
+from __future__ import annotations
+
+import io
+import zlib
+from fractions import Fraction
+
+import pytest
+
+from codec.bitstream.container import build_packet, crc8, read_packets, read_signature
+from codec.bitstream.packets import FrameParams, Keyframe, StreamHeader, next_frame_number
+from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, Mode, PacketType
+from codec.errors import BitstreamError
+
+
+def test_crc_check_values():
+    assert crc8(b"123456789") == 0xF4  # CRC-8/SMBUS check value
+    assert zlib.crc32(b"123456789") == 0xCBF43926
+
+
+def test_packets_round_trip_and_detect_damage():
+    data = build_packet(PacketType.FRAME, b"\x05abc") + build_packet(PacketType.END, b"\x06")
+    packets = list(read_packets(io.BytesIO(data), "t", offset=0))
+    assert [(p.type, p.payload, p.crc_ok) for p in packets] == [(3, b"\x05abc", True), (0x0F, b"\x06", True)]
+    assert packets[0].size == 1 + 1 + 4 + 1 and packets[1].offset == 7
+    for bit in range(8 * len(data)):
+        damaged = bytearray(data)
+        damaged[bit // 8] ^= 1 << (bit % 8)
+        try:
+            got = list(read_packets(io.BytesIO(bytes(damaged)), "t", offset=0))
+        except BitstreamError:
+            continue  # a damaged length that runs past the end is reported as truncation
+        assert not all(p.crc_ok for p in got) or [p.payload for p in got] != [b"\x05abc", b"\x06"]
+
+
+def test_oversized_length_is_refused_before_reading():
+    head = bytes([PacketType.KEYFRAME]) + bytes([0x80, 0x80, 0x80, 0x7F])  # 2^28 - 2^21
+    with pytest.raises(BitstreamError, match="over the"):
+        list(read_packets(io.BytesIO(head), "t"))
+    with pytest.raises(BitstreamError, match="oversized length field"):
+        list(read_packets(io.BytesIO(bytes([3, 0x80, 0x80, 0x80, 0x80, 0x01])), "t"))
+    with pytest.raises(ValueError):
+        build_packet(PacketType.KEYFRAME, bytes(MAX_PAYLOAD + 1))
+
+
+def test_truncated_packet_names_its_offset():
+    data = build_packet(PacketType.END, b"\x06")
+    with pytest.raises(BitstreamError, match="truncated packet at offset 4"):
+        list(read_packets(io.BytesIO(data[:-1]), "t"))
+
+
+def test_signature():
+    read_signature(io.BytesIO(SIGNATURE), "t")
+    with pytest.raises(BitstreamError, match="bad signature"):
+        read_signature(io.BytesIO(b"RIFF"), "t")
+
+
+def header(**kw) -> StreamHeader:
+    fields = dict(width=176, height=144, fps=Fraction(30000, 1001), aspect=(12, 11), chroma="420paldv", mode=Mode.FREEZE)
+    fields.update(kw)
+    return StreamHeader(**fields)
+
+
+def test_header_round_trip():
+    h = header(model_id="fc-face-1", model_hash=bytes(range(8)), angle_step_urad=2000, contour_step_mpx=250)
+    assert StreamHeader.from_payload(h.to_payload(), "t") == h
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda p: bytes([2]) + p[1:], "unsupported .fcb version 2.0"),
+        (lambda p: p[:4] + (0).to_bytes(2, "little") + p[6:], "empty"),
+        (lambda p: p[:4] + (177).to_bytes(2, "little") + p[6:], "odd"),
+        (lambda p: p[:4] + (5000).to_bytes(2, "little") + p[6:], "limit"),
+        (lambda p: p[:6] + bytes(4) + p[10:], "zero frame rate"),
+        (lambda p: p[:18] + bytes([9]) + p[19:], "unknown chroma siting or mode"),
+        (lambda p: p[:19] + bytes([7]) + p[20:], "unknown chroma siting or mode"),
+        (lambda p: p[:10], "malformed stream header"),
+    ],
+)
+def test_bad_headers_are_refused(change, message):
+    with pytest.raises(BitstreamError, match=message):
+        StreamHeader.from_payload(change(header().to_payload()), "t")
+
+
+def test_keyframe_and_frame_payloads():
+    kf = Keyframe(0, b"RIFF....", b"fit")
+    assert Keyframe.from_payload(kf.to_payload(), "t") == kf
+    with pytest.raises(BitstreamError, match="unknown image codec"):
+        Keyframe.from_payload(b"\x00\x07\x00\x00", "t")
+    with pytest.raises(BitstreamError, match="malformed keyframe"):
+        Keyframe.from_payload(b"\x00\x01\x09ab", "t")
+    assert FrameParams.from_payload(FrameParams(7, b"xy").to_payload(), "t") == FrameParams(7, b"xy")
+
+
+@pytest.mark.parametrize(
+    "previous, lsb, expected",
+    [(-1, 0, 0), (0, 1, 1), (0, 3, 3), (254, 255, 255), (255, 0, 256), (300, 45, 301), (300, 44, 556)],
+)
+def test_frame_number_extension(previous, lsb, expected):
+    assert next_frame_number(previous, lsb) == expected

@@ -1,0 +1,164 @@
+"""Every bad input gives one line on stderr naming the file, exit status 2 and no output file."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from codec.bitstream.container import build_packet
+from codec.bitstream.syntax import PacketType
+from codec.cli import decode_main, encode_main, inspect_main
+from conftest import y4m_bytes
+
+BIN = Path(sys.executable).parent
+
+
+def check_refused(capsys, status: int, name: str, message: str, output: Path) -> None:
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert name in lines[0] and message in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert not output.exists()
+    assert not any(p.name.endswith(".tmp") for p in output.parent.iterdir())
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"hello, this is not video\n", "bad magic"),
+        (b"YUV4MPEG W16 H16 F25:1\n", "bad magic"),
+        (b"", "empty input"),
+        (y4m_bytes(16, 16, 1, "It C420jpeg"), "interlaced"),
+        (y4m_bytes(16, 16, 1, "C420p10"), "more than 8 bits"),
+        (y4m_bytes(16, 16, 1, "C411"), "unsupported colour space"),
+        (b"YUV4MPEG2 W15 H16 F25:1\nFRAME\n", "odd"),
+        (b"YUV4MPEG2 W65535 H65535 F25:1\nFRAME\n", "exceeds the limit of 4096x4096"),
+        (b"YUV4MPEG2 W16 H16 F25:1\n", "no complete frame"),
+    ],
+)
+def test_encoder_refuses_bad_input(tmp_path, capsys, content, message):
+    src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
+    src.write_bytes(content)
+    check_refused(capsys, encode_main([str(src), str(out), "--quiet"]), "in.y4m", message, out)
+
+
+def test_encoder_refuses_missing_input_and_unwritable_output(tmp_path, capsys, small_clip):
+    out = tmp_path / "out.fcb"
+    check_refused(capsys, encode_main([str(tmp_path / "none.y4m"), str(out)]), "none.y4m", "cannot open", out)
+    bad = tmp_path / "no" / "such" / "dir" / "out.fcb"
+    assert encode_main([str(small_clip), str(bad)]) == 2
+    assert "cannot write" in capsys.readouterr().err
+
+
+def test_a_single_truncated_frame_is_no_input(tmp_path, capsys):
+    src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
+    src.write_bytes(y4m_bytes(16, 16, 1)[:-10])
+    assert encode_main([str(src), str(out)]) == 2
+    warning, error = capsys.readouterr().err.strip().splitlines()
+    assert "warning" in warning and "truncated" in warning
+    assert error == f"fc-encode: {src}: the input has no complete frame"
+    assert not out.exists()
+
+
+def test_truncated_last_frame_encodes_with_a_warning(tmp_path, capsys):
+    src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
+    src.write_bytes(y4m_bytes(16, 16, 3)[:-5])
+    assert encode_main([str(src), str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "truncated" in err and "2 frames" in err
+
+
+@pytest.fixture
+def good_stream(tmp_path, small_clip) -> Path:
+    out = tmp_path / "good.fcb"
+    assert encode_main([str(small_clip), str(out), "--quiet"]) == 0
+    return out
+
+
+def damaged(path: Path, data: bytes) -> Path:
+    bad = path.with_name("bad.fcb")
+    bad.write_bytes(data)
+    return bad
+
+
+def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
+    data = good_stream.read_bytes()
+    cases = [
+        (b"RIFF\x00\x00\x00\x00WEBP", "bad signature"),
+        (b"", "bad signature"),
+        (data[:20], "truncated packet at offset 4"),
+        (data[:4], "no header packet"),
+        (data[:10] + bytes([data[10] ^ 0xFF]) + data[11:], "header is damaged"),
+        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:41]) + data[45:], "unsupported .fcb version 9.0"),
+        (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], "KEYFRAME packet at offset 45 is damaged"),
+        (data[:4] + build_packet(PacketType.FRAME, b"\x00") + data[4:], "not HEADER"),
+        (data[:50], "truncated packet at offset 45"),
+    ]
+    for content, message in cases:
+        bad = damaged(good_stream, content)
+        out = tmp_path / "out.y4m"
+        check_refused(capsys, decode_main([str(bad), "-o", str(out), "--quiet"]), "bad.fcb", message, out)
+
+
+def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
+    data = bytearray(good_stream.read_bytes())
+    rows_end = len(data) - 7  # END packet: 7 bytes; the last FRAME packet's CRC sits before it
+    data[rows_end - 2] ^= 0x40  # frame_lsb of the last frame
+    bad = damaged(good_stream, bytes(data))
+    out = tmp_path / "out.y4m"
+    assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "damaged FRAME packet" in err and "frame 4 missing at the end" in err
+    assert out.read_bytes().count(b"FRAME\n") == 5
+
+
+def test_truncated_after_keyframe_keeps_the_frames(tmp_path, capsys, good_stream):
+    data = good_stream.read_bytes()
+    bad = damaged(good_stream, data[:-7 - 4 - 2])  # cut the END packet and the last frame, mid-packet
+    out = tmp_path / "out.y4m"
+    assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "truncated" in err
+    assert out.read_bytes().count(b"FRAME\n") == 3
+
+
+def test_inspect_marks_damage(capsys, good_stream):
+    data = bytearray(good_stream.read_bytes())
+    data[-9] ^= 0x01
+    bad = damaged(good_stream, bytes(data))
+    assert inspect_main([str(bad)]) == 0
+    out = capsys.readouterr().out
+    assert '"crc_ok": false' in out
+    assert inspect_main([str(damaged(good_stream, bytes(data[:-3])))]) == 2
+    assert '"type": "error"' in capsys.readouterr().out
+
+
+def test_pipes_through_stdin_and_stdout(small_clip, tmp_path):
+    """The console scripts in an ffmpeg-style pipe: Y4M on stdin, Y4M on stdout."""
+    enc = subprocess.run(
+        [str(BIN / "fc-encode"), "-", "-", "--quiet"], input=small_clip.read_bytes(), capture_output=True, check=True
+    )
+    assert enc.stdout[:4] == b"\x89FCB" and enc.stderr == b""
+    dec = subprocess.run([str(BIN / "fc-decode"), "-", "-o", "-"], input=enc.stdout, capture_output=True, check=True)
+    assert dec.stdout.startswith(b"YUV4MPEG2 W32 H24 F25:1 Ip A1:1 C420jpeg\n")
+    assert dec.stdout.count(b"FRAME\n") == 5
+    assert dec.stderr == b""  # no progress bar when stderr is not a terminal
+
+
+def test_console_script_error_has_no_traceback(tmp_path):
+    bad = tmp_path / "bad.y4m"
+    bad.write_bytes(b"nope")
+    run = subprocess.run([str(BIN / "fc-encode"), str(bad), str(tmp_path / "o.fcb")], capture_output=True, text=True)
+    assert run.returncode == 2
+    assert run.stderr == f"fc-encode: {bad}: not a YUV4MPEG2 stream (bad magic)\n"
+
+
+def test_help_explains_every_command():
+    for cmd in ("fc-encode", "fc-decode", "fc-report", "fc-inspect"):
+        run = subprocess.run([str(BIN / cmd), "--help"], capture_output=True, text=True, check=True)
+        assert "usage:" in run.stdout and len(run.stdout) > 200

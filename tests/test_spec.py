@@ -1,0 +1,107 @@
+"""spec/bitstream.md against the construct definitions: the tables and the worked example."""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from construct import Bytes, Enum, FormatField, GreedyBytes, Prefixed, StringEncoded, VarInt
+
+from codec.bitstream import syntax
+from codec.inspect import inspect_packets
+from conftest import REPO
+
+SPEC = (REPO / "spec" / "bitstream.md").read_text()
+
+#: Which syntax table of the spec describes which construct definition.
+TABLES = {
+    "2.1 Packet framing": syntax.PacketHead,
+    "3. HEADER payload": syntax.HeaderPayload,
+    "4. KEYFRAME payload": syntax.KeyframePayload,
+    "5. FRAME payload": syntax.FramePayload,
+    "5.1 END payload": syntax.EndPayload,
+}
+
+FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32"}
+
+
+def spec_type(con) -> str:
+    """The spec's type name of a construct field."""
+    if isinstance(con, FormatField):
+        return FORMATS[con.fmtstr]
+    if isinstance(con, Enum):
+        return spec_type(con.subcon)
+    if con is VarInt:
+        return "varint"
+    if isinstance(con, StringEncoded) and isinstance(con.subcon, Prefixed):
+        return {"<B": "string8"}[con.subcon.lengthfield.fmtstr]
+    if isinstance(con, Prefixed) and con.lengthfield is VarInt and con.subcon is GreedyBytes:
+        return "varbytes"
+    if isinstance(con, Bytes):
+        return f"bytes({con.length})"
+    if con is GreedyBytes:
+        return "rest"
+    raise AssertionError(f"no spec type for {con!r}")
+
+
+def spec_table(heading: str) -> list[tuple[str, str]]:
+    """(field, type) rows of the first table after ``heading``."""
+    start = re.search(rf"^#+ {re.escape(heading)}\s*$", SPEC, re.M)
+    assert start, f"spec has no section '{heading}'"
+    rows = []
+    for line in SPEC[start.end():].splitlines():
+        if line.startswith("#"):
+            break
+        if line.startswith("|") and not line.startswith("|---") and not line.startswith(("| field", "| code")):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows.append((cells[0], cells[1]))
+        elif rows and not line.startswith("|"):
+            break
+    return rows
+
+
+@pytest.mark.parametrize("heading", sorted(TABLES))
+def test_spec_table_matches_construct(heading):
+    defined = [(sc.name, spec_type(sc.subcon)) for sc in TABLES[heading].subcons]
+    assert spec_table(heading) == defined
+
+
+def test_packet_type_table_matches_enum():
+    rows = spec_table("2.2 Packet types")
+    assert {(int(code, 16), name) for code, name in rows} == {(t.value, t.name) for t in syntax.PacketType}
+
+
+def spec_hex_dump() -> bytes:
+    block = SPEC[SPEC.index("## 8. Worked example"):]
+    data = b""
+    for line in re.findall(r"^[0-9a-f]{8}: (.*?)  ", block, re.M):
+        data += bytes.fromhex(line.replace(" ", ""))
+    return data
+
+
+def test_worked_example_parses_as_stated(tmp_path):
+    data = spec_hex_dump()
+    assert len(data) == 124
+    path = tmp_path / "example.fcb"
+    path.write_bytes(data)
+    rows = list(inspect_packets(path))
+    assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
+        (4, "header", 41, True),
+        (45, "keyframe", 64, True),
+        (109, "frame", 4, True),
+        (113, "frame", 4, True),
+        (117, "end", 7, True),
+    ]
+    assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
+    assert rows[1]["image_bytes"] == 54 and rows[4]["frame_count"] == 2
+
+
+def test_worked_example_is_what_the_encoder_writes(tmp_path):
+    from codec import Frame, StreamInfo, encode
+
+    grey = Frame(np.full((16, 16), 128, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))
+    out = tmp_path / "tiny.fcb"
+    encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), keyframe_quality=60)
+    assert out.read_bytes() == spec_hex_dump()
