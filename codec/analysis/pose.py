@@ -32,6 +32,7 @@ from codec.face.geometry import View, fit_view, project, rotation_angles, rotati
 from codec.face.model import FaceModel, default_model
 
 NOSE = 2
+_NOT_NOSE = np.array([0, 1, 3, 4])
 #: Inter-ocular distance (pixels) of the QCIF clips, the scale the noise levels refer to.
 IOD_QCIF = 27.0
 DEFAULT_WEIGHTS = "pose_weights.npz"
@@ -77,7 +78,7 @@ def network_inputs(points0: np.ndarray, points: np.ndarray, variant: str) -> np.
     """
     d = (points - points0) / inter_ocular(points0)[..., None, None]
     if variant == "nose":
-        d = np.delete(d - d[..., NOSE:NOSE + 1, :], NOSE, axis=-2)
+        d = d[..., _NOT_NOSE, :] - d[..., NOSE:NOSE + 1, :]
     elif variant != "full":
         raise ModelError(f"unknown network variant {variant!r}")
     return d.reshape(*d.shape[:-2], -1)
@@ -105,15 +106,21 @@ class PoseNet:
     noise_input: bool
     command: str
 
+    def __post_init__(self) -> None:
+        # Fold the input standardisation and the output scale into the weights, once.
+        w1 = self.w1 / self.in_std[:, None]
+        object.__setattr__(self, "_w1", w1)
+        object.__setattr__(self, "_b1", self.b1 - self.in_mean @ w1)
+        object.__setattr__(self, "_w2", self.w2 * self.out_scale)
+        object.__setattr__(self, "_b2", self.b2 * self.out_scale)
+
     def __call__(self, features: np.ndarray, noise_rel: float | np.ndarray = 0.0) -> np.ndarray:
         """Outputs (..., 5) for "full" or (..., 3) for "nose" from (..., 10 | 8) features."""
-        x = features
+        h = features @ self._w1[:features.shape[-1]] + self._b1
         if self.noise_input:
-            noise = np.broadcast_to(np.asarray(noise_rel, dtype=np.float64), x.shape[:-1])
-            x = np.concatenate([x, noise[..., None]], axis=-1)
-        h = (x - self.in_mean) / self.in_std @ self.w1 + self.b1
+            h = h + np.asarray(noise_rel, dtype=np.float64)[..., None] * self._w1[-1]
         h = 1.0 / (1.0 + np.exp(-h))
-        return (h @ self.w2 + self.b2) * self.out_scale
+        return h @ self._w2 + self._b2
 
 
 def load_net(path: str | Path) -> PoseNet:
@@ -242,7 +249,7 @@ def pose_lsq(points0, points, features3d: np.ndarray, iterations: int = 10) -> n
         J = _jacobian(features3d - view.pivot, pose[:3], view.scale)
         step = np.linalg.solve(J.T @ J, J.T @ r)
         pose += step
-        if np.max(np.abs(step)) < 1e-10:
+        if np.max(np.abs(step)) < 1e-9:
             break
     return pose
 

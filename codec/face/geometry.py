@@ -37,16 +37,13 @@ def rotation_matrix(theta) -> np.ndarray:
     ndarray, shape (..., 3, 3)
     """
     theta = np.asarray(theta, dtype=np.float64)
-    c, s = np.cos(theta), np.sin(theta)
-    one, zero = np.ones(theta.shape[:-1]), np.zeros(theta.shape[:-1])
-
-    def mat(rows):
-        return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
-
-    rx = mat([[one, zero, zero], [zero, c[..., 0], -s[..., 0]], [zero, s[..., 0], c[..., 0]]])
-    ry = mat([[c[..., 1], zero, s[..., 1]], [zero, one, zero], [-s[..., 1], zero, c[..., 1]]])
-    rz = mat([[c[..., 2], -s[..., 2], zero], [s[..., 2], c[..., 2], zero], [zero, zero, one]])
-    return rx @ ry @ rz
+    (ca, cb, cc), (sa, sb, sc) = np.moveaxis(np.cos(theta), -1, 0), np.moveaxis(np.sin(theta), -1, 0)
+    R = np.empty(theta.shape[:-1] + (3, 3))
+    # The product Rx(a) Ry(b) Rz(c), written out.
+    R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cb * cc, -cb * sc, sb
+    R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb
+    R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb
+    return R
 
 
 def rotation_angles(R: np.ndarray) -> np.ndarray:
