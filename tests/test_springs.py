@@ -45,7 +45,7 @@ def pairwise(p):
 def test_falling_ball_free_fall(integrator):
     """Appendix D: an undamped elastic ball under gravity falls as a rigid body, y = g t^2 / 2."""
     vertices, edges = ball()
-    params = SpringParams(damping_ratio=0.0, steps_per_frame=8, integrator=integrator)
+    params = SpringParams(stiffness=1.0, damping_ratio=0.0, steps_per_frame=8, integrator=integrator)
     mesh = SpringMesh(vertices, edges, params)
     g, n = 9.81, 80
     gravity = np.tile([0.0, g], (len(vertices), 1)) * params.mass
@@ -64,7 +64,7 @@ def test_falling_ball_free_fall(integrator):
 def test_falling_ball_terminal_velocity(integrator):
     """With damping gamma the fall speed tends to m g / gamma as (1 - exp(-gamma t / m))."""
     vertices, edges = ball()
-    params = SpringParams(damping_ratio=1.1, steps_per_frame=16, integrator=integrator)
+    params = SpringParams(stiffness=1.0, damping_ratio=1.1, steps_per_frame=16, integrator=integrator)
     mesh = SpringMesh(vertices, edges, params)
     g = 2.0
     gravity = np.tile([0.0, g], (len(vertices), 1))
@@ -138,7 +138,7 @@ def test_plane_pull_reaches_static_equilibrium():
     assert np.all(np.abs(expected[~held]) < np.abs(pull[centre]).max())
 
 
-@pytest.mark.parametrize("integrator,steps", [("explicit", 8), ("implicit", 8), ("implicit", 1)])
+@pytest.mark.parametrize("integrator,steps", [("explicit", 24), ("implicit", 6), ("implicit", 1)])
 def test_energy_never_grows_without_input(integrator, steps):
     """Released from a random deformation, with the virtual layer at rest, energy only falls."""
     vertices, edges, _, _ = grid_plane(6, 3)
@@ -152,8 +152,8 @@ def test_energy_never_grows_without_input(integrator, steps):
     assert energies[-1] < 1e-2 * energies[0]
 
 
-@pytest.mark.parametrize("integrator", INTEGRATORS)
-def test_two_layers_return_to_rest_one_layer_does_not(integrator):
+@pytest.mark.parametrize("integrator,steps", [("explicit", 24), ("implicit", 6)])
+def test_two_layers_return_to_rest_one_layer_does_not(integrator, steps):
     """§4.6.1: after a pull and release, one layer keeps a different shape; two layers do not.
 
     One layer, border held: the centre is pulled out of the plane and let go.  Two layers: the
@@ -162,7 +162,7 @@ def test_two_layers_return_to_rest_one_layer_does_not(integrator):
     inter-layer springs restore every node linearly.
     """
     vertices, edges, border, centre = grid_plane(9, 3)
-    params = SpringParams(integrator=integrator)
+    params = SpringParams(integrator=integrator, steps_per_frame=steps)
     one, two = SpringMesh(vertices, edges, params), TwoLayerMesh(vertices, edges, params)
     pulled = vertices.copy()
     pulled[centre, 2] = 2.0
@@ -178,6 +178,7 @@ def test_two_layers_return_to_rest_one_layer_does_not(integrator):
         one.relax(vertices, border)
         two.relax(vertices, np.zeros_like(driven))
     rms = lambda p: np.sqrt(np.mean(np.sum((p - vertices) ** 2, axis=1)))  # noqa: E731
+    print(f"rest-shape error after release: one layer {rms(one.positions):.4f}, two layers {rms(two.positions):.2e}")
     assert rms(one.positions) > 0.1
     assert rms(two.positions) < 0.01
 

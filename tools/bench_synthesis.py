@@ -20,6 +20,7 @@ from codec.synthesis.springs import SpringParams, TwoLayerMesh, edges_from_trian
 from codec.synthesis.warp import FaceRenderer, chroma_shape
 
 SIZES = {"QCIF": (144, 176), "CIF": (288, 352)}
+CONFIGS = (("explicit", 24), ("implicit", 6), ("implicit", 3))
 
 
 def face_stand_in(h, w, nx=13, ny=12):
@@ -52,6 +53,22 @@ def rotation(ax, ay, az):
     return rz @ ry @ rx
 
 
+def contour_targets(vertices, frame):
+    """Contour deltas of the benchmark: the driven rows move up and down 3 px, period 25 frames."""
+    return vertices + np.array([0.0, 3.0 * np.sin(2 * np.pi * frame / 25.0), 0.0])
+
+
+def deviation(integrator, steps, frames=50):
+    """RMS distance (px) of the skin from an explicit run with 4 x 24 steps, over the frames."""
+    vertices, triangles, driven = face_stand_in(*SIZES["QCIF"])
+    edges = edges_from_triangles(triangles)
+    mesh = TwoLayerMesh(vertices, edges, SpringParams(integrator=integrator, steps_per_frame=steps))
+    reference = TwoLayerMesh(vertices, edges, SpringParams(steps_per_frame=96))
+    squared = [np.mean((mesh.relax(contour_targets(vertices, f), driven)
+                        - reference.relax(contour_targets(vertices, f), driven)) ** 2) for f in range(frames)]
+    return float(np.sqrt(np.mean(squared)))
+
+
 def run(size_name, integrator, steps, frames):
     """Synthesise ``frames`` frames; return (physics, render) seconds."""
     h, w = SIZES[size_name]
@@ -65,8 +82,7 @@ def run(size_name, integrator, steps, frames):
     for f in range(frames):
         phase = 2 * np.pi * f / 25.0
         t0 = time.perf_counter()
-        targets = vertices + np.array([0.0, 3.0 * np.sin(phase), 0.0])  # contour deltas
-        skin = mesh.relax(targets, driven)
+        skin = mesh.relax(contour_targets(vertices, f), driven)
         t1 = time.perf_counter()
         pose = rotation(0.05 * np.sin(phase), 0.1 * np.sin(0.5 * phase), 0.03 * np.cos(phase))
         dst = skin @ pose.T[:, :2] + centre + (2.0 * np.sin(phase), 0.0)  # orthographic projection
@@ -86,12 +102,15 @@ def main():
     vertices, triangles, _ = face_stand_in(*SIZES["QCIF"])
     print(f"mesh: {len(vertices)} vertices, {len(triangles)} triangles; one thread; best of {args.repeats}")
     for size_name, (h, w) in SIZES.items():
-        for integrator, steps in (("explicit", 8), ("implicit", 2)):
+        for integrator, steps in CONFIGS:
             physics, render = min((run(size_name, integrator, steps, args.frames) for _ in range(args.repeats)),
                                   key=sum)
             print(f"{size_name:5s} {w}x{h}  {integrator:8s} steps/frame={steps}  "
                   f"{args.frames / (physics + render):7.1f} fps   physics {1e3 * physics / args.frames:5.2f} ms"
                   f"   warp+composite {1e3 * render / args.frames:5.2f} ms")
+    for integrator, steps in CONFIGS:
+        print(f"{integrator:8s} steps/frame={steps}: RMS deviation from explicit x4 steps "
+              f"{deviation(integrator, steps):.4f} px (contour deltas of 3 px)")
 
 
 if __name__ == "__main__":
