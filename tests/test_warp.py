@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from codec.synthesis.warp import (
+    CHROMA_SITING,
     FaceRenderer,
     chroma_shape,
     feather_alpha,
@@ -103,14 +104,19 @@ def test_triangles_partly_outside_frame():
     assert coverage[:, :100].any()
 
 
-def colour_frame(h, w, centre, sigma=5.0):
-    """Y, U, V planes of a grey frame with a red blob; chroma by 2x2 averaging (centre siting)."""
-    yy, xx = np.mgrid[0 : h + h % 2, 0 : w + w % 2]
-    blob = np.exp(-((xx - centre[0]) ** 2 + (yy - centre[1]) ** 2) / (2 * sigma**2)).astype(np.float32)
-    y = (90 + 120 * blob[:h, :w]).round().astype(np.uint8)
+def gaussian_blob(xx, yy, centre, sigma):
+    return np.exp(-((xx - centre[0]) ** 2 + (yy - centre[1]) ** 2) / (2 * sigma**2))
+
+
+def colour_frame(h, w, centre, siting, sigma=5.0):
+    """Y, U, V planes of a grey frame with a red blob, chroma sampled at its sited positions."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    y = (90 + 120 * gaussian_blob(xx, yy, centre, sigma)).round().astype(np.uint8)
     ch, cw = chroma_shape(h, w)
-    u, v = (cv2.resize(128 + s * blob, (cw, ch), interpolation=cv2.INTER_AREA).round().astype(np.uint8)
-            for s in (-60, 100))
+    cy, cx = np.mgrid[0:ch, 0:cw]
+    ox, oy = CHROMA_SITING[siting]
+    blob = gaussian_blob(2 * cx + ox, 2 * cy + oy, centre, sigma)
+    u, v = ((128 + s * blob).round().astype(np.uint8) for s in (-60, 100))
     return y, u, v
 
 
@@ -120,26 +126,28 @@ def centroid(plane, background):
     return np.array([np.sum(weight * xs), np.sum(weight * ys)]) / weight.sum()
 
 
-@pytest.mark.parametrize("size", [(144, 176), (143, 175)])
-def test_chroma_follows_luma(size):
+@pytest.mark.parametrize("size,siting", [((144, 176), "420jpeg"), ((143, 175), "420jpeg"),
+                                         ((144, 176), "420mpeg2")])
+def test_chroma_follows_luma(size, siting):
     """A coloured feature moves to the same place in Y and in U, V (odd sizes included).
 
-    With chroma sited at (2i, 2j) instead of (2i + 0.5, 2j + 0.5) this map would put the
-    chroma blob about 0.4 luma pixels off.
+    With C420jpeg chroma taken as sited at (2i, 2j) this map would put the chroma blob about
+    0.4 luma pixels off.
     """
     h, w = size
-    y, u, v = colour_frame(h, w, (80.0, 70.0))
+    y, u, v = colour_frame(h, w, (80.0, 70.0), siting)
     vertices, triangles = grid_mesh(40, 30, 120, 110, 9, 9)
     m = cv2.getRotationMatrix2D((80.0, 70.0), 20.0, 1.4)
     m[:, 2] += (9.6, -6.3)
-    renderer = FaceRenderer(y, u, v, vertices, triangles, feather=0.0)
+    renderer = FaceRenderer(y, u, v, vertices, triangles, feather=0.0, siting=siting)
     out_y, out_u, out_v = renderer.render(affine_points(m, vertices))
     assert out_y.shape == (h, w) and out_u.shape == out_v.shape == chroma_shape(h, w)
     expected = affine_points(m, np.array([[80.0, 70.0]]))[0]
     np.testing.assert_allclose(centroid(out_y, 90), expected, atol=0.1)
     for plane in (out_u, out_v):
-        np.testing.assert_allclose(2 * centroid(plane, 128) + 0.5, expected, atol=0.15)
+        np.testing.assert_allclose(2 * centroid(plane, 128) + CHROMA_SITING[siting], expected, atol=0.15)
     np.testing.assert_allclose(luma_to_chroma([[0.5, 0.5], [2.5, 4.5]]), [[0, 0], [1, 2]])
+    np.testing.assert_allclose(luma_to_chroma([[0.0, 0.5], [2.0, 4.5]], "420mpeg2"), [[0, 0], [1, 2]])
 
 
 def test_render_identity_and_background():

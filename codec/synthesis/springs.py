@@ -204,7 +204,7 @@ class SpringMesh:
         """Per colour: its nodes and their half-edges, for vectorised Gauss-Seidel sweeps."""
         colour = greedy_colouring(n, self.edges)
         d = self.rest.shape[1]
-        rows = np.concatenate([self._i, self._j])
+        rows = self._ends
         nbrs = np.concatenate([self._j, self._i])
         edge_of = np.concatenate([np.arange(len(self.edges))] * 2)
         self._colours = []

@@ -9,10 +9,11 @@ its triangle, and the source coordinates it gives are sampled bilinearly.
 
 Conventions: points are float64 arrays (M, 2) holding (x, y) in pixels of the plane they
 address, pixel centres at integer coordinates (OpenCV's convention).  Planes are (H, W) uint8,
-or (H, W, C) uint8 to warp several planes of one size at once (U and V).  Chroma is 4:2:0
-with centre siting (the YUV4MPEG2 default, C420jpeg, as in JPEG and MPEG-1): chroma sample
-(i, j) lies at luma (2i + 0.5, 2j + 0.5), so luma point x maps to chroma (x - 0.5) / 2, and a
-W x H frame has ceil(W/2) x ceil(H/2) chroma planes.
+or (H, W, C) uint8 to warp several planes of one size at once (U and V).  Chroma is 4:2:0;
+a W x H frame has ceil(W/2) x ceil(H/2) chroma planes.  The default siting is the YUV4MPEG2
+default, C420jpeg (centre, as in JPEG and MPEG-1): chroma sample (i, j) lies at luma
+(2i + 0.5, 2j + 0.5), so luma point x maps to chroma (x - 0.5) / 2.  C420mpeg2 (chroma
+co-sited with even luma columns, between rows) is available too.
 """
 
 import cv2
@@ -20,6 +21,8 @@ import numpy as np
 
 _SHIFT = 4  # fractional bits of the vertex coordinates given to cv2.fillConvexPoly
 _MIN_AREA2 = 1e-3  # |twice the area| (px^2) below which a destination triangle is degenerate
+#: Luma position (x, y) of chroma sample (0, 0) for each YUV4MPEG2 4:2:0 siting tag.
+CHROMA_SITING = {"420jpeg": (0.5, 0.5), "420mpeg2": (0.0, 0.5)}
 
 
 def chroma_shape(height: int, width: int) -> tuple[int, int]:
@@ -27,9 +30,17 @@ def chroma_shape(height: int, width: int) -> tuple[int, int]:
     return (height + 1) // 2, (width + 1) // 2
 
 
-def luma_to_chroma(points) -> np.ndarray:
-    """Map luma pixel coordinates to chroma pixel coordinates (4:2:0, centre siting)."""
-    return (np.asarray(points, dtype=np.float64) - 0.5) * 0.5
+def luma_to_chroma(points, siting: str = "420jpeg") -> np.ndarray:
+    """Map luma pixel coordinates (M, 2) to 4:2:0 chroma pixel coordinates.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        (x, y) in luma pixels.
+    siting : str
+        A key of :data:`CHROMA_SITING` (the Y4M tag without its ``C``).
+    """
+    return (np.asarray(points, dtype=np.float64) - CHROMA_SITING[siting]) * 0.5
 
 
 def inverse_affines(src, dst, triangles):
@@ -215,16 +226,21 @@ class FaceRenderer:
         Vertex indices.
     feather : float
         Seam width in luma pixels (half of it in chroma).
+    siting : str
+        Chroma siting, a key of :data:`CHROMA_SITING`.
     """
 
-    def __init__(self, y, u, v, src_vertices, triangles, feather: float = 3.0):
+    def __init__(self, y, u, v, src_vertices, triangles, feather: float = 3.0, siting: str = "420jpeg"):
         h, w = y.shape
         if u.shape != chroma_shape(h, w) or v.shape != u.shape:
             raise ValueError(f"chroma planes must be {chroma_shape(h, w)} for a {w}x{h} frame")
+        if siting not in CHROMA_SITING:
+            raise ValueError(f"unknown chroma siting {siting!r}; use one of {sorted(CHROMA_SITING)}")
+        self.siting = siting
         self.y = np.ascontiguousarray(y)
         self.uv = np.ascontiguousarray(np.dstack([u, v]))
         self.src = np.asarray(src_vertices, dtype=np.float64)
-        self.src_chroma = luma_to_chroma(self.src)
+        self.src_chroma = luma_to_chroma(self.src, siting)
         self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         self.feather = float(feather)
 
@@ -243,7 +259,7 @@ class FaceRenderer:
         """
         dst = np.asarray(dst_vertices, dtype=np.float64)
         y = self._plane(self.y, self.src, dst, self.feather)
-        uv = self._plane(self.uv, self.src_chroma, luma_to_chroma(dst), self.feather / 2.0)
+        uv = self._plane(self.uv, self.src_chroma, luma_to_chroma(dst, self.siting), self.feather / 2.0)
         return y, np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
 
     def _plane(self, plane, src, dst, feather):
