@@ -37,7 +37,7 @@ _NOT_NOSE = np.array([0, 1, 3, 4])
 IOD_QCIF = 27.0
 DEFAULT_WEIGHTS = "pose_weights.npz"
 #: SHA-256 of the shipped weights; the command that made them is stored inside the file.
-WEIGHTS_SHA256 = "77580d05411991ee8cc170da90ecd2863bb3b8fc32e0443781a5c636e4b8fb9d"
+WEIGHTS_SHA256 = "8b917b5907435a22a20fe881d3c8b7e64983f300175338cb5b8f37335a7d8e3b"
 
 
 def check_points(points, name: str = "points") -> np.ndarray:
@@ -235,21 +235,35 @@ def _jacobian(rel: np.ndarray, theta: np.ndarray, scale: float) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def pose_lsq(points0, points, features3d: np.ndarray, iterations: int = 10) -> np.ndarray:
+def _targets(points0, points, features3d: np.ndarray) -> tuple[View, np.ndarray]:
+    """Keyframe view and the baselines' target points: the frontal model image moved by the
+    measured displacements P_k - P_0 (eqs. 3.13-3.14), the same inputs the network sees.
+
+    Using displacements rather than the raw points makes frame 0 the reference pose even when
+    the person's face is not shaped like the model, as for the network.
+    """
+    p0, p = check_points(points0, "keyframe points"), check_points(points)
+    if not inter_ocular(p0) > 1e-6:
+        raise AnalysisError("keyframe points: the two eye centres coincide")
+    view = fit_view(p0, features3d, np.zeros(3))
+    return view, project(features3d, np.zeros(5), view) + (p - p0)
+
+
+def pose_lsq(points0, points, features3d: np.ndarray, iterations: int = 20) -> np.ndarray:
     """Least-squares orthographic pose (§3.4.1 in spirit, on the exact model of eq. 3.3).
 
     The keyframe fixes scale and origin (:func:`fit_view`, pivot at the model centre); then
-    Gauss-Newton minimises sum_j |project(X_j, pose) - P_j|^2 from the frontal pose.
+    Gauss-Newton minimises sum_j |project(X_j, pose) - Q_j|^2 from the frontal pose, where Q
+    are the displaced model points of :func:`_targets`.
     """
-    p0, p = check_points(points0, "keyframe points"), check_points(points)
-    view = fit_view(p0, features3d, np.zeros(3))
+    view, q = _targets(points0, points, features3d)
     pose = np.zeros(5)
     for _ in range(iterations):
-        r = (p - project(features3d, pose, view)).ravel()
+        r = (q - project(features3d, pose, view)).ravel()
         J = _jacobian(features3d - view.pivot, pose[:3], view.scale)
         step = np.linalg.solve(J.T @ J, J.T @ r)
         pose += step
-        if np.max(np.abs(step)) < 1e-9:
+        if np.max(np.abs(step)) < 1e-7:
             break
     return pose
 
@@ -257,15 +271,15 @@ def pose_lsq(points0, points, features3d: np.ndarray, iterations: int = 10) -> n
 def pose_pnp(points0, points, features3d: np.ndarray, depth: float = 1e4) -> np.ndarray:
     """OpenCV ``solvePnP`` pose with a camera ``depth`` model units away (near-orthographic).
 
-    The focal length is set so the keyframe scale holds at that depth; the frontal pose is the
-    initial guess, without which OpenCV refuses five non-coplanar points.
+    Same targets as :func:`pose_lsq`.  The focal length is set so the keyframe scale holds at
+    that depth; the frontal pose is the initial guess, without which OpenCV refuses five
+    non-coplanar points.
     """
-    p0, p = check_points(points0, "keyframe points"), check_points(points)
-    view = fit_view(p0, features3d, np.zeros(3))
+    view, q = _targets(points0, points, features3d)
     f = view.scale * depth
     K = np.array([[f, 0.0, view.origin[0]], [0.0, f, view.origin[1]], [0.0, 0.0, 1.0]])
     rvec, tvec = np.zeros((3, 1)), np.array([[0.0], [0.0], [depth]])
-    ok, rvec, tvec = cv2.solvePnP(features3d - view.pivot, p, K, None, rvec, tvec,
+    ok, rvec, tvec = cv2.solvePnP(features3d - view.pivot, q, K, None, rvec, tvec,
                                   useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         raise AnalysisError("solvePnP found no pose")
