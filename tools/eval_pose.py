@@ -13,6 +13,9 @@ Writes to the output folder:
 * ``pose_noise.png`` (c): rotation MAE against landmark noise (0, 0.5, 1, 2 px at an
   inter-ocular distance of 27 px) for the network and both baselines.
 * ``pose_range.png`` (d): error against pose magnitude out to +-0.5 rad, past the training range.
+* ``pose_real.png`` (e): the network and the least-squares baseline on the reference
+  keypoints5 of the real clips in ../shared/data (no ground truth: their agreement, and how far
+  real heads turn).
 * ``pose_eval.json``: every number behind the figures.
 
 Synthetic points come from the shipped face model as in tools/bench_pose.py (noise on the tracked
@@ -32,6 +35,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench_pose import estimators, random_poses, run  # noqa: E402
+from codec.analysis.pose import PoseEstimator, pose_lsq  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
 from train_pose import keyframe_view, synthetic_points  # noqa: E402
 
@@ -50,6 +54,8 @@ TABLE31 = [
     (100, (0.240, -0.007, 0.141), (0.324, 0.009, 0.130)),
 ]
 AXES = "xyz"
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 
 
 def estimate(poses: np.ndarray, noise_px: float, seed: int, impl: str = "net") -> np.ndarray:
@@ -161,6 +167,35 @@ def beyond_range(out: Path, count: int) -> dict:
     return result
 
 
+def real_clips(out: Path) -> dict:
+    """(e) Network (told 1 px noise) and least squares on the clips' reference keypoints5."""
+    features3d = default_model().feature_points()
+    fig, axes = plt.subplots(len(CLIPS), 1, figsize=(7, 9))
+    result = {}
+    for clip, ax in zip(CLIPS, axes):
+        points = np.load(DATA / f"{clip}.landmarks.npz")["keypoints5"].astype(np.float64)
+        est = PoseEstimator(points[0], noise_px=1.0)
+        net = np.array([est.estimate(p) for p in points])
+        lsq = np.array([pose_lsq(points[0], p, features3d) for p in points])
+        result[clip] = {"iod_px": round(est.iod, 2),
+                        "net_min": net[:, :3].min(0).round(3).tolist(),
+                        "net_max": net[:, :3].max(0).round(3).tolist(),
+                        "lsq_min": lsq[:, :3].min(0).round(3).tolist(),
+                        "lsq_max": lsq[:, :3].max(0).round(3).tolist(),
+                        "net_vs_lsq_mae": np.abs(net - lsq)[:, :3].mean(0).round(4).tolist()}
+        for a, color in enumerate("rgb"):
+            ax.plot(lsq[:, a], color + "-", lw=0.8, label=f"lsq theta_{AXES[a]}")
+            ax.plot(net[:, a], color + "--", label=f"net theta_{AXES[a]}")
+        ax.set_title(f"{clip} (inter-ocular {est.iod:.0f} px)", fontsize=9)
+        ax.set_ylabel("rad")
+        ax.legend(fontsize=6, ncol=3)
+    axes[-1].set_xlabel("frame")
+    fig.tight_layout()
+    fig.savefig(out / "pose_real.png", dpi=100)
+    plt.close(fig)
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path, nargs="?", default=Path("out"))
@@ -169,6 +204,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     report = {"sinusoids": sinusoids(args.out), "table31": table31(args.out),
               "noise": noise_sweep(args.out, args.count), "beyond_range": beyond_range(args.out, args.count)}
+    if DATA.exists():
+        report["real_clips"] = real_clips(args.out)
+        print("real clips:", json.dumps(report["real_clips"]))
     print("beyond the training range:", json.dumps(report["beyond_range"]))
     (args.out / "pose_eval.json").write_text(json.dumps(report, indent=1) + "\n")
 
