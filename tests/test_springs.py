@@ -221,3 +221,22 @@ def test_deterministic():
         mesh = TwoLayerMesh(vertices, edges, SpringParams(integrator="implicit", steps_per_frame=2))
         runs.append([mesh.relax(target, driven) for _ in range(3)])
     assert all(np.array_equal(a, b) for a, b in zip(*runs))
+
+
+def test_shipped_face_model_with_defaults():
+    """The default constants are stable on the shipped wireframe and move the lips as asked."""
+    from codec.face.model import default_model
+
+    model = default_model()
+    driven = np.zeros(len(model.vertices), dtype=bool)
+    for name in ("right_eye", "left_eye", "outer_lips", "inner_lips"):
+        driven[model.groups[name]] = True
+    mesh = TwoLayerMesh(model.vertices, model.edges)
+    lips = np.concatenate([model.groups["outer_lips"], model.groups["inner_lips"]])
+    lower = lips[model.vertices[lips, 1] > model.vertices[lips, 1].mean()]
+    target = model.vertices.copy()
+    target[lower, 1] += 0.5  # open the mouth by half a model unit
+    for _ in range(10):
+        skin = mesh.relax(target, driven)
+    assert np.all(np.isfinite(skin))
+    assert 0.9 < np.mean(skin[lower, 1] - model.vertices[lower, 1]) / 0.5 < 1.0
