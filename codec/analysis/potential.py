@@ -25,9 +25,9 @@ smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / s
 Distance transform: Appendix C gives two-pass recursive chamfer operators (eq. C7-C8); with
 Montanari's weights d1 = 1, d2 = √2 they are exact only along rows, columns and diagonals.
 OpenCV's ``distanceTransform(..., DIST_L2, DIST_MASK_3)`` is that same two-pass 3x3 chamfer (with
-Borgefors' weights 0.955 / 1.3693 instead of 1 / √2); we use ``DIST_MASK_PRECISE`` instead, the
-exact Euclidean transform the chamfer approximates, because the snake's sub-pixel accuracy
-depends on the distance being exact in every direction.
+Borgefors' weights 0.955 / 1.3693 instead of 1 / √2): ``distance="chamfer"``.  The default,
+``distance="exact"`` (``DIST_MASK_PRECISE``), is the exact Euclidean transform the chamfer
+approximates, exact in every direction.
 """
 
 from __future__ import annotations
@@ -114,17 +114,24 @@ def edge_map(
     return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True)
 
 
-def distance_to_edges(edges: np.ndarray) -> np.ndarray:
+DISTANCES = {"chamfer": cv2.DIST_MASK_3, "exact": cv2.DIST_MASK_PRECISE}
+
+
+def distance_to_edges(edges: np.ndarray, distance: str = "exact") -> np.ndarray:
     """Euclidean distance (pixels, float32) from every pixel to the nearest edge pixel (App. C).
 
-    ``edges`` is nonzero on edge pixels.  Without any edge pixel the distance is undefined and
-    :class:`~codec.errors.AnalysisError` is raised.
+    ``edges`` is nonzero on edge pixels.  ``distance="exact"`` is the exact Euclidean transform;
+    ``"chamfer"`` the two-pass 3x3 chamfer of eq. C7-C8 (OpenCV's weights 0.955 / 1.3693; about
+    twice as fast, within a few per cent of the exact distance).  Without any edge pixel the
+    distance is undefined and :class:`~codec.errors.AnalysisError` is raised.
     """
+    if distance not in DISTANCES:
+        raise ValueError(f"distance must be one of {tuple(DISTANCES)}, got {distance!r}")
     edges = np.asarray(edges)
     if not edges.any():
         raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
     background = np.where(edges != 0, 0, 255).astype(np.uint8)
-    return cv2.distanceTransform(background, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return cv2.distanceTransform(background, cv2.DIST_L2, DISTANCES[distance])
 
 
 def sigmoid_q(d: np.ndarray, sigma: float = 4.0, i_max: float = 1.0) -> np.ndarray:
@@ -209,6 +216,7 @@ def potential_field(
     q_sigma: float = 4.0,
     i_max: float = 1.0,
     force_sigma: float = 0.0,
+    distance: str = "exact",
     roi: tuple[int, int, int, int] | None = None,
     upsample: int = 1,
 ) -> PotentialField:
@@ -230,6 +238,8 @@ def potential_field(
         whatever the upsampling, so the force grows linearly across the edge and a snake may take
         steps of about a pixel without oscillating (a departure for speed; the valley floor stays
         on the edge).  The stored potential P is not smoothed.
+    distance : {"exact", "chamfer"}
+        Distance transform, see :func:`distance_to_edges`.
     roi : (x, y, w, h), optional
         Region of interest in frame pixels (clipped to the frame); default the whole frame.
     upsample : int
@@ -258,7 +268,7 @@ def potential_field(
         region = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
     smoothed = smooth(region, smooth_sigma * upsample)
     edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
-    dist = distance_to_edges(edges) / upsample                        # frame pixels
+    dist = distance_to_edges(edges, distance) / upsample                        # frame pixels
     p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13
     ps = smooth(p, force_sigma * upsample) if force_sigma > 0 else p
     # Central differences, per frame pixel.

@@ -46,8 +46,8 @@ import cv2
 import numpy as np
 
 from codec.analysis.potential import PotentialField
-from codec.analysis.snake_geometry import (check_points, resample, segment_lengths, turning_angles,
-                                           unit_normals)
+from codec.analysis.snake_geometry import (check_points, normal_motion, resample, segment_lengths,
+                                           turning_angles, unit_normals)
 from codec.errors import AnalysisError
 
 __all__ = [
@@ -234,14 +234,12 @@ class Snake:
         """Move the contour ``points`` (M, 2) in ``field`` until it settles.
 
         Raises AnalysisError for an empty contour, NaN/inf, or points outside the field.
-        Points are kept inside the field while iterating.
+        Points are clamped to the field's area at every termination check and at the end.
         """
         p = self.params
         bounds = field.bounds
         v = check_points(points, bounds, min_points=3)
         m = len(v)
-        lo = np.array(bounds[:2])
-        hi = np.array(bounds[2:])
         if p.adaptive is None:
             a, inv = self._constant_system(m)
         else:
@@ -250,48 +248,60 @@ class Snake:
         step = p.tau / p.gamma
         kf = step * (field.critical_gain if p.k_ext is None else p.k_ext)
         kb = step * p.balloon
-        # Inline of PotentialField.sample: frame -> grid is an affine map (speed matters here).
+        # Iterate in grid coordinates g = s v + off, in float32 (what cv2.remap samples with):
+        # the rows of (I + τ/γ A)^{-1} sum to 1, so the affine map commutes with the update, and
+        # A annihilates constants, so vᵀAv = gᵀAg / s².  Saves conversions in the hot loop.
         s = float(field.scale)
         off = (0.5 - np.array(field.origin)) * s - 0.5
+        to_frame = lambda g: (g.astype(np.float64) - off) / s  # noqa: E731
+        g = (v * s + off).astype(np.float32)
+        lo = (np.array(bounds[:2]) * s + off).astype(np.float32)
+        hi = (np.array(bounds[2:]) * s + off).astype(np.float32)
+        inv32 = inv.astype(np.float32)
+        kf32, kb32 = np.float32(kf * s), np.float32(kb * s)
+        cap = p.max_step * s if p.max_step else 0.0
         fields = field.fields
         remap, interp, border = cv2.remap, cv2.INTER_LINEAR, cv2.BORDER_REPLICATE
         record = p.record_energy
+        e_scale = 1.0 / (m * s * s)
         e_int, e_ext = [], []
         history = [v.copy()] if history_every else []
-        last = v.copy()
+        last = g.copy()
+        tol = p.tol * s
         converged = False
         it = 0
         while it < p.max_iter:
-            grid = (v * s + off).astype(np.float32).reshape(1, m, 2)
-            sampled = remap(fields, grid, None, interp, borderMode=border)[0]
+            sampled = remap(fields, g.reshape(1, m, 2), None, interp, borderMode=border)[0]
             if record:
-                e_int.append(float((v * (a @ v)).sum()) / m)          # eq. 2.22 = vᵀAv / M
+                e_int.append(float((g * (a @ g)).sum()) * e_scale)    # eq. 2.22 = vᵀAv / M
                 e_ext.append(float(sampled[:, 2].mean()))             # eq. 2.21
-            disp = kf * sampled[:, :2]
+            disp = sampled[:, :2] * kf32
             if kb:
-                disp += kb * unit_normals(v, p.closed)                # eq. 2.20 balloon
-            if p.max_step:
+                disp += kb32 * unit_normals(g, p.closed)              # eq. 2.20 balloon
+            if cap:
                 norm = np.sqrt((disp * disp).sum(axis=1))
-                disp *= np.minimum(1.0, p.max_step / np.maximum(norm, 1e-12))[:, None]
-            v = inv @ (v + disp)
-            np.clip(v, lo, hi, out=v)
+                disp *= np.minimum(1.0, cap / np.maximum(norm, 1e-12))[:, None]
+            g = inv32 @ (g + disp)
             it += 1
             if p.resample_every and it % p.resample_every == 0:
-                v = resample(v, p.closed)
+                g = resample(g, p.closed).astype(np.float32)
             if p.adaptive is not None and it % p.adaptive.every == 0:
-                alpha, beta = p.adaptive.weights(v, p.closed)
+                alpha, beta = p.adaptive.weights(to_frame(g), p.closed)
                 a, inv = self._system(alpha, beta, m)
+                inv32 = inv.astype(np.float32)
             if history_every and it % history_every == 0:
-                history.append(v.copy())
+                history.append(to_frame(np.clip(g, lo, hi)))
             if it % p.check_every == 0:
-                if np.abs(((v - last) * unit_normals(v, p.closed)).sum(axis=1)).max() < p.tol:
+                np.clip(g, lo, hi, out=g)
+                if normal_motion(last, g, p.closed).max() < tol:
                     converged = True
                     break
-                last = v.copy()
+                last = g.copy()
+        np.clip(g, lo, hi, out=g)
+        v = to_frame(g)
         if record:
-            grid = (v * s + off).astype(np.float32).reshape(1, m, 2)
-            e_int.append(float((v * (a @ v)).sum()) / m)
-            e_ext.append(float(remap(fields, grid, None, interp, borderMode=border)[0, :, 2].mean()))
+            e_int.append(float((g * (a @ g)).sum()) * e_scale)
+            e_ext.append(float(remap(fields, g.reshape(1, m, 2), None, interp, borderMode=border)[0, :, 2].mean()))
         if history_every and it % history_every:
             history.append(v.copy())
         ei, ee = np.array(e_int), np.array(e_ext)

@@ -10,7 +10,8 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["check_points", "resample", "segment_lengths", "signed_area", "turning_angles", "unit_normals"]
+__all__ = ["check_points", "normal_motion", "resample", "segment_lengths", "signed_area", "tangents",
+           "turning_angles", "unit_normals"]
 
 
 def check_points(points, bounds: tuple[float, float, float, float] | None = None, min_points: int = 3) -> np.ndarray:
@@ -66,7 +67,20 @@ def turning_angles(points: np.ndarray, closed: bool) -> np.ndarray:
 def signed_area(points: np.ndarray) -> float:
     """Shoelace area; positive when the contour turns counter-clockwise in (x, y) axes."""
     x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(x[:-1] @ y[1:] - x[1:] @ y[:-1] + x[-1] * y[0] - x[0] * y[-1])
+
+
+def tangents(points: np.ndarray, closed: bool) -> np.ndarray:
+    """Central-difference tangents v_{i+1} - v_{i-1} (one-sided at the ends of open contours)."""
+    t = np.empty_like(points)
+    t[1:-1] = points[2:] - points[:-2]
+    if closed:
+        t[0] = points[1] - points[-1]
+        t[-1] = points[0] - points[-2]
+    else:
+        t[0] = points[1] - points[0]
+        t[-1] = points[-1] - points[-2]
+    return t
 
 
 def unit_normals(points: np.ndarray, closed: bool) -> np.ndarray:
@@ -76,15 +90,19 @@ def unit_normals(points: np.ndarray, closed: bool) -> np.ndarray:
     tangent turned by +90° in (x, y) axes, i.e. (t_y, -t_x) (to the right when walking the points
     with y pointing down the image).
     """
-    if closed:
-        t = np.roll(points, -1, axis=0) - np.roll(points, 1, axis=0)
-    else:
-        t = np.gradient(points, axis=0)
-    n = np.stack([t[:, 1], -t[:, 0]], axis=1)
-    n /= np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-12)[:, None]
+    t = tangents(points, closed)
+    n = t[:, ::-1] * np.array([1.0, -1.0], dtype=points.dtype)
+    n /= np.maximum(np.sqrt((n * n).sum(axis=1)), 1e-12)[:, None]
     if closed and signed_area(points) < 0:
         n = -n
     return n
+
+
+def normal_motion(old: np.ndarray, new: np.ndarray, closed: bool) -> np.ndarray:
+    """|component of new - old along the contour's normal at ``new``| per point (pixels)."""
+    t = tangents(new, closed)
+    d = new - old
+    return np.abs(d[:, 0] * t[:, 1] - d[:, 1] * t[:, 0]) / np.maximum(np.sqrt((t * t).sum(axis=1)), 1e-12)
 
 
 def resample(points: np.ndarray, closed: bool, m: int | None = None) -> np.ndarray:
