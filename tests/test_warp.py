@@ -71,6 +71,22 @@ def test_inverse_affines_degenerate_and_nonfinite():
     assert np.all(coeffs[~valid] == 0)
 
 
+def test_turned_over_triangles_are_not_drawn():
+    """A vertex pushed across its neighbours folds the mesh: the turned triangles are skipped, no hole."""
+    image = texture(144, 176, seed=8)
+    vertices, triangles = grid_mesh(40, 30, 130, 110, 7, 6)
+    dst = vertices.copy()
+    dst[8] = vertices[8] + 1.3 * (vertices[9] - vertices[8])  # beyond its right neighbour
+    _, valid = inverse_affines(vertices, dst, triangles)
+    assert 0 < (~valid).sum() < 6
+    warped, coverage = warp_triangles(image, vertices, dst, triangles)
+    inner = np.zeros_like(coverage)
+    inner[32:108, 42:128] = True
+    assert coverage[inner].all()
+    without_turned = warp_triangles(image, vertices, dst, triangles[valid])[0]
+    np.testing.assert_array_equal(warped, without_turned)
+
+
 def test_degenerate_triangles_leave_no_hole():
     """Collapsing an interior vertex onto its neighbour degenerates triangles without NaN or holes."""
     image = texture(144, 176, seed=2)

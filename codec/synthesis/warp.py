@@ -58,18 +58,24 @@ def inverse_affines(src, dst, triangles):
     coeffs : ndarray, shape (T, 2, 3), float64
         ``[sx, sy] = coeffs[t] @ [dx, dy, 1]``; zero for invalid triangles.
     valid : ndarray, shape (T,), bool
-        False where the destination triangle is degenerate (|area| < 5e-4 px^2) or has a
-        non-finite vertex; such triangles cover no pixels (their neighbours do).
+        Triangles to draw.  False where the destination triangle is degenerate
+        (|area| < 5e-4 px^2), has a non-finite vertex, or is turned over (its winding differs
+        from the source's): turned over, it faces away from the camera or lies in a fold, and
+        the triangles in front of it cover its pixels (inside a mesh's outline, the
+        triangles that kept their winding cover every point at least once).
     """
     s = np.asarray(src, dtype=np.float64)[triangles]  # (T, 3, 2)
     d = np.asarray(dst, dtype=np.float64)[triangles]
     e1, e2 = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
     area2 = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.all(np.isfinite(s), axis=(1, 2))
+    f1, f2 = s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]
+    src_area2 = f1[:, 0] * f2[:, 1] - f1[:, 1] * f2[:, 0]
+    valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.isfinite(src_area2)
+    valid &= np.sign(area2) * np.sign(src_area2) >= 0  # keeps a source triangle of zero area
     safe = np.where(valid, area2, 1.0)
     adjugate = np.stack([np.stack([e2[:, 1], -e2[:, 0]], 1), np.stack([-e1[:, 1], e1[:, 0]], 1)], 1)
     inv_e = adjugate / safe[:, None, None]  # inverse of the destination edge matrix
-    f = np.stack([s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]], 2)  # source edges as columns
+    f = np.stack([f1, f2], 2)  # source edges as columns
     linear = np.einsum("tij,tjk->tik", f, inv_e)
     offset = s[:, 0] - np.einsum("tij,tj->ti", linear, d[:, 0])
     coeffs = np.concatenate([linear, offset[:, :, None]], axis=2)
