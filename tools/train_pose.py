@@ -101,7 +101,8 @@ def make_random(variant: str, n: int, rng: np.random.Generator, angle_max: float
 
 
 def train(variant: str, data: str, optim: str, steps: int, hidden: int = 64, seed: int = 0,
-          n_random: int = 1 << 18, command: str = "") -> tuple[PoseNet, float]:
+          n_random: int = 1 << 18, angle_max: float = 0.33,
+          command: str = "") -> tuple[PoseNet, float]:
     """Train one network; returns it (numpy inference form) and the training seconds."""
     torch.manual_seed(seed)
     torch.set_num_threads(1)
@@ -110,7 +111,7 @@ def train(variant: str, data: str, optim: str, steps: int, hidden: int = 64, see
     if data == "grid":
         x, noise, y = make_grid(variant)
     else:
-        x, noise, y = make_random(variant, n_random, rng)
+        x, noise, y = make_random(variant, n_random, rng, angle_max=angle_max)
     noise_input = data == "random"
     if noise_input:
         x = np.concatenate([x, noise[:, None]], axis=1)
@@ -194,6 +195,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30000)
     parser.add_argument("--hidden", type=int, default=64)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--angle-max", type=float, default=0.33,
+                        help="random set: largest training angle (rad)")
     parser.add_argument("--out", type=Path, default=WEIGHTS)
     parser.add_argument("--compare", type=Path, metavar="DIR",
                         help="train the grid/random x bp/adam variants and write DIR/train_compare.json")
@@ -203,7 +206,7 @@ def main() -> None:
         return
     command = "python tools/train_pose.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     net, seconds = train(args.variant, args.data, args.optim, args.steps, args.hidden, args.seed,
-                         command=command.strip())
+                         angle_max=args.angle_max, command=command.strip())
     digest = save(net, args.out)
     print(f"trained in {seconds:.1f} s; {args.out} sha256 {digest}")
     print("rotation MAE (rad) noise 0:", rotation_mae(net, 0.0), " 1 px:", rotation_mae(net, 1.0))
