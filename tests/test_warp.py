@@ -189,3 +189,15 @@ def test_feather_alpha():
     assert alpha[30, 45] == pytest.approx(1.0, abs=1e-3)
     assert 0 < alpha[30, 21] < alpha[30, 25] < alpha[30, 29] <= 1
     np.testing.assert_array_equal(feather_alpha(coverage, 0.0), coverage.astype(np.float32))
+
+
+def test_renderer_drops_triangles_facing_away_in_keyframe():
+    """A triangle wound against the keyframe mesh (hidden there) is not drawn over the face."""
+    h, w = 144, 176
+    y = texture(h, w, seed=9)
+    u = v = np.full(chroma_shape(h, w), 128, np.uint8)
+    vertices, triangles = grid_mesh(40, 30, 130, 110, 7, 6)
+    hidden = np.array([[0, 41, 6]])  # spans the mesh, wound the other way
+    renderer = FaceRenderer(y, u, v, vertices, np.concatenate([triangles, hidden]))
+    np.testing.assert_array_equal(renderer.triangles, triangles)
+    assert psnr(renderer.render(vertices)[0], y) >= 45

@@ -43,6 +43,13 @@ def luma_to_chroma(points, siting: str = "420jpeg") -> np.ndarray:
     return (np.asarray(points, dtype=np.float64) - CHROMA_SITING[siting]) * 0.5
 
 
+def signed_areas(points, triangles) -> np.ndarray:
+    """Twice the signed area of each triangle (T,); the sign gives its winding on screen."""
+    p = np.asarray(points, dtype=np.float64)[triangles]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    return e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+
+
 def inverse_affines(src, dst, triangles):
     """Affine maps taking each destination triangle onto its source triangle.
 
@@ -67,9 +74,8 @@ def inverse_affines(src, dst, triangles):
     s = np.asarray(src, dtype=np.float64)[triangles]  # (T, 3, 2)
     d = np.asarray(dst, dtype=np.float64)[triangles]
     e1, e2 = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
-    area2 = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     f1, f2 = s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]
-    src_area2 = f1[:, 0] * f2[:, 1] - f1[:, 1] * f2[:, 0]
+    area2, src_area2 = signed_areas(dst, triangles), signed_areas(src, triangles)
     valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.isfinite(src_area2)
     valid &= np.sign(area2) * np.sign(src_area2) >= 0  # keeps a source triangle of zero area
     safe = np.where(valid, area2, 1.0)
@@ -100,8 +106,8 @@ def rasterise(dst, triangles, valid, box):
     Returns
     -------
     ndarray, shape (y1 - y0, x1 - x0), int32
-        Index of the triangle covering each pixel, -1 where none; where triangles overlap
-        (a fold) the higher index wins.
+        Index of the triangle covering each pixel, -1 where none; where drawn triangles
+        overlap the higher index wins.
     """
     x0, y0, x1, y1 = box
     index = np.full((y1 - y0, x1 - x0), -1, dtype=np.int32)
@@ -142,7 +148,7 @@ def warp_triangles(plane, src, dst, triangles):
     warped : ndarray, like ``plane``
         The warped texture; zero where no triangle covers the pixel.
     coverage : ndarray, shape (H, W), bool
-        Pixels covered by a (non-degenerate) destination triangle.
+        Pixels covered by a drawn destination triangle (see :func:`inverse_affines`).
     """
     triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     dst = np.asarray(dst, dtype=np.float64)
@@ -229,7 +235,9 @@ class FaceRenderer:
     src_vertices : ndarray, shape (N, 2)
         The keyframe mesh in luma pixels (the texture coordinates).
     triangles : ndarray, shape (T, 3), int
-        Vertex indices.
+        Vertex indices.  Triangles of zero area in the keyframe, or wound against the
+        keyframe's dominant (area-weighted) winding, face away from the camera there and
+        carry no texture of their own: they are dropped.
     feather : float
         Seam width in luma pixels (half of it in chroma).
     siting : str
@@ -247,7 +255,9 @@ class FaceRenderer:
         self.uv = np.ascontiguousarray(np.dstack([u, v]))
         self.src = np.asarray(src_vertices, dtype=np.float64)
         self.src_chroma = luma_to_chroma(self.src, siting)
-        self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        area2 = signed_areas(self.src, triangles)
+        self.triangles = triangles[np.sign(area2) == np.sign(area2.sum())]
         self.feather = float(feather)
 
     def render(self, dst_vertices):
