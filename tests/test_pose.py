@@ -106,3 +106,14 @@ def test_malformed_weights_file(tmp_path):
              command="x")
     with pytest.raises(ModelError, match="malformed"):
         load_net(bad)
+
+
+def test_estimator_view_projects_the_mesh():
+    """Decoder path: the keyframe view and an estimated pose place the whole mesh."""
+    est = PoseEstimator(P0)
+    np.testing.assert_allclose(project(F3D, np.zeros(5), est.view), P0, atol=1e-9)
+    pose = np.array([0.1, -0.1, 0.2, 3.0, -1.0])
+    mesh = project(default_model().vertices, est.estimate(project(F3D, pose, VIEW)), est.view)
+    truth = project(default_model().vertices, pose, VIEW)
+    assert mesh.shape == (len(default_model().vertices), 2)
+    assert np.abs(mesh - truth).max() < 0.5  # pixels, at a 27 px inter-ocular distance

@@ -173,13 +173,14 @@ def rotation_mae(net: PoseNet, noise_px: float, n: int = 4000, seed: int = 99) -
 def compare(out: Path, steps: int) -> None:
     """Grid vs random training set, and B5 momentum vs Adam: held-out rotation MAE -> JSON."""
     rows = []
-    for variant, data, optim in [("full", "grid", "bp"), ("full", "grid", "adam"),
-                                 ("full", "random", "adam"), ("nose", "grid", "bp"),
-                                 ("nose", "grid", "adam"), ("nose", "random", "bp"),
-                                 ("nose", "random", "adam")]:
-        net, seconds = train(variant, data, optim, steps)
-        row = {"variant": variant, "data": data, "optim": optim, "steps": steps,
-               "train_s": round(seconds, 1),
+    for variant, data, optim, angle_max in [
+            ("full", "grid", "bp", 0.3), ("full", "grid", "adam", 0.3),
+            ("full", "random", "adam", 0.33), ("nose", "grid", "bp", 0.3),
+            ("nose", "grid", "adam", 0.3), ("nose", "random", "bp", 0.33),
+            ("nose", "random", "adam", 0.33), ("nose", "random", "adam", 0.6)]:
+        net, seconds = train(variant, data, optim, steps, angle_max=angle_max)
+        row = {"variant": variant, "data": data, "optim": optim, "angle_max": angle_max,
+               "steps": steps, "train_s": round(seconds, 1),
                "mae_rad_noise0": rotation_mae(net, 0.0), "mae_rad_noise1px": rotation_mae(net, 1.0)}
         print(json.dumps(row), flush=True)
         rows.append(row)

@@ -53,6 +53,16 @@ def check_points(points, name: str = "points") -> np.ndarray:
     return p
 
 
+def check_keyframe(points0) -> tuple[np.ndarray, float]:
+    """Checked keyframe points and their inter-ocular distance; AnalysisError if it is zero."""
+    p0 = check_points(points0, "keyframe points")
+    iod = float(inter_ocular(p0))
+    if not iod > 1e-6:
+        raise AnalysisError("keyframe points: the two eye centres coincide (zero inter-ocular "
+                            "distance)")
+    return p0, iod
+
+
 def inter_ocular(points0: np.ndarray) -> np.ndarray:
     """Distance between the eye centres P1 and P2 (pixels); shape (...,) for (..., 5, 2)."""
     return np.linalg.norm(points0[..., 0, :] - points0[..., 1, :], axis=-1)
@@ -184,15 +194,19 @@ class PoseEstimator:
     noise_px : float
         Expected landmark noise (pixels, standard deviation) of the tracker, fed to networks
         trained with a noise input; 0 treats the points as exact.
+
+    Attributes
+    ----------
+    view : View
+        The keyframe's scale and origin (pivot: the model centre), fitted to ``points0``:
+        ``project(model.vertices, pose, view)`` is the mesh in frame k.
+    iod : float
+        Keyframe inter-ocular distance (pixels).
     """
 
     def __init__(self, points0, model: FaceModel | None = None, net: PoseNet | None = None,
                  noise_px: float = 0.0) -> None:
-        self.points0 = check_points(points0, "keyframe points")
-        self.iod = float(inter_ocular(self.points0))
-        if not self.iod > 1e-6:
-            raise AnalysisError("keyframe points: the two eye centres coincide (zero "
-                                "inter-ocular distance)")
+        self.points0, self.iod = check_keyframe(points0)
         if not (np.isfinite(noise_px) and noise_px >= 0):
             raise AnalysisError(f"noise_px must be a finite non-negative number, got {noise_px}")
         self.model = model or default_model()
@@ -242,9 +256,7 @@ def _targets(points0, points, features3d: np.ndarray) -> tuple[View, np.ndarray]
     Using displacements rather than the raw points makes frame 0 the reference pose even when
     the person's face is not shaped like the model, as for the network.
     """
-    p0, p = check_points(points0, "keyframe points"), check_points(points)
-    if not inter_ocular(p0) > 1e-6:
-        raise AnalysisError("keyframe points: the two eye centres coincide")
+    (p0, _), p = check_keyframe(points0), check_points(points)
     view = fit_view(p0, features3d, np.zeros(3))
     return view, project(features3d, np.zeros(5), view) + (p - p0)
 
