@@ -27,11 +27,13 @@ _TINY = 1e-12
 class SpringParams:
     """Constants of the mesh (defaults: slightly overdamped skin, §4.6).
 
-    Units: mass 1, time in frame intervals, so stiffness is in (1 / frame)^2.  With the
-    defaults, on a face-sized grid, a driven node covers ~86 % of its delta in one frame and
-    ~93 % after ten, its neighbours ~47 %, and after release the skin is within 0.2 px of rest
-    in ten frames; a stiffer drive tracks closer but needs more steps (see
-    :meth:`SpringMesh.stable_step`).
+    Units: mass 1, time in frame intervals, so stiffness is in (1 / frame)^2; the equations
+    are homogeneous in length (the strain threshold is relative), so the constants hold in
+    pixels or model units alike.  With the defaults, on a 13 x 12 grid with two driven rows, a
+    driven node covers ~86 % of its delta in one frame and ~93 % after ten, the rows beside it
+    ~47 %, and ten frames after release every node is back within 6 % of the delta; on the
+    shipped face wireframe (node degree up to 11) 24 steps per frame are within the explicit
+    bound.  A stiffer drive tracks closer but needs more steps (:meth:`SpringMesh.stable_step`).
 
     Attributes
     ----------
