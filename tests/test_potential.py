@@ -11,7 +11,7 @@ from codec.errors import AnalysisError
 def test_distance_of_single_edge_pixel_is_euclidean():
     edges = np.zeros((15, 21), np.uint8)
     edges[4, 13] = 255                                   # row 4, column 13: (x, y) = (13, 4)
-    d = distance_to_edges(edges)
+    d = distance_to_edges(edges, "exact")
     yy, xx = np.mgrid[0:15, 0:21]
     np.testing.assert_allclose(d, np.hypot(xx - 13, yy - 4), atol=1e-4)
 
@@ -87,3 +87,21 @@ def test_bad_image():
         potential_field(np.zeros((0, 0), np.uint8))
     with pytest.raises(AnalysisError):
         potential_field(np.zeros((10, 10), np.uint8))      # flat: no edges
+
+
+def test_chamfer_distance_is_appendix_c_approximation():
+    edges = np.zeros((21, 21), np.uint8)
+    edges[10, 10] = 255
+    exact = distance_to_edges(edges, "exact")
+    chamfer = distance_to_edges(edges, "chamfer")
+    assert chamfer[10, 10] == 0 and chamfer[10, 11] == pytest.approx(0.955, abs=1e-3)
+    np.testing.assert_allclose(chamfer, exact, rtol=0.06, atol=1e-6)
+    with pytest.raises(ValueError):
+        distance_to_edges(edges, "city-block")
+
+
+def test_critical_gain_lands_a_point_on_the_edge_in_one_step():
+    field = potential_field(_step(True, n=40, at=20), "sobel", upsample=4, q_sigma=10.0, force_sigma=1.0)
+    start = np.array([[20.9, 20.0]])                   # 0.4 px right of the edge at x = 20.5
+    force, _ = field.sample(start)
+    assert abs(start[0, 0] + field.critical_gain * force[0, 0] - 20.5) < 0.15

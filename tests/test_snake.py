@@ -185,3 +185,11 @@ def test_bad_weights_raise_analysis_error(disk):
     _, field = disk
     with pytest.raises(AnalysisError, match="alpha"):
         Snake(SnakeParams(alpha=np.ones(5))).fit(field, circle(50, 50, 20, 12))
+
+
+def test_termination_ignores_sliding_along_the_contour():
+    from codec.analysis.snake_geometry import normal_motion
+    pts = circle(0, 0, 10, 64)
+    slid = circle(0, 0, 10, 64) @ np.array([[np.cos(0.02), np.sin(0.02)], [-np.sin(0.02), np.cos(0.02)]])
+    assert normal_motion(pts, slid, closed=True).max() < 0.01      # moved 0.2 px along the circle
+    assert normal_motion(pts, pts * 1.05, closed=True).min() == pytest.approx(0.5)

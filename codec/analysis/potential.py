@@ -25,9 +25,10 @@ smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / s
 Distance transform: Appendix C gives two-pass recursive chamfer operators (eq. C7-C8); with
 Montanari's weights d1 = 1, d2 = √2 they are exact only along rows, columns and diagonals.
 OpenCV's ``distanceTransform(..., DIST_L2, DIST_MASK_3)`` is that same two-pass 3x3 chamfer (with
-Borgefors' weights 0.955 / 1.3693 instead of 1 / √2): ``distance="chamfer"``.  The default,
-``distance="exact"`` (``DIST_MASK_PRECISE``), is the exact Euclidean transform the chamfer
-approximates, exact in every direction.
+Borgefors' weights 0.955 / 1.3693 instead of 1 / √2): ``distance="chamfer"``, the default, about
+twice as fast as ``distance="exact"`` (``DIST_MASK_PRECISE``, the exact Euclidean transform the
+chamfer approximates) and as accurate for snakes (the valley floor, where they settle, is the
+same edge pixels; only the slope differs, by under 5 %).
 """
 
 from __future__ import annotations
@@ -117,7 +118,7 @@ def edge_map(
 DISTANCES = {"chamfer": cv2.DIST_MASK_3, "exact": cv2.DIST_MASK_PRECISE}
 
 
-def distance_to_edges(edges: np.ndarray, distance: str = "exact") -> np.ndarray:
+def distance_to_edges(edges: np.ndarray, distance: str = "chamfer") -> np.ndarray:
     """Euclidean distance (pixels, float32) from every pixel to the nearest edge pixel (App. C).
 
     ``edges`` is nonzero on edge pixels.  ``distance="exact"`` is the exact Euclidean transform;
@@ -216,7 +217,7 @@ def potential_field(
     q_sigma: float = 4.0,
     i_max: float = 1.0,
     force_sigma: float = 0.0,
-    distance: str = "exact",
+    distance: str = "chamfer",
     roi: tuple[int, int, int, int] | None = None,
     upsample: int = 1,
 ) -> PotentialField:
