@@ -509,6 +509,7 @@ def plot_rd(result: dict, path: str | os.PathLike) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
 
     keys = [("face_psnr_y", "face-region PSNR Y (dB)"), ("psnr_y", "full-frame PSNR Y (dB)")]
     if result["face_box"] is None:
@@ -525,9 +526,17 @@ def plot_rd(result: dict, path: str | os.PathLike) -> None:
                     if p["params"] == FC_DEFAULT:
                         ax.plot(p["kbps_total"], p[key], "*", ms=12, color=COLORS["fc"], label="fc default")
         t = result.get("targets")
-        if t is not None and key == "face_psnr_y":
-            ax.axvline(t["rate_limit_kbps"], color="grey", ls="--", lw=1, label="target: ½ x264 lowest")
         ax.set_xscale("log")
+        if t is not None and key == "face_psnr_y" and t["x264_lowest_face_psnr_y"] is not None:
+            (left, right), (bottom, top) = ax.get_xlim(), ax.get_ylim()
+            left = min(left, 0.8 * t["rate_limit_kbps"])
+            ax.fill_between([left, t["rate_limit_kbps"]], t["x264_lowest_face_psnr_y"], top, color="grey",
+                            alpha=0.15, lw=0, label="issue-7 target region")
+            ax.set_xlim(left, right)
+            ax.set_ylim(bottom, top)
+        ax.xaxis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+        ax.xaxis.set_minor_formatter(ticker.NullFormatter())
         ax.set_xlabel("total kbit/s (keyframe included)")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
@@ -631,6 +640,8 @@ def run_compare(args: argparse.Namespace) -> dict:
     Progress goes to stderr unless ``args.quiet``. Returns the JSON-ready result.
     """
     quiet = getattr(args, "quiet", False)
+    if getattr(args, "stream", None):
+        warnings.warn(f"{args.stream}: ignored with --compare (fc is encoded over its quality sweep)", CodecWarning)
     result = compare(
         args.reference,
         args.compare,

@@ -142,3 +142,12 @@ def test_x264_on_a_short_cut(tmp_path):
     md = (tmp_path / "rd.md").read_text()
     assert "](rd.png)" in md and "| x264 | CRF 51 |" in md
     plot_rd(result, tmp_path / "again.png")
+
+
+def test_arguments_fit_fc_reports_own_parser():
+    from codec.cli import report_parser
+
+    p = report_parser()
+    add_compare_arguments(p)  # no clash with fc-report's options
+    args = p.parse_args(["REF.y4m", "S.fcb", "--compare", "all", "--plot", "rd.png", "--json"])
+    assert args.compare == list(PEERS) and args.plot == "rd.png" and args.json
