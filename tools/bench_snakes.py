@@ -4,9 +4,10 @@ Cases: a disk (r = 25), an eye-sized ellipse (10 x 5 px) and a square (40 px), e
 additive Gaussian noise of variance 10; both implementations get the same uint8 image and the same
 initial contour (15 px outside the disk and square, >= 4 px outside the ellipse).  Accuracy is the
 distance from the converged contour (its polygon, 8 samples per segment) to the true boundary;
-``ms`` is the median wall time of one fit *including* the image preprocessing each needs
+``ms`` is the best wall time of ``--repeat`` runs of one fit *including* the image preprocessing each needs
 (facecodec: the potential field; scikit-image: Gaussian smoothing plus its internal Sobel and
-spline set-up).  scikit-image gets, per case, the most accurate of a parameter sweep (printed).
+spline set-up); facecodec rows add ``fit_ms``, the snake alone on a ready field (the encoder
+builds one field per feature region and frame).  scikit-image gets, per case, the most accurate of a parameter sweep (printed).
 
 Usage::
 
@@ -21,7 +22,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import statistics
 import sys
 import time
 from dataclasses import dataclass
@@ -72,13 +72,14 @@ def contour_error(shape: Shape, points: np.ndarray) -> tuple[float, float]:
     return float(d.mean()), float(d.max())
 
 
-def median_ms(fn, repeat: int) -> float:
+def best_ms(fn, repeat: int) -> float:
+    """Fastest of ``repeat`` runs, in ms (the machine is shared: the minimum is the least noisy)."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    return 1e3 * min(times)
 
 
 def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> dict:
@@ -90,8 +91,10 @@ def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> dict:
 
     result = fit()
     mean_px, max_px = contour_error(case.shape, result.points)
+    field = potential_field(image, smooth_sigma=smooth_sigma, **case.field)
     return dict(case=case.name, noisy=noisy, impl="fc", mean_px=mean_px, max_px=max_px,
-                iterations=result.iterations, ms=median_ms(fit, repeat))
+                iterations=result.iterations, ms=best_ms(fit, repeat),
+                fit_ms=best_ms(lambda: snake.fit(field, case.init), repeat))
 
 
 class _CountingSpline:
@@ -142,7 +145,7 @@ def run_skimage(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> tupl
     with _CountingSpline(acm) as counter:
         fit(*setting)
     row = dict(case=case.name, noisy=noisy, impl="skimage", mean_px=mean_px, max_px=max_px,
-               iterations=counter.calls // 2, ms=median_ms(lambda: fit(*setting), repeat))
+               iterations=counter.calls // 2, ms=best_ms(lambda: fit(*setting), repeat))
     return row, dict(zip(("sigma", "alpha", "beta", "gamma"), setting))
 
 
@@ -166,7 +169,7 @@ def iteration_us(points: int = 64, repeat: int = 5) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    ap.add_argument("--repeat", type=int, default=15, help="timed repetitions per fit (median)")
+    ap.add_argument("--repeat", type=int, default=15, help="timed repetitions per fit (best is reported)")
     args = ap.parse_args(argv)
 
     rows, sweep = [], {}
@@ -187,12 +190,14 @@ def main(argv=None) -> int:
         json.dump(report, sys.stdout, indent=1)
         print()
         return 0
-    print(f"{'case':8s} {'noisy':5s} {'impl':7s} {'mean_px':>8s} {'max_px':>7s} {'iters':>6s} {'ms':>8s} {'speedup':>8s}")
+    print(f"{'case':8s} {'noisy':5s} {'impl':7s} {'mean_px':>8s} {'max_px':>7s} {'iters':>6s} {'ms':>8s} "
+          f"{'speedup':>8s} {'fit_ms':>7s}")
     for fc, sk in zip(rows[::2], rows[1::2]):
         for r in (fc, sk):
             speed = f"{sk['ms'] / fc['ms']:7.1f}x" if r is fc else ""
+            fit_ms = f"{r['fit_ms']:7.2f}" if r is fc else ""
             print(f"{r['case']:8s} {str(r['noisy']):5s} {r['impl']:7s} {r['mean_px']:8.3f} {r['max_px']:7.3f} "
-                  f"{r['iterations']:6d} {r['ms']:8.2f} {speed:>8s}")
+                  f"{r['iterations']:6d} {r['ms']:8.2f} {speed:>8s} {fit_ms:>7s}")
     print(f"\none iteration, {it['points']} points: {it['no_energy']:.1f} us "
           f"({it['with_energy']:.1f} us recording energies)")
     print("scikit-image settings (best of sweep):",
