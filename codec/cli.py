@@ -15,7 +15,7 @@ import warnings
 from typing import Callable, Sequence
 
 from codec.decoder import decode_to_file
-from codec.encoder import MODES, encode
+from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
 from codec.errors import CodecError
 from codec.inspect import inspect_packets
 from codec.keyframe import DEFAULT_QUALITY
@@ -43,11 +43,22 @@ def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.
         return 130
 
 
-def _quality(text: str) -> int:
-    value = int(text)
-    if not 1 <= value <= 100:
-        raise argparse.ArgumentTypeError(f"{value} is outside 1-100")
-    return value
+def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{value} is outside {lo}-{hi if hi is not None else 'any'}")
+        return value
+
+    return parse
+
+
+_quality = _int_in(1, 100)
+_percent = _int_in(0, 100)
+_positive = _int_in(1, None)
 
 
 def _box(text: str) -> tuple[int, int, int, int]:
@@ -70,8 +81,33 @@ def encode_parser() -> argparse.ArgumentParser:
         "--mode",
         choices=MODES,
         default="freeze",
-        help="freeze: send the keyframe only, every frame repeats it (the baseline). Default: %(default)s",
+        help="model: track the face and send pose and contour parameters every frame; "
+        "freeze: send the keyframe only, every frame repeats it (the baseline). Default: %(default)s",
     )
+    p.add_argument(
+        "--quality",
+        type=_percent,
+        default=DEFAULT_PARAM_QUALITY,
+        metavar="Q",
+        help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
+        "and contours; default %(default)s (1 mrad, 0.1 px, 0.2 px)",
+    )
+    p.add_argument(
+        "--intra-period",
+        type=_positive,
+        default=DEFAULT_INTRA_PERIOD,
+        metavar="N",
+        help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
+        "frames (default %(default)s)",
+    )
+    p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
+    p.add_argument(
+        "--fallback",
+        choices=("freeze",),
+        help="when no face is found, send a freeze stream with a warning instead of failing",
+    )
+    p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours")
+    p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn on it")
     p.add_argument(
         "--keyframe-quality",
         type=_quality,
@@ -84,7 +120,24 @@ def encode_parser() -> argparse.ArgumentParser:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    summary = encode(args.input, args.output, mode=args.mode, keyframe_quality=args.keyframe_quality, quiet=args.quiet)
+    init = None
+    if args.init is not None:
+        from codec.analysis.face_tracker import load_init
+
+        init = load_init(args.init)
+    summary = encode(
+        args.input,
+        args.output,
+        mode=args.mode,
+        keyframe_quality=args.keyframe_quality,
+        quality=args.quality,
+        intra_period=args.intra_period,
+        init=init,
+        fallback_freeze=args.fallback == "freeze",
+        trace=args.trace,
+        overlay=args.overlay,
+        quiet=args.quiet,
+    )
     if not args.quiet:
         print(f"fc-encode: {args.output}: {summary.line()}", file=sys.stderr)
     return 0

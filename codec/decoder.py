@@ -1,10 +1,14 @@
 """The decoder: a .fcb stream in, 4:2:0 frames out, one frame at a time.
 
 ``Decoder`` is the API behind ``fc-decode``: iterate it for frames, in frame-number order, one
-per coded frame.  A damaged or missing FRAME packet is concealed by repeating the previous
-frame, with a :class:`codec.errors.DecodeWarning`; so is a stream cut short after its keyframe.
-A stream whose signature, header or keyframe is missing or damaged cannot be decoded and
-raises :class:`codec.errors.BitstreamError`.
+per coded frame.  FREEZE streams show the keyframe throughout; MODEL streams animate the face
+model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`).
+
+A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
+previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
+after its keyframe.  A stream whose signature, header or first keyframe is missing or damaged
+cannot be decoded and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts
+decoding there (re-sync).
 """
 
 from __future__ import annotations
@@ -13,14 +17,29 @@ import os
 import warnings
 from typing import BinaryIO, Iterator
 
-from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
+from codec.bitstream.container import RawPacket
+from codec.bitstream.packets import FrameParams, Keyframe, StreamHeader, next_frame_number, parse_end
+from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import PacketType
+from codec.bitstream.syntax import Mode, PacketType
 from codec.errors import BitstreamError, DecodeWarning
+from codec.face.model import FaceModel, default_model
 from codec.fileio import atomic_output
 from codec.keyframe import decode_keyframe
 from codec.progress import progress_bar
+from codec.synthesis.animator import FaceAnimator
 from codec.y4m import Frame, StreamInfo, Y4MWriter
+
+
+def stream_model(header: StreamHeader, name: str) -> FaceModel:
+    """The face model a MODEL stream names, checked against its id and hash."""
+    model = default_model()
+    if header.model_id != model.model_id or header.model_hash != bytes.fromhex(model.content_hash)[:8]:
+        raise BitstreamError(
+            f"{name}: the stream needs face model {header.model_id!r} (hash {header.model_hash.hex()}); "
+            f"this decoder has {model.model_id!r} ({model.content_hash[:16]})"
+        )
+    return model
 
 
 class Decoder:
@@ -38,18 +57,44 @@ class Decoder:
         self.info: StreamInfo = self.header.stream_info()
         self.concealed: list[int] = []
         self.frame_count = 0
+        self._model = stream_model(self.header, self.name) if self.header.mode == Mode.MODEL else None
+        if self._model is not None:
+            h = self.header
+            self._params = ParamDecoder(Quantiser(h.angle_step_urad, h.translation_step_mpx, h.contour_step_mpx))
+        self._picture: Frame | None = None  # the last frame delivered
+        self._animator: FaceAnimator | None = None
+        self._keyframe: Frame | None = None
 
     def _warn(self, message: str) -> None:
-        warnings.warn(f"{self.name}: {message}", DecodeWarning, stacklevel=3)
+        warnings.warn(f"{self.name}: {message}", DecodeWarning, stacklevel=4)
 
-    def _conceal(self, frames: range, why: str) -> None:
+    def _conceal(self, frames: range, why: str) -> Iterator[Frame]:
         if len(frames):
             span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
             self._warn(f"{span} {why}; concealed by repeating the previous frame")
             self.concealed.extend(frames)
+        for _ in frames:
+            yield self._picture if self._picture is not None else self._keyframe
+
+    def _start_keyframe(self, packet: RawPacket) -> int:
+        """Decode a KEYFRAME packet; returns its frame number."""
+        kf = Keyframe.from_payload(packet.payload, self.name)
+        self._keyframe = decode_keyframe(kf.image, self.header.width, self.header.height, self.name)
+        if self._model is not None:
+            fit = decode_fit(kf.fit, self.name)
+            if len(fit.offsets) != len(self._model.vertices):
+                raise BitstreamError(f"{self.name}: keyframe fit has {len(fit.offsets)} vertices, the model {len(self._model.vertices)}")
+            self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
+            self._params.reset()
+        return kf.frame_number
+
+    def _render(self, params: bytes) -> Frame:
+        if self._model is None:
+            return self._keyframe
+        pose, coeffs = self._params.decode(params, self.name)
+        return self._animator.render(pose, coeffs)
 
     def __iter__(self) -> Iterator[Frame]:
-        keyframe: Frame | None = None
         last = -1  # the last frame number delivered
         declared = None
         packets = iter(self._reader)
@@ -60,26 +105,32 @@ class Decoder:
                 except StopIteration:
                     break
                 except BitstreamError as exc:
-                    if keyframe is None:
+                    if self._keyframe is None:
                         raise
                     self._warn(f"{str(exc).removeprefix(self.name + ': ')}; decoding stops there")
                     break
                 if not packet.crc_ok:
-                    if packet.type in (PacketType.KEYFRAME, PacketType.HEADER):
+                    if packet.type == PacketType.HEADER or (packet.type == PacketType.KEYFRAME and self._keyframe is None):
                         raise BitstreamError(f"{self.name}: the {packet.type_name} packet at offset {packet.offset} is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                     continue
                 if packet.type == PacketType.KEYFRAME:
-                    kf = Keyframe.from_payload(packet.payload, self.name)
-                    keyframe = decode_keyframe(kf.image, self.header.width, self.header.height, self.name)
+                    number = self._start_keyframe(packet)
+                    yield from self._conceal(range(last + 1, number), "missing before a keyframe")
+                    last = max(last, number - 1)
                 elif packet.type == PacketType.FRAME:
-                    if keyframe is None:
+                    if self._keyframe is None:
                         raise BitstreamError(f"{self.name}: frame packet at offset {packet.offset} comes before any keyframe")
                     params = FrameParams.from_payload(packet.payload, self.name)
                     number = next_frame_number(last, params.frame_lsb)
-                    self._conceal(range(last + 1, number), "missing")
-                    for _ in range(last + 1, number + 1):
-                        yield keyframe
+                    yield from self._conceal(range(last + 1, number), "missing")
+                    try:
+                        self._picture = self._render(params.params)
+                    except BitstreamError as exc:
+                        self._warn(f"{str(exc).removeprefix(self.name + ': ')} in frame {number}")
+                        yield from self._conceal(range(number, number + 1), "undecodable")
+                    else:
+                        yield self._picture
                     last = number
                 elif packet.type == PacketType.END:
                     declared = parse_end(packet.payload, self.name)
@@ -87,14 +138,12 @@ class Decoder:
                 elif packet.type == PacketType.HEADER:
                     self._warn(f"repeated HEADER packet at offset {packet.offset} ignored")
                 # Unknown packet types are skipped, as the spec's versioning rules ask.
-            if keyframe is None:
+            if self._keyframe is None:
                 raise BitstreamError(f"{self.name}: the stream has no keyframe")
             if declared is None:
                 self._warn(f"the stream ends without an END packet (truncated?) after frame {last}")
             elif declared > last + 1:
-                self._conceal(range(last + 1, declared), "missing at the end")
-                for _ in range(last + 1, declared):
-                    yield keyframe
+                yield from self._conceal(range(last + 1, declared), "missing at the end")
                 last = declared - 1
             elif declared < last + 1:
                 self._warn(f"the END packet declares {declared} frames but {last + 1} were coded")

@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     outdir = Path(argv[0] if argv else "fc-demo")
     outdir.mkdir(parents=True, exist_ok=True)
     clip, stream, decoded = sample_clip(), outdir / "sample.fcb", outdir / "sample.y4m"
-    summary = encode(clip, stream)
+    summary = encode(clip, stream, mode="freeze")
     print(f"encoded {clip.name}: {summary.line()}")
     decode_to_file(stream, decoded)
     report = measure(clip, stream, decoded=decoded)

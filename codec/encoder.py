@@ -1,36 +1,110 @@
 """The encoder: Y4M frames in, a .fcb stream out, one frame in memory at a time.
 
-``encode`` is the API behind ``fc-encode``.  In FREEZE mode it sends the keyframe and one
-empty FRAME packet per frame: the baseline every other mode is measured against.
+``encode`` is the API behind ``fc-encode``.  Two modes:
+
+* ``model`` (default): the face is found in the first frame and the face model fitted to it
+  (sent with the keyframe); every frame the tracker measures the five feature points, the pose
+  (θx, θy, θz, Tx, Ty) and the eye and lip contours, and the FRAME packet carries the quantised
+  pose and contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
+  encoder re-initialises and sends a new keyframe.
+* ``freeze``: the keyframe and one empty FRAME packet per frame: the baseline every other mode
+  is measured against.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
-from typing import BinaryIO, Iterable
+from typing import BinaryIO, Iterable, Iterator
+
+import numpy as np
 
 from codec.bitstream.packets import Keyframe, StreamHeader
+from codec.bitstream.params import ParamEncoder, Quantiser, encode_fit, quantised_fit
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
-from codec.errors import Y4MError
+from codec.errors import AnalysisError, CodecWarning, Y4MError
+from codec.face.fit import KeyframeFit, contour_coefficients
+from codec.face.model import FaceModel, default_model
 from codec.fileio import atomic_output
 from codec.keyframe import DEFAULT_QUALITY, encode_keyframe
 from codec.progress import progress_bar
-from codec.y4m import Frame, StreamInfo, Y4MReader
+from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
-MODES = ("freeze",)
+MODES = ("model", "freeze")
+#: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`).
+DEFAULT_PARAM_QUALITY = 50
+#: Default distance between intra-coded FRAME packets, in frames.
+DEFAULT_INTRA_PERIOD = 30
+
+
+def quantiser_for_quality(quality: int) -> Quantiser:
+    """Quantiser steps for ``--quality`` 0-100: each 25 points halve every step.
+
+    At the default 50: pose angles 1 mrad, translations 0.1 px, contour coefficients 0.2 px.
+    """
+    if not 0 <= quality <= 100:
+        raise ValueError(f"quality {quality} is outside 0-100")
+    f = 2.0 ** (-quality / 25.0)
+    return Quantiser(
+        angle_step_urad=max(1, round(4000 * f)),
+        translation_step_mpx=max(1, round(400 * f)),
+        contour_step_mpx=max(1, round(800 * f)),
+    )
+
+
+def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
+    """The HEADER fields that name the face model and the quantiser of a MODEL stream."""
+    return {
+        "model_id": model.model_id,
+        "model_hash": bytes.fromhex(model.content_hash)[:8],
+        "angle_step_urad": quantiser.angle_step_urad,
+        "translation_step_mpx": quantiser.translation_step_mpx,
+        "contour_step_mpx": quantiser.contour_step_mpx,
+    }
+
+
+class ModelStreamEncoder:
+    """Writes the packets of a MODEL stream from measured parameters.
+
+    The tracker-driven :func:`encode` uses it, and so does ``fc-synth`` to encode a synthetic
+    sequence from its ground truth.  ``keyframe`` returns the fit as the decoder will see it,
+    which is what the contour coefficients must be measured against.
+    """
+
+    def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
+                 keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD):
+        self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
+        self.params = ParamEncoder(quantiser, intra_period)
+        writer.header(StreamHeader.for_stream(info, Mode.MODEL, **model_header_fields(model, quantiser)))
+
+    def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
+        fit = quantised_fit(fit)
+        self.writer.keyframe(Keyframe(number, encode_keyframe(frame, self.keyframe_quality), encode_fit(fit)))
+        self.params.force_intra()
+        return fit
+
+    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use."""
+        data, pose_hat, coeffs_hat = self.params.encode(pose, coeffs)
+        self.writer.frame(number, data)
+        return pose_hat, coeffs_hat
 
 
 @dataclass
 class EncodeSummary:
-    """What an encode produced: frame count, bytes by component, rate and speed."""
+    """What an encode produced: frame count, bytes by component, rate, speed, re-keys."""
 
     frames: int
     fps: float
     bytes_by_component: dict[str, int] = field(default_factory=dict)
     seconds: float = 0.0
+    keyframes: int = 1
 
     @property
     def total_bytes(self) -> int:
@@ -42,7 +116,71 @@ class EncodeSummary:
 
     def line(self) -> str:
         speed = self.frames / self.seconds if self.seconds > 0 else float("inf")
-        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s, {speed:.1f} fps encoding"
+        keys = f", {self.keyframes} keyframes" if self.keyframes > 1 else ""
+        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s{keys}, {speed:.1f} fps encoding"
+
+
+def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool) -> dict:
+    return {
+        "frame": number,
+        "keyframe": keyframe,
+        "points5": np.round(analysis.points5, 3).tolist(),
+        "pose": np.round(analysis.pose, 5).tolist(),
+        "pose_coded": np.round(pose_hat, 5).tolist(),
+        "contour_coeffs_coded": np.round(coeffs_hat, 4).tolist(),
+        "lost": bool(analysis.lost),
+        "contours": {g: np.round(c, 3).tolist() for g, c in analysis.contours.items()},
+    }
+
+
+@contextlib.contextmanager
+def _text_output(path: str | os.PathLike) -> Iterator[io.TextIOWrapper]:
+    """A UTF-8 text file that appears only when complete."""
+    with atomic_output(path) as stream:
+        text = io.TextIOWrapper(stream, encoding="utf-8")
+        yield text
+        text.flush()
+        text.detach()
+
+
+def _encode_freeze(writer: FcbWriter, info: StreamInfo, first: Frame, frames: Iterator[Frame],
+                   keyframe_quality: int, bar) -> None:
+    writer.header(StreamHeader.for_stream(info, Mode.FREEZE))
+    writer.keyframe(Keyframe(0, encode_keyframe(first, keyframe_quality)))
+    frame = first
+    while frame is not None:
+        writer.frame(writer.frames_written)
+        bar.update()
+        frame = next(frames, None)
+
+
+def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: Frame, frames: Iterator[Frame],
+                  bar, trace, overlay: Y4MWriter | None) -> int:
+    """Track and code every frame; returns the number of keyframes sent."""
+    from codec.analysis.overlay import draw_overlay
+
+    model = coder.model
+    fit = coder.keyframe(0, first, fit)
+    keyframes, number, frame, is_key = 1, 0, first, True
+    while frame is not None:
+        analysis = tracker.track(frame)
+        if analysis.lost and not is_key:
+            try:
+                fit = coder.keyframe(number, frame, tracker.restart(frame))
+            except AnalysisError:
+                pass  # no face here: code what the tracker holds and try again next frame
+            else:
+                keyframes, is_key = keyframes + 1, True
+                analysis = tracker.track(frame)
+        coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
+        pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs)
+        if trace is not None:
+            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key)) + "\n")
+        if overlay is not None:
+            overlay.write(draw_overlay(frame, analysis, model, fit))
+        bar.update()
+        number, frame, is_key = number + 1, next(frames, None), False
+    return keyframes
 
 
 def encode(
@@ -50,38 +188,61 @@ def encode(
     out: str | os.PathLike,
     *,
     info: StreamInfo | None = None,
-    mode: str = "freeze",
+    mode: str = "model",
     keyframe_quality: int = DEFAULT_QUALITY,
+    quality: int = DEFAULT_PARAM_QUALITY,
+    intra_period: int = DEFAULT_INTRA_PERIOD,
+    init: dict | None = None,
+    fallback_freeze: bool = False,
+    trace: str | os.PathLike | None = None,
+    overlay: str | os.PathLike | None = None,
     quiet: bool = True,
 ) -> EncodeSummary:
     """Encode Y4M input (a path, ``-``, a binary stream, or frames with ``info``) to ``out``.
 
-    ``out`` is a path or ``-``; a path appears only when the stream is complete.
+    ``out`` is a path or ``-``; a path appears only when the stream is complete.  In ``model``
+    mode, ``init`` gives the initial feature points by hand (see
+    :func:`codec.analysis.face_tracker.load_init`); when no face is found the encoder raises
+    :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
+    ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
+    input with the tracked features drawn on it (model mode).
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}")
     start = time.perf_counter()
-    reader = None
-    if info is None:
-        reader = Y4MReader(source)
-        info, frames, total = reader.info, iter(reader), reader.estimated_frames()
-    else:
-        frames, total = iter(source), None
-    try:
+    with contextlib.ExitStack() as stack:
+        if info is None:
+            reader = stack.enter_context(Y4MReader(source))
+            info, frames, total, name = reader.info, iter(reader), reader.estimated_frames(), reader.name
+        else:
+            frames, total, name = iter(source), None, "input"
         first = next(frames, None)
         if first is None:
-            raise Y4MError(f"{getattr(reader, 'name', 'input')}: the input has no complete frame")
-        with atomic_output(out) as stream, progress_bar(total, "fc-encode", quiet) as bar:
-            writer = FcbWriter(stream)
-            writer.header(StreamHeader.for_stream(info, Mode.FREEZE))
-            writer.keyframe(Keyframe(0, encode_keyframe(first, keyframe_quality)))
-            frame = first
-            while frame is not None:
-                writer.frame(writer.frames_written)
-                bar.update()
-                frame = next(frames, None)
-            writer.end()
-    finally:
-        if reader is not None:
-            reader.close()
-    return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component), time.perf_counter() - start)
+            raise Y4MError(f"{name}: the input has no complete frame")
+        tracker = fit = None
+        if mode == "model":
+            from codec.analysis.face_tracker import FaceTracker
+
+            model = default_model()
+            tracker = FaceTracker(model, init=init)
+            try:
+                fit = tracker.start(first)
+            except AnalysisError as exc:
+                if not fallback_freeze:
+                    raise AnalysisError(f"{name}: {exc}") from None
+                warnings.warn(f"{name}: {exc}; sending a freeze stream instead", CodecWarning, stacklevel=2)
+                tracker = None
+        writer = FcbWriter(stack.enter_context(atomic_output(out)))
+        bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))
+        trace_file = stack.enter_context(_text_output(trace)) if trace is not None and tracker is not None else None
+        overlay_writer = (Y4MWriter(stack.enter_context(atomic_output(overlay)), info)
+                          if overlay is not None and tracker is not None else None)
+        if tracker is None:
+            _encode_freeze(writer, info, first, frames, keyframe_quality, bar)
+            keyframes = 1
+        else:
+            coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period)
+            keyframes = _encode_model(coder, tracker, fit, first, frames, bar, trace_file, overlay_writer)
+        writer.end()
+    return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),
+                         time.perf_counter() - start, keyframes)

@@ -5,10 +5,14 @@ from __future__ import annotations
 import os
 from typing import Iterator
 
+import numpy as np
+
 from codec.bitstream.container import RawPacket
 from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
+from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit, parse_params
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import PacketType
+from codec.bitstream.syntax import Mode, PacketType
+from codec.face.fit import KeyframeFit
 from codec.errors import BitstreamError
 
 
@@ -30,6 +34,19 @@ def _header_fields(reader: FcbReader) -> dict:
     }
 
 
+def _rounded(values: np.ndarray) -> list:
+    return np.round(values, 6).tolist()
+
+
+def _fit_fields(fit: KeyframeFit) -> dict:
+    return {
+        "scale": fit.scale,
+        "roll": fit.roll,
+        "origin": _rounded(fit.origin),
+        "moved_vertices": int(np.count_nonzero(np.any(fit.offsets != 0, axis=1))),
+    }
+
+
 def _row(packet: RawPacket, fields: dict) -> dict:
     return {"offset": packet.offset, "type": packet.type_name.lower(), "size": packet.size, "crc_ok": packet.crc_ok, **fields}
 
@@ -37,11 +54,16 @@ def _row(packet: RawPacket, fields: dict) -> dict:
 def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     """One dict per packet: offset, type, size, CRC status and decoded fields.
 
-    A damaged packet is listed with ``crc_ok`` false and no decoded fields; a stream cut
-    inside a packet ends the listing with a row of type ``error``.
+    MODEL-mode FRAME rows give the decoded pose and contour coefficients (predicted inter
+    packets resolved against the previous frame); KEYFRAME rows the fit's scale, roll and
+    origin.  A damaged packet is listed with ``crc_ok`` false and no decoded fields; a stream
+    cut inside a packet ends the listing with a row of type ``error``.
     """
     with FcbReader(path) as reader:
         yield _row(reader.header_packet, _header_fields(reader))
+        h = reader.header
+        params = (ParamDecoder(Quantiser(h.angle_step_urad, h.translation_step_mpx, h.contour_step_mpx))
+                  if h.mode == Mode.MODEL else None)
         last = -1
         packets = iter(reader)
         while True:
@@ -62,10 +84,18 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                         "image_bytes": len(kf.image),
                         "fit_bytes": len(kf.fit),
                     }
+                    if params is not None:
+                        fields["fit"] = _fit_fields(decode_fit(kf.fit, reader.name))
+                        params.reset()
+                        last = kf.frame_number - 1
                 elif packet.type == PacketType.FRAME:
                     fp = FrameParams.from_payload(packet.payload, reader.name)
                     last = next_frame_number(last, fp.frame_lsb)
                     fields = {"frame": last, "params_bytes": len(fp.params)}
+                    if params is not None:
+                        intra = parse_params(fp.params, reader.name)[0]
+                        pose, coeffs = params.decode(fp.params, reader.name)
+                        fields.update(intra=intra, pose=_rounded(pose), contour_coeffs=_rounded(coeffs))
                 elif packet.type == PacketType.END:
                     fields = {"frame_count": parse_end(packet.payload, reader.name)}
                 else:

@@ -5,8 +5,10 @@ are split by component:
 
 * ``header``: the signature and HEADER packet;
 * ``keyframe``: the keyframe picture and face-model fit;
-* ``pose`` and ``contours``: the frame parameters (empty in FREEZE streams);
-* ``overhead``: packet framing, CRCs, frame numbers, keyframe fields and the END packet.
+* ``pose`` and ``contours``: the bits of the frame parameters (empty in FREEZE streams), as
+  bytes in multiples of 1/8;
+* ``overhead``: packet framing, CRCs, frame numbers, keyframe fields, padding bits and the END
+  packet.
 
 ``steady_state`` is everything after the keyframe packet: the rate the stream settles to.
 Quality is PSNR of Y, U and V per frame and their means (arithmetic mean of per-frame values,
@@ -24,11 +26,12 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from codec.bitstream.packets import Keyframe
+from codec.bitstream.packets import FrameParams, Keyframe
+from codec.bitstream.params import params_bits
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import PacketType
+from codec.bitstream.syntax import Mode, PacketType
 from codec.decoder import Decoder
-from codec.errors import CodecError, CodecWarning
+from codec.errors import BitstreamError, CodecError, CodecWarning
 from codec.metrics import mse, psnr_from_mse, ssim
 from codec.y4m import Frame, Y4MReader
 
@@ -66,8 +69,10 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
             elif packet.type == PacketType.FRAME:
                 frames += 1
                 frame_bits.append(packet.size * 8)
-                # FREEZE streams carry no parameters: the whole packet is overhead.
-                counts["overhead"] += packet.size
+                params = FrameParams.from_payload(packet.payload, reader.name).params if packet.crc_ok else b""
+                split = _params_split(reader.header.mode, params, reader.name)
+                counts.update(split)
+                counts["overhead"] += packet.size - sum(split.values())
             else:
                 counts["overhead"] += packet.size
         return StreamBreakdown(frames, float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
@@ -76,6 +81,20 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
 def _keyframe_content_bytes(payload: bytes, name: str) -> int:
     kf = Keyframe.from_payload(payload, name)
     return len(kf.image) + len(kf.fit)
+
+
+def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:
+    """Bytes (multiples of 1/8) of pose and contours in one FRAME packet's params.
+
+    FREEZE streams carry no parameters (a decoder ignores any); padding bits count as overhead.
+    """
+    if mode != Mode.MODEL or not params:
+        return {"pose": 0, "contours": 0}
+    try:
+        bits = params_bits(params, name)
+    except BitstreamError:
+        return {"pose": 0, "contours": 0}
+    return {"pose": bits["pose"] / 8, "contours": bits["contours"] / 8}
 
 
 def _kbps(nbytes: int, frames: int, fps: float) -> float:
@@ -194,7 +213,7 @@ def format_report(report: dict) -> str:
         f"  {'component':<13}{'bytes':>9}{'kbit/s':>10}",
     ]
     for c in ("total",) + COMPONENTS:
-        lines.append(f"  {c:<13}{b[c]:>9}{k[c]:>10.3f}")
+        lines.append(f"  {c:<13}{b[c]:>9g}{k[c]:>10.3f}")
     lines.append(f"  {'steady state':<13}{'':>9}{k['steady_state']:>10.3f}")
     lines.append(f"  PSNR Y {p['y']:.2f} dB  U {p['u']:.2f} dB  V {p['v']:.2f} dB   SSIM Y {report['ssim_y']:.4f}")
     if report["face_psnr_y"] is not None:

@@ -7,9 +7,24 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from construct import Bytes, Enum, FormatField, GreedyBytes, Prefixed, StringEncoded, VarInt
+from construct import (
+    Aligned,
+    Array,
+    Bytes,
+    Enum,
+    Flag,
+    FormatField,
+    GreedyBytes,
+    IfThenElse,
+    Prefixed,
+    Restreamed,
+    StringEncoded,
+    Struct,
+    VarInt,
+)
 
 from codec.bitstream import syntax
+from codec.bitstream.bits import SeBits
 from codec.inspect import inspect_packets
 from conftest import REPO
 
@@ -21,14 +36,20 @@ TABLES = {
     "3. HEADER payload": syntax.HeaderPayload,
     "4. KEYFRAME payload": syntax.KeyframePayload,
     "5. FRAME payload": syntax.FramePayload,
-    "5.1 END payload": syntax.EndPayload,
+    "5.2 END payload": syntax.EndPayload,
+    "4.2 Keyframe fit (MODEL mode)": syntax.FitPayload,
+    "5.1 MODEL parameters": syntax.ModelParams,
 }
 
-FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32"}
+FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32", "<h": "i16"}
 
 
 def spec_type(con) -> str:
     """The spec's type name of a construct field."""
+    if con is SeBits:
+        return "se(v)"
+    if con is Flag:
+        return "u(1)"
     if isinstance(con, FormatField):
         return FORMATS[con.fmtstr]
     if isinstance(con, Enum):
@@ -62,10 +83,30 @@ def spec_table(heading: str) -> list[tuple[str, str]]:
     return rows
 
 
+def count_name(count) -> str:
+    return str(count) if isinstance(count, int) else re.sub(r"this\['(\w+)'\]", r"\1", str(count))
+
+
+def flatten(con, prefix: str = "", condition: str = "") -> list[tuple[str, str]]:
+    """(field, type) rows of a construct, nested arrays and structs written a[n].b."""
+    while isinstance(con, (Restreamed, Aligned)):  # bit-level wrapping: Bitwise and byte alignment
+        con = con.subcon
+    if isinstance(con, Struct):
+        rows = []
+        for sc in con.subcons:
+            rows += flatten(sc.subcon, f"{prefix}.{sc.name}" if prefix else sc.name)
+        return rows
+    if isinstance(con, Array):
+        return flatten(con.subcon, f"{prefix}[{count_name(con.count)}]", condition)
+    if isinstance(con, IfThenElse):
+        cond = re.sub(r"this\['(\w+)'\]", r"\1", str(con.condfunc))
+        return flatten(con.thensubcon, prefix, f", if {cond}")
+    return [(prefix, spec_type(con) + condition)]
+
+
 @pytest.mark.parametrize("heading", sorted(TABLES))
 def test_spec_table_matches_construct(heading):
-    defined = [(sc.name, spec_type(sc.subcon)) for sc in TABLES[heading].subcons]
-    assert spec_table(heading) == defined
+    assert spec_table(heading) == flatten(TABLES[heading])
 
 
 def test_packet_type_table_matches_enum():
@@ -103,5 +144,5 @@ def test_worked_example_is_what_the_encoder_writes(tmp_path):
 
     grey = Frame(np.full((16, 16), 128, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))
     out = tmp_path / "tiny.fcb"
-    encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), keyframe_quality=60)
+    encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), mode="freeze", keyframe_quality=60)
     assert out.read_bytes() == spec_hex_dump()

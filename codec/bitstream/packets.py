@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -170,9 +169,3 @@ def parse_end(payload: bytes, name: str) -> int:
 def next_frame_number(previous: int, frame_lsb: int) -> int:
     """The smallest frame number after ``previous`` whose low 8 bits are ``frame_lsb``."""
     return previous + 1 + ((frame_lsb - (previous + 1)) % 256)
-
-
-def model_hash(data: bytes) -> bytes:
-    """The 8-byte face-model hash carried in the header: the first 8 bytes of SHA-256."""
-    return hashlib.sha256(data).digest()[:8]
-

@@ -15,17 +15,26 @@ from __future__ import annotations
 import enum
 
 from construct import (
+    Aligned,
+    Array,
+    Bitwise,
     Bytes,
     Enum,
+    Flag,
     GreedyBytes,
+    If,
     Int8ul,
+    Int16sl,
     Int16ul,
     Int32ul,
     PascalString,
     Prefixed,
     Struct,
     VarInt,
+    this,
 )
+
+from codec.bitstream.bits import SeBits
 
 #: First four bytes of every .fcb stream.  The high first byte catches 7-bit transfers.
 SIGNATURE = b"\x89FCB"
@@ -104,6 +113,41 @@ KeyframePayload = Struct(
     "image" / Prefixed(VarInt, GreedyBytes),
     "fit" / Prefixed(VarInt, GreedyBytes),
 )
+
+#: KEYFRAME ``fit`` in MODEL mode: where the face model lies in the keyframe.
+FitPayload = Struct(
+    "scale_q" / Int16ul,
+    "roll_q" / Int16sl,
+    "origin_x_q" / Int16sl,
+    "origin_y_q" / Int16sl,
+    "vertex_count" / Int16ul,
+    "offsets" / Bitwise(Aligned(8, Array(this.vertex_count, Struct(
+        "moved" / Flag,
+        "d" / If(this.moved, Array(2, SeBits)),
+    )))),
+)
+
+#: Fixed quantiser steps of the keyframe fit.
+FIT_SCALE_STEP = 1 / 1024  #: px per model unit
+FIT_ROLL_STEP = 1 / 4096  #: radians
+FIT_ORIGIN_STEP = 1 / 16  #: px
+FIT_OFFSET_STEP = 1 / 4  #: px
+
+#: Pose parameters and tracked contour groups in every MODEL-mode FRAME packet.
+POSE_PARAMS = 5
+CONTOUR_GROUPS = 4
+COEFFS_PER_GROUP = 4
+
+#: FRAME ``params`` in MODEL mode: quantised pose and contour coefficients, absolute
+#: (``intra``) or as residuals against the previous frame's values.
+ModelParams = Bitwise(Aligned(8, Struct(
+    "intra" / Flag,
+    "pose" / Array(POSE_PARAMS, SeBits),
+    "contours" / Array(CONTOUR_GROUPS, Struct(
+        "changed" / Flag,
+        "coeffs" / If(this.changed, Array(COEFFS_PER_GROUP, SeBits)),
+    )),
+)))
 
 #: FRAME payload: one per frame.  ``params`` is empty in FREEZE mode.
 FramePayload = Struct(

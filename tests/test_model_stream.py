@@ -1,0 +1,200 @@
+"""MODEL-mode streams: parameter coding, the keyframe fit, and decoding through the face model.
+
+The streams here are written from known parameters with ModelStreamEncoder (no tracking), on a
+real keyframe whose fit comes from the reference landmarks of ../shared/data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+
+import numpy as np
+import pytest
+
+from codec.bitstream.container import build_packet
+from codec.bitstream.params import (
+    ParamDecoder,
+    ParamEncoder,
+    Quantiser,
+    decode_fit,
+    encode_fit,
+    params_bits,
+    quantised_fit,
+)
+from codec.bitstream.reader import FcbReader
+from codec.bitstream.syntax import COEFFS_PER_GROUP, CONTOUR_GROUPS, SIGNATURE, PacketType
+from codec.bitstream.writer import FcbWriter
+from codec.decoder import Decoder
+from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.errors import BitstreamError, DecodeWarning
+from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients, contour_displacements, keyframe_mesh, keyframe_points, pose_points
+from codec.face.geometry import fit_view
+from codec.face.model import default_model
+from codec.inspect import inspect_packets
+from codec.metrics import psnr
+from codec.report import stream_breakdown
+from codec.y4m import Y4MReader
+from conftest import SHARED_DATA, clip_path
+
+MODEL = default_model()
+
+
+def test_contour_constants_agree_with_the_syntax():
+    assert len(TRACKED_GROUPS) == CONTOUR_GROUPS and COEFFS_PER_GROUP == 4
+
+
+def test_parameter_coding_round_trip_with_intra_refresh():
+    rng = np.random.default_rng(3)
+    q = Quantiser(1000, 100, 200)
+    enc, dec = ParamEncoder(q, intra_period=7), ParamDecoder(q)
+    intras = []
+    pose = np.zeros(5)
+    for i in range(40):
+        pose = pose + rng.normal(0, [0.01, 0.01, 0.005, 0.5, 0.5])
+        coeffs = rng.normal(0, 0.5, (4, 4)) * (rng.random((4, 1)) < 0.5)
+        data, pose_hat, coeffs_hat = enc.encode(pose, coeffs)
+        intras.append(data[0] >> 7)
+        got_pose, got_coeffs = dec.decode(data, "t")
+        assert np.array_equal(got_pose, pose_hat) and np.array_equal(got_coeffs, coeffs_hat)
+        assert np.all(np.abs(pose_hat - pose) <= q.pose_steps / 2 + 1e-12)
+        assert np.all(np.abs(coeffs_hat - coeffs) <= q.contour_step / 2 + 1e-12)
+        bits = params_bits(data, "t")
+        assert bits["pose"] + bits["contours"] + bits["padding"] == 8 * len(data) and 0 <= bits["padding"] < 8
+    assert [i for i, flag in enumerate(intras) if flag] == [0, 7, 14, 21, 28, 35]
+
+
+def test_a_lost_packet_disturbs_only_until_the_next_intra():
+    q = Quantiser(1000, 100, 200)
+    enc, dec = ParamEncoder(q, intra_period=5), ParamDecoder(q)
+    packets = [enc.encode(np.array([0.0, 0.0, 0.0, float(i), 0.0]), np.zeros((4, 4))) for i in range(12)]
+    decoded = []
+    for i, (data, pose_hat, _) in enumerate(packets):
+        if i == 2:
+            decoded.append(dec.current()[0])  # lost: concealed
+            continue
+        decoded.append(dec.decode(data, "t")[0])
+    errors = [abs(d[3] - p[1][3]) for d, p in zip(decoded, packets)]
+    assert errors[:2] == [0, 0] and all(e > 0 for e in errors[2:5]) and errors[5:] == [0] * 7
+
+
+def test_quantiser_for_quality_halves_steps_every_25_points():
+    assert quantiser_for_quality(50) == Quantiser(1000, 100, 200)
+    assert quantiser_for_quality(75) == Quantiser(500, 50, 100)
+    with pytest.raises(ValueError):
+        quantiser_for_quality(101)
+    with pytest.raises(BitstreamError):
+        Quantiser(0, 100, 200)
+
+
+def reference_fit(clip: str) -> tuple[Y4MReader, KeyframeFit]:
+    """The face model fitted to frame 0 of a shared clip through its reference landmarks."""
+    lm = np.load(SHARED_DATA / f"{clip}.landmarks.npz")
+    pts = lm["landmarks"][0][MODEL.mediapipe_index].astype(np.float64)
+    view = fit_view(pts, MODEL.vertices, np.zeros(3))
+    rigid = KeyframeFit.rigid(MODEL, view.scale, 0.0, view.origin)
+    return Y4MReader(clip_path(clip)), KeyframeFit(view.scale, 0.0, view.origin, pts - keyframe_points(MODEL, rigid))
+
+
+def test_fit_round_trip_and_reference_fit_matches_landmarks():
+    reader, fit = reference_fit("suzie_qcif_120f")
+    q = quantised_fit(fit)
+    assert abs(q.scale - fit.scale) <= 1 / 2048 and abs(q.roll - fit.roll) <= 1 / 8192
+    assert np.abs(q.origin - fit.origin).max() <= 1 / 32 and np.abs(q.offsets - fit.offsets).max() <= 1 / 8
+    assert decode_fit(encode_fit(q), "t").offsets.tolist() == q.offsets.tolist()
+    lm = np.load(SHARED_DATA / "suzie_qcif_120f.landmarks.npz")["landmarks"][0][MODEL.mediapipe_index]
+    assert np.abs(keyframe_points(MODEL, q) - lm).max() < 0.2
+    with pytest.raises(BitstreamError, match="malformed keyframe fit"):
+        decode_fit(encode_fit(q)[:20], "t")
+
+
+def test_contour_coefficients_invert_the_displacements():
+    _, fit = reference_fit("suzie_qcif_120f")
+    coeffs = np.array([[0.3, -0.2, 0.5, 1.0], [0, 0, 0, -0.7], [0.1, 0.4, 1.5, 2.0], [0, 0, -0.5, 1.2]])
+    pose = np.array([0.05, -0.1, 0.08, 2.0, -1.0])
+    mesh = keyframe_mesh(MODEL, fit) + contour_displacements(MODEL, fit, coeffs)
+    shown = pose_points(mesh, pose, fit.origin)
+    contours = {g: shown[MODEL.groups[g]] for g in TRACKED_GROUPS}
+    # Out-of-plane rotation foreshortens in-plane deltas: the inverse is exact up to that.
+    assert np.allclose(contour_coefficients(MODEL, fit, pose, contours), coeffs, atol=0.02)
+    assert np.allclose(contour_coefficients(MODEL, fit, np.array([0, 0, 0.08, 2.0, -1.0]),
+                                            {g: pose_points(mesh, [0, 0, 0.08, 2.0, -1.0], fit.origin)[MODEL.groups[g]]
+                                             for g in TRACKED_GROUPS}), coeffs, atol=1e-9)
+
+
+def model_stream(clip: str, poses, coeffs=None) -> tuple[bytes, Y4MReader]:
+    reader, fit = reference_fit(clip)
+    first = reader.read_frame()
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    enc = ModelStreamEncoder(writer, reader.info, MODEL, quantiser_for_quality(50))
+    enc.keyframe(0, first, fit)
+    for i, pose in enumerate(poses):
+        enc.frame(i, np.asarray(pose, float), np.zeros((4, 4)) if coeffs is None else coeffs[i])
+    writer.end()
+    return buf.getvalue(), reader
+
+
+def face_box(clip: str) -> tuple[int, int, int, int]:
+    lm = np.load(SHARED_DATA / f"{clip}.landmarks.npz")["landmarks"][:, :468]
+    x0, y0 = np.floor(np.nanmin(lm, axis=(0, 1))).astype(int)
+    x1, y1 = np.ceil(np.nanmax(lm, axis=(0, 1))).astype(int) + 1
+    return x0, y0, x1, y1
+
+
+@pytest.mark.parametrize("clip", ["suzie_qcif_120f", "akiyo_cif_60f"])
+def test_rest_pose_stream_reproduces_the_keyframe(clip):
+    data, _ = model_stream(clip, [np.zeros(5)] * 4)
+    decoder = Decoder(io.BytesIO(data))
+    frames = list(decoder)
+    x0, y0, x1, y1 = face_box(clip)
+    for f in frames:
+        for got, want in zip(f.planes, decoder._keyframe.planes):
+            assert psnr(got, want) >= 45
+        assert psnr(f.y[y0:y1, x0:x1], decoder._keyframe.y[y0:y1, x0:x1]) >= 45
+
+
+def test_translation_moves_the_face_by_that_many_pixels():
+    data, _ = model_stream("suzie_qcif_120f", [np.zeros(5), [0, 0, 0, 3.0, -2.0]])
+    decoder = Decoder(io.BytesIO(data))
+    frames = list(decoder)
+    key = decoder._keyframe.y
+    _, fit = reference_fit("suzie_qcif_120f")
+    cx, cy = np.rint(fit.origin).astype(int)
+    inner = (slice(cy - 12, cy + 12), slice(cx - 12, cx + 12))
+    shifted = (slice(cy - 14, cy + 10), slice(cx - 9, cx + 15))
+    assert psnr(frames[1].y[shifted], key[inner]) >= 35
+    assert psnr(frames[1].y[inner], key[inner]) < 30
+
+
+def test_model_stream_breakdown_counts_pose_and_contour_bits(tmp_path):
+    rng = np.random.default_rng(0)
+    poses = np.cumsum(rng.normal(0, [0.005, 0.005, 0.003, 0.3, 0.3], (20, 5)), axis=0)
+    coeffs = rng.normal(0, 0.4, (20, 4, 4))
+    data, _ = model_stream("suzie_qcif_120f", poses, coeffs)
+    path = tmp_path / "m.fcb"
+    path.write_bytes(data)
+    b = stream_breakdown(path).bytes_by_component
+    assert b["pose"] > 0 and b["contours"] > 0
+    assert sum(b.values()) == len(data)
+
+
+def test_damaged_model_frame_is_concealed():
+    data, _ = model_stream("suzie_qcif_120f", [[0, 0, 0, float(i), 0] for i in range(6)])
+    third = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][2]
+    damaged = bytearray(data)
+    damaged[third["offset"] + 3] ^= 0x10
+    with pytest.warns(DecodeWarning) as caught:
+        frames = list(Decoder(io.BytesIO(bytes(damaged))))
+    assert any("damaged FRAME packet" in str(w.message) for w in caught)
+    assert len(frames) == 6
+    assert np.array_equal(frames[2].y, frames[1].y)
+
+
+def test_stream_for_another_face_model_is_refused():
+    data, _ = model_stream("suzie_qcif_120f", [np.zeros(5)])
+    reader = FcbReader(io.BytesIO(data))
+    header = dataclasses.replace(reader.header, model_id="someone-elses-face")
+    rebuilt = SIGNATURE + build_packet(PacketType.HEADER, header.to_payload()) + data[reader.header_bytes:]
+    with pytest.raises(BitstreamError, match="needs face model 'someone-elses-face'"):
+        Decoder(io.BytesIO(rebuilt))
