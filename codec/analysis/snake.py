@@ -27,7 +27,7 @@ changes only the parametrisation, not the contour, and is slow under small α), 
 Public API
 ----------
 SnakeParams(alpha, beta, gamma, tau, k_ext, balloon, closed, max_iter, tol, check_every,
-            resample_every, adaptive, record_energy)
+            max_step, resample_every, adaptive, record_energy)
     Every setting of a fit, immutable.
 AdaptiveWeights(k_alpha, k_beta, length, curvature, alpha_range, beta_range, every)
     Per-point α, β of eq. 2.17-2.19, clipped (Leymarie & Levine).
@@ -253,7 +253,10 @@ class Snake:
         # A annihilates constants, so vᵀAv = gᵀAg / s².  Saves conversions in the hot loop.
         s = float(field.scale)
         off = (0.5 - np.array(field.origin)) * s - 0.5
-        to_frame = lambda g: (g.astype(np.float64) - off) / s  # noqa: E731
+
+        def to_frame(grid_points):
+            return (grid_points.astype(np.float64) - off) / s
+
         g = (v * s + off).astype(np.float32)
         lo = (np.array(bounds[:2]) * s + off).astype(np.float32)
         hi = (np.array(bounds[2:]) * s + off).astype(np.float32)
