@@ -193,3 +193,13 @@ def test_termination_ignores_sliding_along_the_contour():
     slid = circle(0, 0, 10, 64) @ np.array([[np.cos(0.02), np.sin(0.02)], [-np.sin(0.02), np.cos(0.02)]])
     assert normal_motion(pts, slid, closed=True).max() < 0.01      # moved 0.2 px along the circle
     assert normal_motion(pts, pts * 1.05, closed=True).min() == pytest.approx(0.5)
+
+
+def test_eye_sized_ellipse_in_a_qcif_frame_region():
+    eye = Shape.ellipse(60.3, 50.6, 5.0, 2.5)                          # ~10 x 5 px at QCIF
+    frame = eye.render(176, 144, noise_var=10, seed=2)
+    field = potential_field(frame, "sobel", roi=(48, 40, 26, 22), upsample=4, q_sigma=6.0,
+                            force_sigma=0.25, smooth_sigma=0.8)
+    start = Shape.ellipse(60.3, 50.6, 9.5, 7.0).boundary(32)
+    res = Snake(SnakeParams(alpha=0.01, beta=0.01, tol=0.05)).fit(field, start)
+    assert res.converged and eye.distance(res.points).mean() < 0.5
