@@ -178,6 +178,8 @@ def test_render_identity_and_background():
     moved = renderer.render(vertices + (-30.0, -20.0))
     np.testing.assert_array_equal(moved[0][:50, :60], y[:50, :60])
     np.testing.assert_array_equal(moved[1][:25, :30], u[:25, :30])
+    gone = renderer.render(vertices + (500.0, 0.0))  # wholly outside the frame: the keyframe
+    assert all(np.array_equal(got, want) for got, want in zip(gone, (y, u, v)))
 
 
 def test_feather_alpha():

@@ -162,12 +162,17 @@ def warp_triangles(plane, src, dst, triangles):
         return warped, coverage
     index = rasterise(dst, triangles, valid, (x0, y0, x1, y1))
     inside = index >= 0
-    table = np.concatenate([coeffs.reshape(-1, 6), np.zeros((1, 6))]).astype(np.float32)
-    a = table[index]  # index -1 picks the zero row: uncovered pixels sample (0, 0), unused
+    # (6, T + 1): index -1 picks the last, zero, column, so uncovered pixels sample (0, 0), unused
+    table = np.concatenate([coeffs.reshape(-1, 6), np.zeros((1, 6))]).T.astype(np.float32, order="C")
+    a = np.take(table, index, axis=1)  # (6, h, w): each coefficient contiguous per pixel
     xs = np.arange(x0, x1, dtype=np.float32)[None, :]
     ys = np.arange(y0, y1, dtype=np.float32)[:, None]
-    map_x = a[..., 0] * xs + a[..., 1] * ys + a[..., 2]
-    map_y = a[..., 3] * xs + a[..., 4] * ys + a[..., 5]
+    map_x = a[0] * xs
+    map_x += a[1] * ys
+    map_x += a[2]
+    map_y = a[3] * xs
+    map_y += a[4] * ys
+    map_y += a[5]
     crop = cv2.remap(plane, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     crop[~inside] = 0
     warped[y0:y1, x0:x1] = crop
@@ -279,5 +284,11 @@ class FaceRenderer:
         return y, np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
 
     def _plane(self, plane, src, dst, feather):
+        """Warp one plane and blend it over the keyframe, inside the face's bounding box."""
         warped, coverage = warp_triangles(plane, src, dst, self.triangles)
-        return composite(warped, plane, feather_alpha(coverage, feather))
+        alpha = feather_alpha(coverage, feather)  # zero outside the coverage
+        x, y, w, h = cv2.boundingRect(coverage.view(np.uint8))
+        out = plane.copy()
+        box = np.s_[y : y + h, x : x + w]
+        out[box] = composite(warped[box], plane[box], alpha[box])
+        return out
