@@ -162,3 +162,13 @@ def test_help_explains_every_command():
     for cmd in ("fc-encode", "fc-decode", "fc-report", "fc-inspect"):
         run = subprocess.run([str(BIN / cmd), "--help"], capture_output=True, text=True, check=True)
         assert "usage:" in run.stdout and len(run.stdout) > 200
+
+
+def test_outputs_get_ordinary_permissions(tmp_path, small_clip):
+    out = tmp_path / "o.fcb"
+    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"]) == 0
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~mask
