@@ -1,0 +1,352 @@
+"""Automatic initialisation on a keyframe: face, eyes, nose tip and mouth corners (issue 5).
+
+The thesis placed its first snakes by hand (§2.7).  Here the first frame is analysed
+automatically:
+
+1. **Face**: OpenCV's Haar cascade ``haarcascade_frontalface_default`` (``alt2`` as a fallback)
+   on the luma plane, upsampled so that a QCIF face is ~250 px (the cascades miss 60 px faces),
+   histogram-equalised.  The largest detection wins.  None: :class:`AnalysisError`.
+2. **Eyes**: ``haarcascade_eye`` inside the upper half of the face box; a detection is accepted
+   only near where a face box puts an eye, otherwise the box's prior is used.  Each eye is then
+   refined to the centre of its dark region (lashes, iris, lid shadow) in a roll- and
+   scale-normalised ("canonical") face image.
+3. **Nose tip and mouth corners**, in the canonical image (eyes horizontal, 64 px apart): the
+   mouth is the darkest horizontal valley (the slit between the lips) below the nose, its
+   corners the ends of that valley; the nose tip is found from the two nostrils (the darkest
+   blobs between eyes and mouth), slightly above their midpoint.
+
+Every step falls back on face proportions where the image gives no clear answer, so the
+result is always five points in a plausible arrangement once a face box is found.
+
+Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
+in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
+tip, right mouth corner, left mouth corner (the subject's right is the image left).
+
+Init file (``--init FILE.json``)
+--------------------------------
+A JSON object giving the keyframe's points by hand; only ``points5`` is required::
+
+    {
+      "points5": [[x, y], [x, y], [x, y], [x, y], [x, y]],
+      "contours": {"right_eye": [[x, y], ...], "outer_lips": [[x, y], ...]}
+    }
+
+``points5``: the five feature points above, frame pixels.  ``comment`` (optional): any string,
+ignored.  ``contours`` (optional): for any of
+``right_eye``, ``left_eye``, ``outer_lips``, ``inner_lips``, the contour vertex for vertex with
+the face model's group (16 points for an eye, 20 for a lip contour), used as the initial snake
+instead of the model's own contour.  Unknown keys are an error, so a typo is not ignored.
+:func:`load_init` reads and validates the file; :func:`check_init` validates such a dict.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from codec.errors import AnalysisError
+
+__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init"]
+
+#: Keys an init file may hold.
+INIT_KEYS = ("points5", "contours", "comment")
+#: Contour sizes an init file's contours must have (the default model's groups).
+INIT_CONTOUR_GROUPS = ("right_eye", "left_eye", "outer_lips", "inner_lips")
+
+# Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
+CANON_IOD = 64.0
+CANON_X = (-96, 96)
+CANON_Y = (-64, 128)
+
+
+@cache
+def _cascade(name: str) -> cv2.CascadeClassifier:
+    path = cv2.data.haarcascades + name
+    c = cv2.CascadeClassifier(path)
+    if c.empty():  # pragma: no cover - broken OpenCV install
+        raise AnalysisError(f"OpenCV Haar cascade {name} could not be loaded from {path}")
+    return c
+
+
+@dataclass(frozen=True)
+class FaceDetection:
+    """Result of :func:`initial_points`.
+
+    Attributes
+    ----------
+    points5 : (5, 2) float64
+        The five feature points (frame pixels).
+    face_box : (x, y, w, h)
+        The face detector's box, frame pixels (the points' bounding box grown when the points
+        were given by hand).
+    eye_found : (2,) bool
+        Whether the eye cascade confirmed each eye (else the face box prior was refined).
+    """
+
+    points5: np.ndarray
+    face_box: tuple[float, float, float, float]
+    eye_found: tuple[bool, bool]
+
+
+def _upsample_factor(width: int) -> int:
+    return max(1, int(round(704 / max(width, 1))))
+
+
+def detect_face(y: np.ndarray) -> tuple[float, float, float, float] | None:
+    """Largest frontal face (x, y, w, h) in frame pixels, or None."""
+    y = _check_plane(y)
+    up = _upsample_factor(y.shape[1])
+    big = cv2.resize(y, None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC) if up > 1 else y
+    big = cv2.equalizeHist(big)
+    min_side = max(24, min(big.shape) // 6)
+    for name, neighbours in (("haarcascade_frontalface_default.xml", 5), ("haarcascade_frontalface_alt2.xml", 3)):
+        faces = _cascade(name).detectMultiScale(big, 1.1, neighbours, minSize=(min_side, min_side))
+        if len(faces):
+            x, yy, w, h = max(faces, key=lambda f: f[2] * f[3])
+            return (x / up, yy / up, w / up, h / up)
+    return None
+
+
+def _check_plane(y) -> np.ndarray:
+    y = np.asarray(y)
+    if y.ndim != 2 or y.dtype != np.uint8 or min(y.shape) < 16:
+        raise AnalysisError(f"expected a uint8 luma plane of at least 16x16, got {y.dtype} {y.shape}")
+    return y
+
+
+def _eyes_from_box(box) -> np.ndarray:
+    """Eye centres a frontal-face box implies (proportions of the cascade's training faces)."""
+    x, y, w, h = box
+    return np.array([[x + 0.31 * w, y + 0.40 * h], [x + 0.69 * w, y + 0.40 * h]])
+
+
+def _cascade_eyes(y: np.ndarray, box) -> tuple[np.ndarray, list[bool]]:
+    """Eye centres from the eye cascade, each kept only if near its face-box prior."""
+    prior = _eyes_from_box(box)
+    x, yy, w, h = box
+    up = max(1.0, 240.0 / w)
+    x0, y0 = int(max(0, x)), int(max(0, yy + 0.1 * h))
+    x1, y1 = int(min(y.shape[1], x + w)), int(min(y.shape[0], yy + 0.62 * h))
+    roi = cv2.resize(y[y0:y1, x0:x1], None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC)
+    roi = cv2.equalizeHist(roi)
+    size = int(0.12 * w * up)
+    found = _cascade("haarcascade_eye.xml").detectMultiScale(roi, 1.05, 3, minSize=(size, size),
+                                                             maxSize=(int(0.4 * w * up),) * 2)
+    eyes, ok = prior.copy(), [False, False]
+    best = [np.inf, np.inf]
+    for ex, ey, ew, eh in found:
+        c = np.array([x0 + (ex + ew / 2) / up - 0.5 * (1 - 1 / up), y0 + (ey + eh / 2) / up - 0.5 * (1 - 1 / up)])
+        for i in range(2):
+            d = np.linalg.norm(c - prior[i])
+            if d < 0.14 * w and d < best[i]:
+                best[i], eyes[i], ok[i] = d, c, True
+    return eyes, ok
+
+
+@dataclass(frozen=True)
+class Canonical:
+    """A face image normalised for roll and scale: eyes at (-32, 0), (32, 0).
+
+    ``image`` is float32, covering canonical x in CANON_X, y in CANON_Y (pixel (0, 0) at
+    (CANON_X[0], CANON_Y[0])).  ``to_frame`` maps canonical points back to frame pixels.
+    """
+
+    image: np.ndarray
+    matrix: np.ndarray      # 2x3: frame -> canvas pixels
+    inverse: np.ndarray     # 2x3: canvas pixels -> frame
+
+    @classmethod
+    def from_eyes(cls, y: np.ndarray, eyes: np.ndarray) -> "Canonical":
+        e0, e1 = np.asarray(eyes, dtype=np.float64)
+        d = e1 - e0
+        s = CANON_IOD / max(np.hypot(*d), 1e-6)
+        a = -np.arctan2(d[1], d[0])
+        c, sn = s * np.cos(a), s * np.sin(a)
+        mid = (e0 + e1) / 2
+        lin = np.array([[c, -sn], [sn, c]])
+        t = -lin @ mid - np.array([CANON_X[0], CANON_Y[0]])
+        m = np.hstack([lin, t[:, None]])
+        size = (CANON_X[1] - CANON_X[0], CANON_Y[1] - CANON_Y[0])
+        img = cv2.warpAffine(y.astype(np.float32), m, size, flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+        return cls(img, m, cv2.invertAffineTransform(m))
+
+    def to_frame(self, pts) -> np.ndarray:
+        p = np.asarray(pts, dtype=np.float64).reshape(-1, 2) - (CANON_X[0], CANON_Y[0])
+        return p @ self.inverse[:, :2].T + self.inverse[:, 2]
+
+    def crop(self, x0, x1, y0, y1) -> tuple[np.ndarray, tuple[int, int]]:
+        """Canvas window for canonical x in [x0, x1), y in [y0, y1) and its canonical origin."""
+        cx0, cy0 = int(x0 - CANON_X[0]), int(y0 - CANON_Y[0])
+        return self.image[cy0:cy0 + int(y1 - y0), cx0:cx0 + int(x1 - x0)], (int(x0), int(y0))
+
+
+def _dark_centroid(win: np.ndarray, frac: float = 0.15) -> tuple[np.ndarray, float] | None:
+    """Darkness-weighted centroid (x, y) of the darkest ``frac`` of a window and its contrast."""
+    w = cv2.GaussianBlur(win, (0, 0), 2.0)
+    thr = np.quantile(w, frac)
+    wt = np.clip(thr - w, 0, None)
+    if wt.sum() <= 0:
+        return None
+    # keep the connected dark component holding the minimum (not eyebrow or hair)
+    mask = (wt > 0).astype(np.uint8)
+    n, lab = cv2.connectedComponents(mask)
+    if n > 2:
+        j, i = np.unravel_index(np.argmin(w), w.shape)
+        wt = np.where(lab == lab[j, i], wt, 0)
+    ys, xs = np.mgrid[:w.shape[0], :w.shape[1]]
+    s = wt.sum()
+    return np.array([(wt * xs).sum() / s, (wt * ys).sum() / s]), float(np.median(w) - w.min())
+
+
+def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray:
+    eyes = eyes.copy()
+    for _ in range(rounds):
+        can = Canonical.from_eyes(y, eyes)
+        new = []
+        for cx in (-32, 32):
+            win, (ox, oy) = can.crop(cx - 20, cx + 20, -12, 12)
+            r = _dark_centroid(win)
+            new.append((cx, 0) if r is None else (ox + r[0][0], oy + r[0][1]))
+        new = np.array(new, dtype=np.float64)
+        # the refinement may not move an eye further than a quarter of the eye distance
+        shift = np.clip(new - [[-32, 0], [32, 0]], -16, 16)
+        eyes = can.to_frame(np.array([[-32, 0], [32, 0]]) + shift)
+    return eyes
+
+
+def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
+    """Mouth corners (2, 2) in canonical coordinates and the mouth line's y."""
+    x0, x1, y0, y1 = -56, 56, 44, 100
+    win, (ox, oy) = can.crop(x0, x1, y0, y1)
+    sm = cv2.GaussianBlur(win, (0, 0), 1.5)
+    # the slit between the lips: darkest row of the central part
+    centre = sm[:, 40:72]
+    rows = centre.mean(axis=1)
+    r = int(np.argmin(rows))
+    lo, hi = max(0, r - 4), min(sm.shape[0], r + 5)
+    # per column, the darkest value near the mouth line (the line may bend at the corners)
+    band = sm[lo:hi]
+    col_min = band.min(axis=0)
+    skin = np.quantile(sm, 0.6)
+    dark = float(rows[r])
+    level = dark + 0.45 * (skin - dark)
+    mid = 56
+    inside = col_min < level
+    left = mid
+    while left > 1 and (inside[left - 1] or inside[left - 2]):
+        left -= 1
+    right = mid
+    while right < len(inside) - 2 and (inside[right + 1] or inside[right + 2]):
+        right += 1
+    corners = []
+    for c in (left, right):
+        c0, c1 = max(0, c - 2), min(sm.shape[1], c + 3)
+        rr = lo + np.argmin(band[:, c0:c1].min(axis=1))
+        corners.append((ox + c, oy + rr))
+    return np.array(corners, dtype=np.float64), oy + r
+
+
+def _find_nose(can: Canonical, mouth_y: float) -> np.ndarray:
+    """Nose tip in canonical coordinates, from the two nostrils above the mouth.
+
+    Nostrils are compact dark spots: local darkness ``blur(8) - blur(1.5)`` peaks.  The pair
+    (one either side of the eyes' midline, similar height, 12-40 px apart) with the largest
+    summed darkness wins; the nose tip lies a little above their midpoint.
+    """
+    top, bot = 22, int(max(34, mouth_y - 6))
+    win, (ox, oy) = can.crop(-32, 32, top, bot)
+    fine = cv2.GaussianBlur(win, (0, 0), 1.5)
+    dark = cv2.GaussianBlur(win, (0, 0), 8.0) - fine
+    peaks = (dark == cv2.dilate(dark, np.ones((7, 7), np.uint8))) & (dark > 2.0)
+    ys, xs = np.nonzero(peaks)
+    cand = [(ox + x, oy + y, dark[y, x]) for y, x in zip(ys, xs)]
+    best, score = None, -np.inf
+    for xl, yl, dl in cand:
+        for xr, yr, dr in cand:
+            gap = xr - xl
+            if not (12 <= gap <= 40 and abs(yl - yr) <= 8 and xl < 6 and xr > -6 and abs(xl + xr) < 24):
+                continue
+            sc = dl + dr - 0.2 * abs(yl - yr)
+            if sc > score:
+                best, score = ((xl + xr) / 2, (yl + yr) / 2), sc
+    if best is None:
+        return np.array([0.0, 0.62 * mouth_y])
+    return np.array([best[0], best[1] - 3.0])
+
+
+def initial_points(y: np.ndarray) -> FaceDetection:
+    """Find the face and its five feature points in a luma plane.
+
+    Raises AnalysisError when no face is found.
+    """
+    y = _check_plane(y)
+    box = detect_face(y)
+    if box is None:
+        raise AnalysisError("no face found")
+    eyes, ok = _cascade_eyes(y, box)
+    refined = _refine_eyes(y, eyes)
+    # the cascade's box centre and the dark region's centre err in different ways: average
+    eyes = np.where(np.array(ok)[:, None], (eyes + refined) / 2, refined)
+    iod = np.hypot(*(eyes[1] - eyes[0]))
+    if not (0.2 * box[2] < iod < 0.7 * box[2]):
+        eyes = _refine_eyes(y, _eyes_from_box(box))
+    can = Canonical.from_eyes(y, eyes)
+    mouth, mouth_y = _find_mouth(can)
+    nose = _find_nose(can, mouth_y)
+    pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
+    pts[:2] = eyes
+    return FaceDetection(points5=pts, face_box=tuple(float(v) for v in box), eye_found=(ok[0], ok[1]))
+
+
+def _points(value, shape, what: str) -> np.ndarray:
+    try:
+        p = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise AnalysisError(f"init: {what} must be a list of [x, y] numbers") from None
+    if p.shape != shape or not np.all(np.isfinite(p)):
+        raise AnalysisError(f"init: {what} must be {shape[0]} finite [x, y] pairs, got shape {p.shape}")
+    return p
+
+
+def check_init(init: dict, group_sizes: dict[str, int] | None = None) -> dict:
+    """Validate an init dict (see the module docstring); returns it with numpy arrays."""
+    if not isinstance(init, dict):
+        raise AnalysisError("init: expected a JSON object with a 'points5' list")
+    unknown = sorted(set(init) - set(INIT_KEYS))
+    if unknown:
+        raise AnalysisError(f"init: unknown keys {unknown}; allowed: {list(INIT_KEYS)}")
+    if "points5" not in init:
+        raise AnalysisError("init: 'points5' (five [x, y] points) is required")
+    out = {"points5": _points(init["points5"], (5, 2), "points5")}
+    p = out["points5"]
+    if np.hypot(*(p[1] - p[0])) < 2.0:
+        raise AnalysisError("init: the two eye centres are less than 2 px apart")
+    contours = init.get("contours", {})
+    if not isinstance(contours, dict):
+        raise AnalysisError("init: 'contours' must be an object of group -> points")
+    out["contours"] = {}
+    for g, pts in contours.items():
+        if g not in INIT_CONTOUR_GROUPS:
+            raise AnalysisError(f"init: contour group {g!r} is not one of {list(INIT_CONTOUR_GROUPS)}")
+        n = (group_sizes or {}).get(g, len(pts) if isinstance(pts, list) else -1)
+        out["contours"][g] = _points(pts, (n, 2), f"contour {g!r}")
+    return out
+
+
+def load_init(path) -> dict:
+    """Read an init file (format in the module docstring); AnalysisError if it is malformed."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise AnalysisError(f"{path}: cannot read init file ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise AnalysisError(f"{path}: init file is not JSON ({exc})") from None
+    try:
+        return check_init(data)
+    except AnalysisError as exc:
+        raise AnalysisError(f"{path}: {exc}") from None

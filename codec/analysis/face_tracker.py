@@ -1,0 +1,450 @@
+"""The face tracker: keyframe initialisation, per-frame feature points, contours, pose, loss.
+
+Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
+the five feature points are in the order of :data:`codec.face.model.FEATURE_GROUPS` (right-eye
+centre, left-eye centre, nose tip, right mouth corner, left mouth corner; the subject's right
+is the image left).  Only the luma plane is analysed.
+
+Per frame (:meth:`FaceTracker.track`):
+
+1. **Rigid motion of the face region.**  Corner features picked in the keyframe's face region
+   are followed with pyramidal Lucas-Kanade optical flow (``cv2.calcOpticalFlowPyrLK``) from the
+   previous frame, and then matched directly against the keyframe starting from that guess
+   (drift-free; forward-backward checked), and a similarity transform keyframe -> frame is fitted
+   with RANSAC (``cv2.estimateAffinePartial2D``).  The thesis's snakes alone lose a 10 px eye
+   that moves 6-7 px between frames (§2.7); Foreman moves up to 23 px.  The start guess of each
+   frame is the centre-of-gravity prediction of eq. 2.24 applied to the whole face region
+   (constant velocity of the transform).
+2. **Feature points.**  Each point is the keyframe point under that transform, refined by a
+   local Lucas-Kanade match of its own patch against the keyframe (eyes and nose are rigid
+   patches; the mouth corners move with speech), accepted only within a radius of the rigid
+   prediction.
+3. **Contours.**  Each tracked contour starts as the keyframe contour under the transform,
+   shifted with its feature's local motion, and is refined by its snake in its own potential
+   field (Sobel for the eyes, horizontal edges for the lips, §2.7) on an upsampled region
+   (:mod:`codec.analysis.features`).
+4. **Pose** from the five points by the network (:class:`~codec.analysis.pose.PoseEstimator`).
+5. **Loss** (``FrameAnalysis.lost``): too few features follow, the transform is implausible
+   (scale, rotation, face out of frame), the warped face no longer resembles the keyframe
+   (normalised cross-correlation with the previous frame's face), the pose is beyond the trained range, or the snakes sit far
+   from any edge.  Once lost the tracker stays lost (returning the last good measurement,
+   flagged) until :meth:`FaceTracker.restart`.
+
+Memory is bounded: the keyframe, the previous frame and a few arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from codec.analysis.face_init import check_init, initial_points, load_init
+from codec.analysis.features import FeatureSnakes
+from codec.analysis.model_fit import fit_keyframe, similarity
+from codec.analysis.pose import PoseEstimator
+from codec.errors import AnalysisError
+from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
+from codec.face.model import FaceModel, default_model
+from codec.y4m import Frame
+
+__all__ = ["FaceTracker", "FrameAnalysis", "load_init"]
+
+#: Which feature point drives each tracked contour's local shift.
+_CONTOUR_DRIVER = {"right_eye": (0,), "left_eye": (1,), "outer_lips": (3, 4), "inner_lips": (3, 4)}
+
+
+@dataclass
+class FrameAnalysis:
+    """What the tracker measured in one frame.
+
+    Attributes
+    ----------
+    points5 : (5, 2)
+        The five feature points (see the module docstring).
+    pose : (5,)
+        θx, θy, θz (radians), Tx, Ty (pixels) relative to the keyframe.
+    contours : dict
+        For each group of :data:`codec.face.fit.TRACKED_GROUPS`, the (n_g, 2) image contour,
+        vertex for vertex with ``model.groups[g]``.
+    lost : bool
+        Tracking judged lost in this frame.
+    reason : str
+        Why it was judged lost ('' when not lost).
+    quality : dict
+        Diagnostics: ``inliers`` (features following the face), ``ncc`` (face vs keyframe),
+        ``energy`` (mean snake potential per group, 0 on edges, 1 far from them), ``scale``.
+    """
+
+    points5: np.ndarray
+    pose: np.ndarray
+    contours: dict[str, np.ndarray]
+    lost: bool
+    reason: str = ""
+    quality: dict = field(default_factory=dict)
+
+
+def _to_affine(s: float, ang: float, t: np.ndarray) -> np.ndarray:
+    c, sn = s * np.cos(ang), s * np.sin(ang)
+    return np.array([[c, -sn, t[0]], [sn, c, t[1]]])
+
+
+def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ m[:, :2].T + m[:, 2]
+
+
+def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a ∘ b as 2x3 affines (apply b, then a)."""
+    return np.hstack([a[:, :2] @ b[:, :2], (a[:, :2] @ b[:, 2] + a[:, 2])[:, None]])
+
+
+def _params(m: np.ndarray) -> tuple[float, float]:
+    """(scale, rotation) of a similarity 2x3."""
+    return float(np.hypot(m[0, 0], m[1, 0])), float(np.arctan2(m[1, 0], m[0, 0]))
+
+
+class FaceTracker:
+    """Track a face through a clip, one frame at a time (see the module docstring).
+
+    Parameters
+    ----------
+    model : FaceModel, optional
+        The face model (default: :func:`codec.face.model.default_model`).
+    init : dict, optional
+        User-given keyframe points (:func:`load_init` format); used by :meth:`start` instead of
+        the automatic detection.  :meth:`restart` always detects automatically.
+    """
+
+    #: Loss thresholds.
+    MIN_INLIERS = 8
+    MIN_NCC = 0.25
+    MAX_ANGLE = 0.7
+    SCALE_RANGE = (0.6, 1.6)
+    MAX_ENERGY = 0.6
+
+    def __init__(self, model: FaceModel | None = None, *, init: dict | None = None):
+        self.model = model or default_model()
+        sizes = {g: len(self.model.groups[g]) for g in TRACKED_GROUPS}
+        self.init = None if init is None else check_init(init, sizes)
+        self._key = None
+
+    # ------------------------------------------------------------------ keyframe
+    def start(self, frame: Frame) -> KeyframeFit:
+        """Analyse the keyframe (frame 0) and fit the model to it.
+
+        Raises AnalysisError when no face is found (or the init points are unusable).
+        """
+        y = self._luma(frame)
+        if self.init is not None:
+            pts = self.init["points5"].copy()
+            given = self.init["contours"]
+        else:
+            try:
+                pts = initial_points(y).points5
+            except AnalysisError as exc:
+                raise AnalysisError(f"{exc} in frame 0") from None
+            given = {}
+        return self._set_keyframe(y, pts, given)
+
+    def restart(self, frame: Frame) -> KeyframeFit:
+        """Re-initialise on ``frame`` (automatic detection); it becomes the new keyframe.
+
+        Raises AnalysisError when no face is found in it (the tracker stays lost; try again on
+        a later frame).
+        """
+        y = self._luma(frame)
+        try:
+            pts = initial_points(y).points5
+        except AnalysisError as exc:
+            raise AnalysisError(f"{exc} while restarting") from None
+        return self._set_keyframe(y, pts, {})
+
+    @staticmethod
+    def _luma(frame) -> np.ndarray:
+        y = getattr(frame, "y", frame)
+        y = np.asarray(y)
+        if y.ndim != 2 or y.dtype != np.uint8:
+            raise AnalysisError(f"expected a frame with a uint8 luma plane, got {y.dtype} {y.shape}")
+        return np.ascontiguousarray(y)
+
+    def _set_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> KeyframeFit:
+        h, w = y.shape
+        if (pts < 0).any() or (pts[:, 0] > w - 1).any() or (pts[:, 1] > h - 1).any():
+            raise AnalysisError("initial feature points lie outside the frame")
+        iod = float(np.hypot(*(pts[1] - pts[0])))
+        model = self.model
+        snakes = FeatureSnakes(iod)
+        # Initial contours: the model's, placed by a similarity fit, each shifted onto its feature.
+        rigid = fit_keyframe(model, pts, {})
+        base = keyframe_points(model, rigid)
+        contours = {}
+        for g in TRACKED_GROUPS:
+            ids = model.groups[g]
+            if g in given:
+                contours[g] = np.asarray(given[g], np.float64)
+                continue
+            c = base[ids]
+            if g in ("right_eye", "left_eye"):
+                c = c + (pts[0 if g == "right_eye" else 1] - c.mean(0))
+            else:
+                c = self._lips_on_corners(model, g, c, pts)
+            try:
+                contours[g] = snakes.refine(y, g, c).points
+            except AnalysisError:
+                contours[g] = c
+        self._corner_idx = self._corners(model)
+        self._pin(contours, pts)
+        fit = fit_keyframe(model, pts, contours)
+        anchors = self._anchors(y, pts, iod)
+        self._key = dict(y=y, pts=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
+                         iod=iod, anchors=anchors, snakes=snakes, fit=fit,
+                         estimator=PoseEstimator(pts, model), box=self._face_box(pts, iod, y.shape))
+        self._prev_patch = self._template(y, self._key["box"])
+        self._prev_y = y
+        self._m = np.hstack([np.eye(2), np.zeros((2, 1))])       # keyframe -> current frame
+        self._m_prev = self._m.copy()
+        self._pts = pts.copy()
+        self._anc = anchors.copy()
+        self._lost = False
+        self._last: FrameAnalysis | None = None
+        self._fresh = True
+        win = int(max(7, round(0.45 * iod)) | 1)
+        self._lk_face = dict(winSize=(win, win), maxLevel=3,
+                             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
+        fwin = int(max(7, round(0.5 * iod)) | 1)
+        self._lk_feat = dict(winSize=(fwin, fwin), maxLevel=2,
+                             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
+                             flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        return fit
+
+    @staticmethod
+    def _corners(model) -> dict[str, tuple[int, int]]:
+        """Positions, within each lip group, of the vertices that are the mouth-corner vertices."""
+        out = {}
+        corner_vertices = [int(model.groups[g][0]) for g in ("right_mouth_corner", "left_mouth_corner")
+                           if g in model.groups]
+        for g in ("outer_lips", "inner_lips"):
+            ids = list(model.groups[g])
+            pos = tuple(ids.index(v) for v in corner_vertices if v in ids)
+            if len(pos) == 2:
+                out[g] = pos
+        return out
+
+    def _pin(self, contours: dict, pts: np.ndarray) -> None:
+        """Make contours agree with the points: eye contours centred on the eye centres (the
+        reference's eye centre is the contour mean), lip corner vertices on the mouth corners."""
+        for g, i in (("right_eye", 0), ("left_eye", 1)):
+            contours[g] = contours[g] - contours[g].mean(0) + pts[i]
+        for g, (a, b) in self._corner_idx.items():
+            contours[g] = contours[g].copy()
+            contours[g][a], contours[g][b] = pts[3], pts[4]
+
+    @staticmethod
+    def _lips_on_corners(model, g, c, pts):
+        """Model lip contour moved by the similarity taking its corners onto the mouth corners."""
+        ids = list(model.groups[g])
+        mp = model.mediapipe_index[ids]
+        corner_ids = {"outer_lips": (61, 291), "inner_lips": (78, 308)}[g]
+        try:
+            i0, i1 = (int(np.flatnonzero(mp == k)[0]) for k in corner_ids)
+        except IndexError:
+            return c
+        src = c[[i0, i1]]
+        if g == "outer_lips":
+            dst = pts[[3, 4]]
+        else:   # the inner corners lie just inside the outer ones
+            mid = pts[[3, 4]].mean(0)
+            dst = mid + (pts[[3, 4]] - mid) * 0.92
+        s, ang, t = similarity(src, dst)
+        return _apply(_to_affine(s, ang, t), c)
+
+    @staticmethod
+    def _face_box(pts, iod, shape):
+        x0 = pts[:, 0].min() - 0.45 * iod
+        x1 = pts[:, 0].max() + 0.45 * iod
+        y0 = pts[:2, 1].min() - 0.45 * iod
+        y1 = pts[3:, 1].max() + 0.35 * iod
+        h, w = shape
+        return (max(0, int(x0)), max(0, int(y0)), min(w, int(np.ceil(x1))), min(h, int(np.ceil(y1))))
+
+    @staticmethod
+    def _anchors(y, pts, iod):
+        x0, y0, x1, y1 = FaceTracker._face_box(pts, iod, y.shape)
+        mask = np.zeros_like(y)
+        mask[y0:y1, x0:x1] = 255
+        a = cv2.goodFeaturesToTrack(y, maxCorners=80, qualityLevel=0.01, minDistance=max(2.0, 0.08 * iod),
+                                    mask=mask, blockSize=5)
+        a = np.zeros((0, 2), np.float32) if a is None else a.reshape(-1, 2)
+        return np.vstack([a, pts.astype(np.float32)]).astype(np.float32)
+
+    @staticmethod
+    def _template(y, box):
+        x0, y0, x1, y1 = box
+        t = y[y0:y1, x0:x1].astype(np.float32)
+        return (t - t.mean()) / max(float(t.std()), 1e-3)
+
+    # ------------------------------------------------------------------ per frame
+    def track(self, frame: Frame) -> FrameAnalysis:
+        """Measure one frame (call it on the keyframe too: pose ≈ 0 there)."""
+        if self._key is None:
+            raise AnalysisError("FaceTracker.track called before start()")
+        y = self._luma(frame)
+        key = self._key
+        if y.shape != key["y"].shape:
+            raise AnalysisError(f"frame size {y.shape[::-1]} differs from the keyframe's {key['y'].shape[::-1]}")
+        if self._lost:
+            return self._lost_result("lost earlier; waiting for restart")
+        if self._fresh and np.array_equal(y, key["y"]):
+            self._fresh = False
+            return self._result(key["pts"].copy(), {g: c.copy() for g, c in key["contours"].items()},
+                                dict(inliers=len(key["anchors"]), ncc=1.0, scale=1.0, energy={}))
+        self._fresh = False
+        m, inliers = self._rigid(y)
+        if m is None:
+            return self._declare_lost(f"only {inliers} face features followed")
+        s, ang = _params(m)
+        quality = dict(inliers=inliers, scale=s)
+        if not (self.SCALE_RANGE[0] < s < self.SCALE_RANGE[1]) or abs(ang) > self.MAX_ANGLE:
+            return self._declare_lost(f"implausible face motion (scale {s:.2f}, rotation {ang:.2f} rad)")
+        pred = _apply(m, key["pts"])
+        h, w = y.shape
+        c = pred.mean(0)
+        if not (0 <= c[0] < w and 0 <= c[1] < h):
+            return self._declare_lost("face left the frame")
+        patch = self._face_patch(y, m)
+        ncc = self._ncc(patch)
+        quality["ncc"] = ncc
+        if ncc < self.MIN_NCC:
+            return self._declare_lost(f"face no longer matches the keyframe (NCC {ncc:.2f})")
+        pts = self._refine_points(y, pred, m)
+        contours, energy = {}, {}
+        for g in TRACKED_GROUPS:
+            drv = _CONTOUR_DRIVER[g]
+            shift = (pts[list(drv)] - pred[list(drv)]).mean(0)
+            start = _apply(m, key["contours"][g]) + shift
+            try:
+                fitted = key["snakes"].refine(y, g, start)
+                contours[g], energy[g] = fitted.points, fitted.energy
+            except AnalysisError:
+                contours[g], energy[g] = start, 1.0
+        quality["energy"] = energy
+        if np.mean(list(energy.values())) > self.MAX_ENERGY:
+            return self._declare_lost("snakes found no feature edges")
+        self._pin(contours, pts)
+        self._m_prev, self._m = self._m, m
+        self._anc = self._anc_next
+        self._prev_y = y
+        self._prev_patch = patch
+        self._pts = pts
+        res = self._result(pts, contours, quality)
+        if np.abs(res.pose[:3]).max() > self.MAX_ANGLE:
+            self._last = None
+            return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
+        return res
+
+    def _result(self, pts, contours, quality) -> FrameAnalysis:
+        pose = self._key["estimator"].estimate(pts)
+        res = FrameAnalysis(points5=pts, pose=pose, contours=contours, lost=False, quality=quality)
+        self._last = res
+        return res
+
+    def _declare_lost(self, reason: str) -> FrameAnalysis:
+        self._lost = True
+        return self._lost_result(reason)
+
+    def _lost_result(self, reason: str) -> FrameAnalysis:
+        last = self._last
+        if last is None:
+            key = self._key
+            last = FrameAnalysis(key["pts"].copy(), np.zeros(5), {g: c.copy() for g, c in key["contours"].items()}, False)
+        return FrameAnalysis(points5=last.points5.copy(), pose=last.pose.copy(),
+                             contours={g: c.copy() for g, c in last.contours.items()}, lost=True, reason=reason,
+                             quality={})
+
+    def _follow(self, y: np.ndarray, prev: np.ndarray, guess: np.ndarray, ref: np.ndarray,
+                lk: dict, tol: float, pred: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Follow points from the previous frame, then pull them onto the keyframe match.
+
+        Frame to frame (pyramidal LK from ``guess``, forward-backward checked) the points
+        survive appearance changes; matched directly against the keyframe patches at ``ref``
+        they do not drift.  The keyframe match is tried from the frame-to-frame result and, if
+        ``pred`` is given, from there too (which recovers a point that drifted); a keyframe
+        match is taken when it passes the forward-backward check against the keyframe.
+        Returns (points, ok mask).
+        """
+        key = self._key
+        cur, st, _ = cv2.calcOpticalFlowPyrLK(self._prev_y, y, prev, guess.copy(), **lk)
+        back, stb, _ = cv2.calcOpticalFlowPyrLK(y, self._prev_y, cur, prev.copy(), **dict(lk, maxLevel=1))
+        ok = (st.ravel() == 1) & (stb.ravel() == 1) & (np.linalg.norm(back - prev, axis=1) < tol)
+        out = cur.copy()
+        starts = [cur] if pred is None else [cur, pred.astype(np.float32)]
+        best = np.full(len(prev), np.inf)
+        for s0 in starts:
+            km, sk, _ = cv2.calcOpticalFlowPyrLK(key["y"], y, ref, s0.copy(), **dict(lk, maxLevel=1))
+            kb, skb, _ = cv2.calcOpticalFlowPyrLK(y, key["y"], km, ref.copy(), **dict(lk, maxLevel=0))
+            fb = np.linalg.norm(kb - ref, axis=1)
+            good = (sk.ravel() == 1) & (skb.ravel() == 1) & (fb < tol) & (fb < best)
+            out[good] = km[good]
+            best[good] = fb[good]
+            ok |= good
+        return out.astype(np.float32), ok
+
+    def _rigid(self, y: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Similarity keyframe -> frame from the face features, or (None, count)."""
+        key = self._key
+        a0 = key["anchors"]
+        # eq. 2.24 on the face region: constant-velocity guess of the transform
+        step = _compose(self._m, np.vstack([cv2.invertAffineTransform(self._m_prev), [0, 0, 1]])[:2])
+        guess = _apply(step, self._anc).astype(np.float32)
+        lk = dict(self._lk_face, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        cur, ok = self._follow(y, self._anc, guess, a0, lk, max(0.5, 0.04 * key["iod"]))
+        if ok.sum() < self.MIN_INLIERS:
+            return None, int(ok.sum())
+        m, inl = cv2.estimateAffinePartial2D(a0[ok], cur[ok], method=cv2.RANSAC,
+                                             ransacReprojThreshold=max(1.0, 0.06 * key["iod"]))
+        n = 0 if inl is None else int(inl.sum())
+        if m is None or n < self.MIN_INLIERS:
+            return None, n
+        # anchors that failed or disagree with the face motion are re-seeded from the transform
+        good = np.zeros(len(a0), bool)
+        good[np.flatnonzero(ok)[inl.ravel() == 1]] = True
+        self._anc_next = np.where(good[:, None], cur, _apply(m, a0)).astype(np.float32)
+        return m, n
+
+    def _refine_points(self, y: np.ndarray, pred: np.ndarray, m: np.ndarray) -> np.ndarray:
+        """Feature points: each followed on its own patch, kept near the rigid prediction."""
+        key = self._key
+        prev = self._pts.astype(np.float32)
+        # guess: last position moved with the face (the rigid step of this frame)
+        step = _compose(m, np.vstack([cv2.invertAffineTransform(self._m), [0, 0, 1]])[:2])
+        guess = _apply(step, prev).astype(np.float32)
+        cur, ok = self._follow(y, prev, guess, key["pts"].astype(np.float32), self._lk_feat,
+                               max(0.5, 0.04 * key["iod"]), pred=pred)
+        radius = key["iod"] * np.array([0.15, 0.15, 0.35, 0.25, 0.25])
+        out = pred.copy()
+        for i in range(5):
+            if ok[i] and np.hypot(*(cur[i] - pred[i])) < radius[i]:
+                out[i] = cur[i]
+            else:   # keep the point's last offset from the rigid prediction
+                out[i] = pred[i] + np.clip(self._pts[i] - _apply(self._m, key["pts"][i:i + 1])[0],
+                                           -radius[i], radius[i])
+        return out
+
+    def _face_patch(self, y: np.ndarray, m: np.ndarray) -> np.ndarray | None:
+        """The frame's face region warped back into keyframe geometry, standardised (or None)."""
+        x0, y0, x1, y1 = self._key["box"]
+        shift = np.array([[1, 0, x0], [0, 1, y0], [0, 0, 1]], np.float64)
+        mm = _compose(m, shift[:2])
+        patch = cv2.warpAffine(y, mm, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(np.float32)
+        sd = float(patch.std())
+        if sd < 2.0:
+            return None
+        return (patch - patch.mean()) / sd
+
+    def _ncc(self, patch: np.ndarray | None) -> float:
+        """Normalised cross-correlation of the face region with the previous frame's."""
+        if patch is None:
+            return 0.0
+        return float((patch * self._prev_patch).mean())

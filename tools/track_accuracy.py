@@ -1,0 +1,113 @@
+"""Tracking accuracy of codec.analysis.face_tracker against the shared reference landmarks.
+
+For each clip: the five feature points' NME per frame (mean point error / reference
+inter-ocular distance), its mean and worst frame; the tracked eye and lip contours' mean
+distance (pixels, and / inter-ocular distance) to the reference points of the same MediaPipe
+indices (the model vertices' ``mediapipe_index``); lost flags; restarts; and the tracker's
+speed in frames per second (start + track of every frame, restarts included, wall clock).
+
+Like the encoder, the tool calls ``restart`` on a frame flagged lost (``--no-restart``: not).
+
+The reference landmarks are read here only, to measure; the tracker never sees them.
+
+    .venv/bin/python tools/track_accuracy.py [--json] [--clips NAME ...] [--data DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from codec.analysis.face_tracker import FaceTracker  # noqa: E402
+from codec.errors import AnalysisError  # noqa: E402
+from codec.face.fit import TRACKED_GROUPS  # noqa: E402
+from codec.face.model import default_model  # noqa: E402
+from codec.y4m import Y4MReader  # noqa: E402
+
+CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
+DATA = REPO.parent / "shared" / "data"
+
+
+def nme(points5: np.ndarray, ref5: np.ndarray) -> float:
+    iod = float(np.linalg.norm(ref5[0] - ref5[1]))
+    return float(np.linalg.norm(points5 - ref5, axis=1).mean() / iod)
+
+
+def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: bool = True) -> dict:
+    model = default_model()
+    ref = np.load(data / f"{clip}.landmarks.npz")
+    k5, lm = ref["keypoints5"].astype(np.float64), ref["landmarks"].astype(np.float64)
+    tracker = FaceTracker(model)
+    errs, lost, cdist = [], [], {g: [] for g in TRACKED_GROUPS}
+    restarts = 0
+    elapsed = 0.0
+    with Y4MReader(data / f"{clip}.y4m") as reader:
+        for i, frame in enumerate(reader):
+            if frames is not None and i >= frames:
+                break
+            t0 = time.perf_counter()
+            if i == 0:
+                tracker.start(frame)
+            a = tracker.track(frame)
+            flagged = a.lost
+            if a.lost and restart:          # what the encoder does: re-initialise, new keyframe
+                try:
+                    tracker.restart(frame)
+                    a = tracker.track(frame)
+                    restarts += 1
+                except AnalysisError:
+                    pass
+            elapsed += time.perf_counter() - t0
+            errs.append(nme(a.points5, k5[i]))
+            lost.append(bool(flagged))
+            iod = float(np.linalg.norm(k5[i, 0] - k5[i, 1]))
+            for g in TRACKED_GROUPS:
+                mp = model.mediapipe_index[model.groups[g]]
+                d = np.linalg.norm(a.contours[g] - lm[i, mp], axis=1).mean()
+                cdist[g].append((d, d / iod))
+    errs = np.array(errs)
+    n = len(errs)
+    return {
+        "clip": clip, "frames": n,
+        "nme_mean": float(errs.mean()), "nme_max": float(errs.max()), "worst_frame": int(errs.argmax()),
+        "nme_frame0": float(errs[0]), "frames_over_0.20": int((errs > 0.20).sum()),
+        "lost_frames": int(sum(lost)), "restarts": restarts,
+        "contour_px": {g: float(np.mean([v[0] for v in cdist[g]])) for g in TRACKED_GROUPS},
+        "contour_nme": {g: float(np.mean([v[1] for v in cdist[g]])) for g in TRACKED_GROUPS},
+        "fps": n / elapsed, "nme_per_frame": [round(float(e), 4) for e in errs],
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print the results as JSON")
+    ap.add_argument("--clips", nargs="+", default=list(CLIPS))
+    ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--frames", type=int, default=None, help="only the first N frames")
+    ap.add_argument("--no-restart", action="store_true",
+                    help="do not re-initialise after a lost frame (the encoder does)")
+    args = ap.parse_args(argv)
+    results = [evaluate(c, args.data, args.frames, not args.no_restart) for c in args.clips]
+    if args.json:
+        print(json.dumps(results, indent=1))
+        return 0
+    print(f"{'clip':20s} {'frames':>6s} {'NME mean':>8s} {'NME max':>8s} {'(frame)':>7s} {'f0':>6s} "
+          f"{'>0.20':>5s} {'lost':>4s} {'rst':>3s} {'eyeR px':>7s} {'eyeL px':>7s} {'lipsO px':>8s} {'lipsI px':>8s} {'fps':>6s}")
+    for r in results:
+        c = r["contour_px"]
+        print(f"{r['clip']:20s} {r['frames']:6d} {r['nme_mean']:8.4f} {r['nme_max']:8.4f} {r['worst_frame']:7d} "
+              f"{r['nme_frame0']:6.3f} {r['frames_over_0.20']:5d} {r['lost_frames']:4d} {r['restarts']:3d} {c['right_eye']:7.2f} "
+              f"{c['left_eye']:7.2f} {c['outer_lips']:8.2f} {c['inner_lips']:8.2f} {r['fps']:6.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
