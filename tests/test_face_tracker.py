@@ -164,12 +164,12 @@ def _shifted(f: Frame, dx: int) -> Frame:
 
 def test_face_leaves_and_returns():
     """The face slides out of the frame, a grey gap follows, then the face comes back."""
-    fs = frames("suzie_qcif_120f", 30)
+    fs = frames("suzie_qcif_120f", 36)
     ref = reference("suzie_qcif_120f")
     seq = [(f, i) for i, f in enumerate(fs[:6])]
     seq += [(_shifted(fs[6 + k], 12 * (k + 1)), None) for k in range(9)]      # slides out right
     seq += [(blank(), None)] * 4
-    seq += [(f, 20 + k) for k, f in enumerate(fs[20:30])]
+    seq += [(f, 25 + k) for k, f in enumerate(fs[25:36])]
     tracker = FaceTracker()
     tracker.start(seq[0][0])
     flags, restarts, after = [], 0, []
@@ -184,7 +184,7 @@ def test_face_leaves_and_returns():
                 assert not a.lost
             except AnalysisError as exc:
                 assert "no face found" in str(exc)
-        if ref_i is not None and ref_i >= 20:
+        if ref_i is not None and ref_i >= 25:
             after.append(nme(a.points5, ref[ref_i]))
     assert not any(flags[:6])                   # locked while the face is there
     assert all(flags[15:19])                    # the grey gap is flagged lost
