@@ -149,14 +149,17 @@ def run_skimage(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> tupl
     return row, dict(zip(("sigma", "alpha", "beta", "gamma"), setting))
 
 
-def iteration_us(points: int = 64, repeat: int = 5) -> dict:
-    """Best-of-``repeat`` time of one iteration of a ``points``-point snake (never terminating)."""
+def iteration_us(points: int = 64, repeat: int = 100) -> dict:
+    """Best-of-``repeat`` time per iteration of 200-iteration fits of a ``points``-point snake.
+
+    Many short runs: on a shared machine their minimum is the least disturbed.
+    """
     case = CASES[0]
     field = potential_field(case.shape.render(*case.size), **case.field)
     init = circle(case.shape.cx, case.shape.cy, 40.0, points)
     out = {"points": points}
     for key, record in (("no_energy", False), ("with_energy", True)):
-        snake = Snake(SnakeParams(tol=-1.0, max_iter=2000, record_energy=record))
+        snake = Snake(SnakeParams(tol=-1.0, max_iter=200, record_energy=record))
         best = np.inf
         for _ in range(repeat):
             t0 = time.perf_counter()
