@@ -1,0 +1,60 @@
+"""The conformance suite: traces of every case, and the runner's verdicts."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from codec.trace import stream_trace
+from conftest import REPO
+
+CASES = sorted(p for p in (REPO / "conformance" / "cases").iterdir() if p.is_dir())
+RUN = [sys.executable, str(REPO / "conformance" / "run")]
+
+
+def test_there_are_cases():
+    assert len(CASES) >= 14
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda p: p.name)
+def test_reference_trace_matches_expected(case):
+    assert stream_trace(case / "stream.fcb") == json.loads((case / "trace.json").read_text())
+
+
+def test_runner_passes_the_reference_decoder():
+    run = subprocess.run(RUN + ["--case", "model_qcif", "--case", "model_damaged", "--case", "smallest"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.splitlines()[-1] == "3 passed, 0 failed"
+
+
+def test_runner_fails_a_wrong_decoder(tmp_path):
+    # A "decoder" that writes the keyframe for every frame: right count, wrong pictures.
+    fake = tmp_path / "freeze_decoder.py"
+    fake.write_text(
+        "import sys, warnings\n"
+        "from codec.decoder import Decoder\nfrom codec.y4m import Y4MWriter\n"
+        "warnings.simplefilter('ignore')\n"
+        "d = Decoder(sys.argv[1]); frames = list(d)\n"
+        "with open(sys.argv[2], 'wb') as f:\n"
+        "    w = Y4MWriter(f, d.info)\n"
+        "    [w.write(frames[0]) for _ in frames]\n"
+    )
+    run = subprocess.run(RUN + [f"{sys.executable} {fake} {{stream}} {{output}}", "--case", "model_qcif", "--case", "freeze_qcif"],
+                         capture_output=True, text=True)
+    assert run.returncode == 1
+    assert "FAIL  model_qcif" in run.stdout and "PASS  freeze_qcif" in run.stdout
+    assert "RMSE" in run.stdout
+
+
+def test_runner_fails_a_wrong_parser(tmp_path):
+    fake = tmp_path / "parser.py"
+    fake.write_text("import json, sys\nfrom codec.trace import stream_trace\n"
+                    "t = stream_trace(sys.argv[1]); t['frames'] = t['frames'][:-1]; print(json.dumps(t))\n")
+    run = subprocess.run(RUN + ["--parser", f"{sys.executable} {fake} {{stream}}", "--case", "smallest"],
+                         capture_output=True, text=True)
+    assert run.returncode == 1 and "trace differs" in run.stdout

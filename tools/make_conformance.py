@@ -1,0 +1,212 @@
+"""Regenerate the conformance cases in conformance/cases/ (spec/conformance.md).
+
+    python tools/make_conformance.py
+
+Each case is a folder with ``stream.fcb``, its expected parameter trace ``trace.json``, the
+reference decoder's output ``expected.y4m.zst`` (zstandard-compressed Y4M) and ``test.json``:
+what the case exercises, the MD5 of every decoded frame (Y, U, V planes concatenated), and the
+per-frame RMSE and peak-error limits a decoder must meet where its MD5 differs.
+
+The model cases are written from known parameters (no tracking), on frame 0 of suzie from
+../shared/data with the face model fitted through that clip's reference landmarks, so they do
+not change when the tracker does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import shutil
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import zstandard
+
+from codec.bitstream.container import build_packet
+from codec.bitstream.packets import Keyframe, StreamHeader
+from codec.bitstream.params import Quantiser
+from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.writer import FcbWriter
+from codec.decoder import Decoder
+from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.face.fit import KeyframeFit, keyframe_points
+from codec.face.geometry import fit_view
+from codec.face.model import default_model
+from codec.inspect import inspect_packets
+from codec.keyframe import encode_keyframe
+from codec.trace import stream_trace
+from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data"
+CASES = REPO / "conformance" / "cases"
+MODEL = default_model()
+
+#: Limits for pictures rendered through the face model (floating-point warp), and for pictures
+#: that are the keyframe itself (WebP decoding is exact).
+MODEL_LIMITS = {"rmse": 0.5, "peak": 24}
+EXACT_LIMITS = {"rmse": 0.0, "peak": 0}
+
+
+def suzie_keyframe() -> tuple[Frame, StreamInfo, KeyframeFit]:
+    with Y4MReader(SHARED / "suzie_qcif_120f.y4m") as reader:
+        frame = reader.read_frame()
+        info = reader.info
+    pts = np.load(SHARED / "suzie_qcif_120f.landmarks.npz")["landmarks"][0][MODEL.mediapipe_index].astype(np.float64)
+    view = fit_view(pts, MODEL.vertices, np.zeros(3))
+    rigid = KeyframeFit.rigid(MODEL, view.scale, 0.0, view.origin)
+    return frame, info, KeyframeFit(view.scale, 0.02, view.origin, pts - keyframe_points(MODEL, rigid))
+
+
+def motion(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A talking-head-like trajectory: slow head turns and nods, mouth and eye motion."""
+    f = np.arange(n)[:, None]
+    pose = np.hstack([
+        0.08 * np.sin(2 * np.pi * f / 37),
+        0.15 * np.sin(2 * np.pi * f / 53 + 1.0),
+        0.05 * np.sin(2 * np.pi * f / 71),
+        2.5 * np.sin(2 * np.pi * f / 41),
+        1.5 * np.sin(2 * np.pi * f / 29 + 0.5),
+    ])
+    coeffs = np.zeros((n, 4, 4))
+    coeffs[:, 2, 3] = 1.2 * np.maximum(0, np.sin(2 * np.pi * f[:, 0] / 13))  # mouth opens
+    coeffs[:, 3, 3] = 1.0 * np.maximum(0, np.sin(2 * np.pi * f[:, 0] / 13))
+    coeffs[:, 2, 2] = 0.6 * np.sin(2 * np.pi * f[:, 0] / 31)  # mouth width
+    blink = (f[:, 0] % 25 < 3).astype(float)
+    coeffs[:, 0, 3] = coeffs[:, 1, 3] = -1.5 * blink
+    rng = np.random.default_rng(seed)
+    return pose + rng.normal(0, 0.002, pose.shape), coeffs
+
+
+def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: int = 10,
+                 rekey_at: int | None = None, poses=None, coeffs=None) -> bytes:
+    frame, info, fit = suzie_keyframe()
+    if poses is None:
+        poses, coeffs = motion(n)
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    enc = ModelStreamEncoder(writer, info, MODEL, quantiser or quantiser_for_quality(50), intra_period=intra_period)
+    enc.keyframe(0, frame, fit)
+    for i in range(n):
+        if i == rekey_at:
+            shifted = KeyframeFit(fit.scale * 1.01, fit.roll, fit.origin + [1.0, -0.5], fit.offsets)
+            enc.keyframe(i, frame, shifted)
+        enc.frame(i, poses[i], coeffs[i])
+    writer.end()
+    return buf.getvalue()
+
+
+def freeze_stream(frames: list[Frame], info: StreamInfo, quality: int = 60) -> bytes:
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    writer.header(StreamHeader.for_stream(info, Mode.FREEZE))
+    writer.keyframe(Keyframe(0, encode_keyframe(frames[0], quality)))
+    for _ in frames:
+        writer.frame(writer.frames_written)
+    writer.end()
+    return buf.getvalue()
+
+
+def packets(data: bytes) -> list[dict]:
+    return list(inspect_packets(io.BytesIO(data)))
+
+
+def without_packets(data: bytes, rows: list[dict]) -> bytes:
+    out, pos = b"", 0
+    for r in sorted(rows, key=lambda r: r["offset"]):
+        out += data[pos : r["offset"]]
+        pos = r["offset"] + r["size"]
+    return out + data[pos:]
+
+
+def flip(data: bytes, offsets: list[int]) -> bytes:
+    d = bytearray(data)
+    for o in offsets:
+        d[o] ^= 0x20
+    return bytes(d)
+
+
+def gradient_frame(w: int, h: int) -> Frame:
+    y = ((np.add.outer(np.arange(h), np.arange(w)) * 255) // max(1, w + h - 2)).astype(np.uint8)
+    return Frame(y, np.full((h // 2, w // 2), 90, np.uint8), np.full((h // 2, w // 2), 170, np.uint8))
+
+
+def build_cases() -> dict[str, tuple[bytes, str, dict]]:
+    """name -> (stream bytes, description, limits)."""
+    cases = {}
+    with Y4MReader(SHARED / "foreman_qcif_100f.y4m") as r:
+        foreman = [r.read_frame() for _ in range(10)]
+        foreman_info = r.info
+    cases["freeze_qcif"] = (freeze_stream(foreman, foreman_info), "FREEZE stream, 10 QCIF frames of foreman", EXACT_LIMITS)
+    cases["model_qcif"] = (model_stream(40), "MODEL stream, 40 QCIF frames: head turns, nods, mouth and blinks; intra every 10", MODEL_LIMITS)
+    cases["model_rekey"] = (model_stream(30, rekey_at=15), "MODEL stream with a second KEYFRAME (a re-sync) at frame 15", MODEL_LIMITS)
+    cases["model_one_frame"] = (model_stream(1), "MODEL stream of a single frame", MODEL_LIMITS)
+    fine = Quantiser(1, 1, 1)
+    cases["model_fine_steps"] = (model_stream(12, quantiser=fine, intra_period=4),
+                                 "MODEL stream with the smallest quantiser steps: large levels, long Exp-Golomb codes", MODEL_LIMITS)
+    coarse = Quantiser(65535, 65535, 65535)
+    poses = np.tile([[0.0, 0.0, 0.0, 65.535, -65.535]], (6, 1))
+    poses[::2, 3:] = 0
+    cases["model_coarse_steps"] = (model_stream(6, quantiser=coarse, poses=poses, coeffs=np.zeros((6, 4, 4))),
+                                   "MODEL stream with the largest quantiser steps (65535): one-level moves of 65 px", MODEL_LIMITS)
+    big = model_stream(20)
+    rows = [r for r in packets(big) if r["type"] == "frame"]
+    cases["model_damaged"] = (flip(big, [rows[3]["offset"] + 3, rows[11]["offset"] + 2]),
+                              "MODEL stream with two FRAME packets damaged (CRC mismatch): concealed", MODEL_LIMITS)
+    cases["model_missing"] = (without_packets(big, rows[5:8] + rows[15:16]),
+                              "MODEL stream with FRAME packets 5-7 and 15 missing: concealed", MODEL_LIMITS)
+    unknown = build_packet(0x7E, b"a packet type this version does not define")
+    cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
+                               "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)
+    cases["truncated"] = (big[: rows[14]["offset"] + 2], "MODEL stream cut inside frame 14's packet", MODEL_LIMITS)
+    cases["no_end"] = (big[: packets(big)[-1]["offset"]], "MODEL stream without its END packet", MODEL_LIMITS)
+    cases["smallest"] = (freeze_stream([gradient_frame(2, 2)], StreamInfo(2, 2, Fraction(1), (1, 1), "420")),
+                         "the smallest frame (2x2), one frame, C420 tag, 1 fps", EXACT_LIMITS)
+    cases["largest"] = (freeze_stream([gradient_frame(4096, 4096)], StreamInfo(4096, 4096, Fraction(60000, 1001), (1, 1), "420mpeg2"), 20),
+                        "the largest frame (4096x4096), one frame, C420mpeg2 tag", EXACT_LIMITS)
+    tiny = gradient_frame(16, 16)
+    cases["long"] = (freeze_stream([tiny] * 3000, StreamInfo(16, 16, Fraction(30000, 1001), (0, 0), "420paldv"), 40),
+                     "3000 frames: the 8-bit frame number wraps 11 times; C420paldv tag", EXACT_LIMITS)
+    return cases
+
+
+def frame_md5s(frames) -> list[str]:
+    return [hashlib.md5(b"".join(np.ascontiguousarray(p).tobytes() for p in f.planes)).hexdigest() for f in frames]
+
+
+def main() -> int:
+    if not SHARED.exists():
+        print(f"make_conformance: needs {SHARED}", file=sys.stderr)
+        return 2
+    if CASES.exists():
+        shutil.rmtree(CASES)
+    for name, (data, description, limits) in build_cases().items():
+        folder = CASES / name
+        folder.mkdir(parents=True)
+        (folder / "stream.fcb").write_bytes(data)
+        (folder / "trace.json").write_text(json.dumps(stream_trace(folder / "stream.fcb"), indent=None) + "\n")
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            decoder = Decoder(folder / "stream.fcb")
+            y4m = io.BytesIO()
+            writer = Y4MWriter(y4m, decoder.info)
+            frames = []
+            for frame in decoder:
+                writer.write(frame)
+                frames.append(frame)
+        (folder / "expected.y4m.zst").write_bytes(zstandard.ZstdCompressor(level=19).compress(y4m.getvalue()))
+        test = {"description": description, "frames": len(frames), "concealed": decoder.concealed,
+                "md5": frame_md5s(frames), "limits": limits}
+        (folder / "test.json").write_text(json.dumps(test, indent=1) + "\n")
+        size = sum(p.stat().st_size for p in folder.iterdir())
+        print(f"{name:<20} {len(data):>8} bytes stream, {len(frames):>5} frames, folder {size} bytes")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
