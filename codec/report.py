@@ -10,7 +10,8 @@ are split by component:
 * ``overhead``: packet framing, CRCs, frame numbers, keyframe fields, padding bits and the END
   packet.
 
-``steady_state`` is everything after the keyframe packet: the rate the stream settles to.
+``steady_state`` is everything after the first keyframe packet (later keyframes, sent when
+tracking was lost, included): the rate the stream settles to.
 Quality is PSNR of Y, U and V per frame and their means (arithmetic mean of per-frame values,
 as x264 reports it; ``y_global`` is PSNR of the mean squared error), SSIM of Y, and PSNR of Y
 inside a face box ``(x0, y0, x1, y1)``, end-exclusive, when one is known.
@@ -61,7 +62,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
         for packet in reader:
             if seen_keyframe:
                 after_keyframe += packet.size
-            if packet.type == PacketType.KEYFRAME and packet.crc_ok and not seen_keyframe:
+            if packet.type == PacketType.KEYFRAME and packet.crc_ok:
                 seen_keyframe = True
                 image_and_fit = _keyframe_content_bytes(packet.payload, reader.name)
                 counts["keyframe"] += image_and_fit
