@@ -11,11 +11,45 @@ from __future__ import annotations
 
 import numpy as np
 
-from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_displacements, keyframe_mesh, keyframe_points, pose_points
+from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_displacements, keyframe_mesh, pose_points
 from codec.face.model import FaceModel
 from codec.synthesis.springs import SpringParams, TwoLayerMesh
-from codec.synthesis.warp import FaceRenderer
+from codec.synthesis.warp import FaceRenderer, signed_areas
 from codec.y4m import Frame
+
+#: Rings of extra vertices around the face outline, as multiples of the outline's distance from
+#: the model centre: the inner ring moves with the head (hair, ears, jaw), the outer one stays
+#: where it is in the keyframe (background), so the head's surroundings stretch smoothly
+#: instead of tearing at the outline.  Measured on the shared clips: see the README.
+HEAD_RING_MOVING = 1.3
+HEAD_RING_STATIC = 1.75
+
+
+def _band(inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
+    """Triangles (2n, 3) joining two closed rings of vertex indices, vertex for vertex."""
+    a, b = inner, outer
+    a1, b1 = np.roll(a, -1), np.roll(b, -1)
+    return np.concatenate([np.stack([a, a1, b1], 1), np.stack([a, b1, b], 1)])
+
+
+def head_rings(model: FaceModel, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Ring vertices (2n, 3) appended to the keyframe mesh, all triangles, and the first static index.
+
+    The moving ring keeps the outline's depth, so it turns with the head; the static ring's
+    positions are never posed.
+    """
+    outline = model.groups["face_outline"]
+    n, base = len(outline), len(rest)
+    moving = rest[outline] * [HEAD_RING_MOVING, HEAD_RING_MOVING, 1.0]
+    static = rest[outline] * [HEAD_RING_STATIC, HEAD_RING_STATIC, 1.0]
+    ring1, ring2 = np.arange(base, base + n), np.arange(base + n, base + 2 * n)
+    extra = np.concatenate([_band(outline, ring1), _band(ring1, ring2)])
+    vertices = np.concatenate([rest, moving, static])
+    # Give the new triangles the winding of the model's own.
+    want = np.sign(np.median(signed_areas(vertices[:, :2], model.triangles)))
+    flip = np.sign(signed_areas(vertices[:, :2], extra)) != want
+    extra[flip] = extra[flip][:, [0, 2, 1]]
+    return vertices, np.concatenate([model.triangles, extra]), base + n
 
 
 class FaceAnimator:
@@ -44,13 +78,19 @@ class FaceAnimator:
         for group in TRACKED_GROUPS:
             self.driven[model.groups[group]] = True
         siting = "420mpeg2" if chroma == "420mpeg2" else "420jpeg"
-        self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, keyframe_points(model, fit), model.triangles, siting=siting)
+        self.ringed, triangles, self.static_from = head_rings(model, self.rest)
+        self.src = self.ringed[:, :2] + fit.origin
+        self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, self.src, triangles, siting=siting)
 
     def vertices(self, pose: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-        """Image positions (N, 2) of the mesh for one frame (advances the spring mesh one frame)."""
+        """Image positions of the mesh for one frame: the model's N vertices, then the head
+        rings (advances the spring mesh one frame)."""
         targets = self.rest + contour_displacements(self.model, self.fit, coeffs)
         skin = self.mesh.relax(targets, self.driven)
-        return pose_points(skin, pose, self.fit.origin)
+        n = len(skin)
+        moving = self.ringed[n:self.static_from]
+        points = pose_points(np.concatenate([skin, moving]), pose, self.fit.origin)
+        return np.concatenate([points, self.src[self.static_from:]])
 
     def render(self, pose: np.ndarray, coeffs: np.ndarray) -> Frame:
         """The next frame's picture."""
