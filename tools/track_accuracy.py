@@ -4,7 +4,8 @@ For each clip: the five feature points' NME per frame (mean point error / refere
 inter-ocular distance), its mean and worst frame; the tracked eye and lip contours' mean
 distance (pixels, and / inter-ocular distance) to the reference points of the same MediaPipe
 indices (the model vertices' ``mediapipe_index``); lost flags; restarts; and the tracker's
-speed in frames per second (start + track of every frame, restarts included, wall clock).
+speed in frames per second (start + track of every frame, restarts included, wall clock; and per CPU-second of this process, ``cpu fps``, which
+is what a loaded shared machine does not disturb; OpenCV is limited to one thread).
 
 Like the encoder, the tool calls ``restart`` on a frame flagged lost (``--no-restart``: not).
 
@@ -21,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,12 +50,13 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
     tracker = FaceTracker(model)
     errs, lost, cdist = [], [], {g: [] for g in TRACKED_GROUPS}
     restarts = 0
+    cpu = 0.0
     elapsed = 0.0
     with Y4MReader(data / f"{clip}.y4m") as reader:
         for i, frame in enumerate(reader):
             if frames is not None and i >= frames:
                 break
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             if i == 0:
                 tracker.start(frame)
             a = tracker.track(frame)
@@ -66,6 +69,7 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
                 except AnalysisError:
                     pass
             elapsed += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             errs.append(nme(a.points5, k5[i]))
             lost.append(bool(flagged))
             iod = float(np.linalg.norm(k5[i, 0] - k5[i, 1]))
@@ -82,7 +86,7 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
         "lost_frames": int(sum(lost)), "restarts": restarts,
         "contour_px": {g: float(np.mean([v[0] for v in cdist[g]])) for g in TRACKED_GROUPS},
         "contour_nme": {g: float(np.mean([v[1] for v in cdist[g]])) for g in TRACKED_GROUPS},
-        "fps": n / elapsed, "nme_per_frame": [round(float(e), 4) for e in errs],
+        "fps": n / elapsed, "cpu_fps": n / max(cpu, 1e-9), "nme_per_frame": [round(float(e), 4) for e in errs],
     }
 
 
@@ -95,17 +99,18 @@ def main(argv=None) -> int:
     ap.add_argument("--no-restart", action="store_true",
                     help="do not re-initialise after a lost frame (the encoder does)")
     args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
     results = [evaluate(c, args.data, args.frames, not args.no_restart) for c in args.clips]
     if args.json:
         print(json.dumps(results, indent=1))
         return 0
     print(f"{'clip':20s} {'frames':>6s} {'NME mean':>8s} {'NME max':>8s} {'(frame)':>7s} {'f0':>6s} "
-          f"{'>0.20':>5s} {'lost':>4s} {'rst':>3s} {'eyeR px':>7s} {'eyeL px':>7s} {'lipsO px':>8s} {'lipsI px':>8s} {'fps':>6s}")
+          f"{'>0.20':>5s} {'lost':>4s} {'rst':>3s} {'eyeR px':>7s} {'eyeL px':>7s} {'lipsO px':>8s} {'lipsI px':>8s} {'fps':>6s} {'cpu fps':>7s}")
     for r in results:
         c = r["contour_px"]
         print(f"{r['clip']:20s} {r['frames']:6d} {r['nme_mean']:8.4f} {r['nme_max']:8.4f} {r['worst_frame']:7d} "
               f"{r['nme_frame0']:6.3f} {r['frames_over_0.20']:5d} {r['lost_frames']:4d} {r['restarts']:3d} {c['right_eye']:7.2f} "
-              f"{c['left_eye']:7.2f} {c['outer_lips']:8.2f} {c['inner_lips']:8.2f} {r['fps']:6.1f}")
+              f"{c['left_eye']:7.2f} {c['outer_lips']:8.2f} {c['inner_lips']:8.2f} {r['fps']:6.1f} {r['cpu_fps']:7.1f}")
     return 0
 
 

@@ -51,12 +51,18 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init"]
+__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init", "mouth_corners"]
 
 #: Keys an init file may hold.
 INIT_KEYS = ("points5", "contours", "comment")
 #: Contour sizes an init file's contours must have (the default model's groups).
 INIT_CONTOUR_GROUPS = ("right_eye", "left_eye", "outer_lips", "inner_lips")
+
+#: Tuned on frames 0, 10, 30, 70, 90 of the shared clips (fractions of the canonical image).
+MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
+EYE_DARK_FRACTION = 0.08    # eye: the darkest fraction of its window
+NOSE_ABOVE_NOSTRILS = 3.0   # nose tip above the nostrils' midpoint, canonical px (iod = 64)
+EYE_CASCADE_WEIGHT = 0.5    # eye centre: this much of the cascade box centre, the rest dark-region centre
 
 # Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
 CANON_IOD = 64.0
@@ -185,10 +191,10 @@ class Canonical:
         return self.image[cy0:cy0 + int(y1 - y0), cx0:cx0 + int(x1 - x0)], (int(x0), int(y0))
 
 
-def _dark_centroid(win: np.ndarray, frac: float = 0.15) -> tuple[np.ndarray, float] | None:
+def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarray, float] | None:
     """Darkness-weighted centroid (x, y) of the darkest ``frac`` of a window and its contrast."""
     w = cv2.GaussianBlur(win, (0, 0), 2.0)
-    thr = np.quantile(w, frac)
+    thr = np.quantile(w, EYE_DARK_FRACTION if frac is None else frac)
     wt = np.clip(thr - w, 0, None)
     if wt.sum() <= 0:
         return None
@@ -234,7 +240,7 @@ def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
     col_min = band.min(axis=0)
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
-    level = dark + 0.45 * (skin - dark)
+    level = dark + MOUTH_LEVEL * (skin - dark)
     mid = 56
     inside = col_min < level
     left = mid
@@ -276,7 +282,15 @@ def _find_nose(can: Canonical, mouth_y: float) -> np.ndarray:
                 best, score = ((xl + xr) / 2, (yl + yr) / 2), sc
     if best is None:
         return np.array([0.0, 0.62 * mouth_y])
-    return np.array([best[0], best[1] - 3.0])
+    return np.array([best[0], best[1] - NOSE_ABOVE_NOSTRILS])
+
+
+def mouth_corners(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
+    """Mouth corners (2, 2), frame pixels, found below the given eye centres (or None)."""
+    if not np.hypot(*(eyes[1] - eyes[0])) > 4:
+        return None
+    can = Canonical.from_eyes(y, eyes)
+    return can.to_frame(_find_mouth(can)[0])
 
 
 def initial_points(y: np.ndarray) -> FaceDetection:
@@ -291,7 +305,7 @@ def initial_points(y: np.ndarray) -> FaceDetection:
     eyes, ok = _cascade_eyes(y, box)
     refined = _refine_eyes(y, eyes)
     # the cascade's box centre and the dark region's centre err in different ways: average
-    eyes = np.where(np.array(ok)[:, None], (eyes + refined) / 2, refined)
+    eyes = np.where(np.array(ok)[:, None], EYE_CASCADE_WEIGHT * eyes + (1 - EYE_CASCADE_WEIGHT) * refined, refined)
     iod = np.hypot(*(eyes[1] - eyes[0]))
     if not (0.2 * box[2] < iod < 0.7 * box[2]):
         eyes = _refine_eyes(y, _eyes_from_box(box))

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from codec.analysis.face_init import check_init, initial_points, load_init
+from codec.analysis.face_init import check_init, initial_points, load_init, mouth_corners
 from codec.analysis.features import FeatureSnakes
 from codec.analysis.model_fit import fit_keyframe, similarity
 from codec.analysis.pose import PoseEstimator
@@ -122,6 +122,12 @@ class FaceTracker:
     MAX_ANGLE = 0.7
     SCALE_RANGE = (0.6, 1.6)
     MAX_ENERGY = 0.6
+    RECOVER = True
+    FEAT_WIN = 0.4
+    FACE_WIN = 0.45
+    CORNER_GATE = 0.12
+    CORNER_BLEND = 0.5
+    RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)
 
     def __init__(self, model: FaceModel | None = None, *, init: dict | None = None):
         self.model = model or default_model()
@@ -209,10 +215,10 @@ class FaceTracker:
         self._lost = False
         self._last: FrameAnalysis | None = None
         self._fresh = True
-        win = int(max(7, round(0.45 * iod)) | 1)
+        win = int(max(7, round(self.FACE_WIN * iod)) | 1)
         self._lk_face = dict(winSize=(win, win), maxLevel=3,
                              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
-        fwin = int(max(7, round(0.5 * iod)) | 1)
+        fwin = int(max(7, round(self.FEAT_WIN * iod)) | 1)
         self._lk_feat = dict(winSize=(fwin, fwin), maxLevel=2,
                              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
                              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
@@ -420,8 +426,8 @@ class FaceTracker:
         step = _compose(m, np.vstack([cv2.invertAffineTransform(self._m), [0, 0, 1]])[:2])
         guess = _apply(step, prev).astype(np.float32)
         cur, ok = self._follow(y, prev, guess, key["pts"].astype(np.float32), self._lk_feat,
-                               max(0.5, 0.04 * key["iod"]), pred=pred)
-        radius = key["iod"] * np.array([0.15, 0.15, 0.35, 0.25, 0.25])
+                               max(0.5, 0.04 * key["iod"]), pred=pred if self.RECOVER else None)
+        radius = key["iod"] * np.array(self.RADIUS)
         out = pred.copy()
         for i in range(5):
             if ok[i] and np.hypot(*(cur[i] - pred[i])) < radius[i]:
@@ -429,6 +435,13 @@ class FaceTracker:
             else:   # keep the point's last offset from the rigid prediction
                 out[i] = pred[i] + np.clip(self._pts[i] - _apply(self._m, key["pts"][i:i + 1])[0],
                                            -radius[i], radius[i])
+        if self.CORNER_BLEND > 0:
+            # the mouth corners are the ends of the dark line between the lips (face_init):
+            # where that detection agrees with the followed corner, average the two
+            det = mouth_corners(y, out[:2])
+            if det is not None:
+                near = np.linalg.norm(det - out[3:5], axis=1) < self.CORNER_GATE * key["iod"]
+                out[3:5][near] += self.CORNER_BLEND * (det[near] - out[3:5][near])
         return out
 
     def _face_patch(self, y: np.ndarray, m: np.ndarray) -> np.ndarray | None:
