@@ -90,7 +90,7 @@ def encode_parser() -> argparse.ArgumentParser:
         default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
         help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
-        "and contours; default %(default)s (1 mrad, 0.1 px, 0.2 px)",
+        "and contours; default %(default)s (8 mrad, 0.5 px, 1 px)",
     )
     p.add_argument(
         "--intra-period",

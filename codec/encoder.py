@@ -41,20 +41,24 @@ MODES = ("model", "freeze")
 DEFAULT_PARAM_QUALITY = 50
 #: Default distance between intra-coded FRAME packets, in frames.
 DEFAULT_INTRA_PERIOD = 30
+#: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.bitstream.params.hold_levels`).
+DEFAULT_HYSTERESIS = 0.5
 
 
 def quantiser_for_quality(quality: int) -> Quantiser:
     """Quantiser steps for ``--quality`` 0-100: each 25 points halve every step.
 
-    At the default 50: pose angles 1 mrad, translations 0.1 px, contour coefficients 0.2 px.
+    At the default 50: pose angles 8 mrad, translations 0.5 px, contour coefficients 1 px —
+    chosen by measurement: on the shared clips, face-region PSNR is within 0.05 dB of that at
+    steps eight times finer, for a third of the parameter rate (README, "Rate and quality").
     """
     if not 0 <= quality <= 100:
         raise ValueError(f"quality {quality} is outside 0-100")
-    f = 2.0 ** (-quality / 25.0)
+    f = 2.0 ** (-(quality - 50) / 25.0)
     return Quantiser(
-        angle_step_urad=max(1, round(4000 * f)),
-        translation_step_mpx=max(1, round(400 * f)),
-        contour_step_mpx=max(1, round(800 * f)),
+        angle_step_urad=min(65535, max(1, round(8000 * f))),
+        translation_step_mpx=min(65535, max(1, round(500 * f))),
+        contour_step_mpx=min(65535, max(1, round(1000 * f))),
     )
 
 
@@ -78,9 +82,10 @@ class ModelStreamEncoder:
     """
 
     def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
-                 keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD):
+                 keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
+                 hysteresis: float = 0.0):
         self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
-        self.params = ParamEncoder(quantiser, intra_period)
+        self.params = ParamEncoder(quantiser, intra_period, hysteresis)
         writer.header(StreamHeader.for_stream(info, Mode.MODEL, **model_header_fields(model, quantiser)))
 
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
@@ -241,7 +246,8 @@ def encode(
             _encode_freeze(writer, info, first, frames, keyframe_quality, bar)
             keyframes = 1
         else:
-            coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period)
+            coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
+                                       DEFAULT_HYSTERESIS)
             keyframes = _encode_model(coder, tracker, fit, first, frames, bar, trace_file, overlay_writer)
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),

@@ -16,7 +16,7 @@ from codec.errors import BitstreamError
 from codec.y4m import Frame
 
 #: Default WebP quality (1-100) of the keyframe.
-DEFAULT_QUALITY = 60
+DEFAULT_QUALITY = 20
 
 
 def frame_to_mosaic(frame: Frame) -> np.ndarray:

@@ -64,6 +64,20 @@ def test_parameter_coding_round_trip_with_intra_refresh():
     assert [i for i, flag in enumerate(intras) if flag] == [0, 7, 14, 21, 28, 35]
 
 
+def test_hysteresis_holds_levels_against_jitter():
+    q = Quantiser(1000, 100, 200)
+    enc = ParamEncoder(q, intra_period=100, hysteresis=0.5)
+    rng = np.random.default_rng(1)
+    sizes, errors = [], []
+    for i in range(50):
+        pose = np.array([0.02, 0.0, 0.0, 1.0, 0.0]) + rng.uniform(-0.0009, 0.0009, 5) * [1, 1, 1, 100, 100]
+        data, pose_hat, _ = enc.encode(pose, np.zeros((4, 4)))
+        sizes.append(len(data))
+        errors.append(np.abs(pose_hat - pose) / q.pose_steps)
+    assert max(sizes[1:]) == 2  # jitter under a step: every inter packet is all zeros (10 bits)
+    assert np.max(errors) <= 1.0 + 1e-9
+
+
 def test_a_lost_packet_disturbs_only_until_the_next_intra():
     q = Quantiser(1000, 100, 200)
     enc, dec = ParamEncoder(q, intra_period=5), ParamDecoder(q)
@@ -79,8 +93,9 @@ def test_a_lost_packet_disturbs_only_until_the_next_intra():
 
 
 def test_quantiser_for_quality_halves_steps_every_25_points():
-    assert quantiser_for_quality(50) == Quantiser(1000, 100, 200)
-    assert quantiser_for_quality(75) == Quantiser(500, 50, 100)
+    assert quantiser_for_quality(50) == Quantiser(8000, 500, 1000)
+    assert quantiser_for_quality(75) == Quantiser(4000, 250, 500)
+    assert quantiser_for_quality(0) == Quantiser(32000, 2000, 4000)
     with pytest.raises(ValueError):
         quantiser_for_quality(101)
     with pytest.raises(BitstreamError):

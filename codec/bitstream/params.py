@@ -54,12 +54,6 @@ class Quantiser:
         """Step of the contour coefficients, pixels."""
         return self.contour_step_mpx * 1e-3
 
-    def quantise(self, pose: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Integer levels of a pose (5,) and contour coefficients (G, 4), rounded to nearest."""
-        q_pose = np.rint(np.asarray(pose, dtype=np.float64) / self.pose_steps).astype(np.int64)
-        q_coef = np.rint(np.asarray(coeffs, dtype=np.float64) / self.contour_step).astype(np.int64)
-        return q_pose, q_coef.reshape(CONTOUR_GROUPS, COEFFS_PER_GROUP)
-
     def dequantise(self, q_pose: np.ndarray, q_coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reconstructed pose (5,) and coefficients (G, 4) from integer levels."""
         return q_pose * self.pose_steps, q_coef * self.contour_step
@@ -103,14 +97,30 @@ def params_bits(data: bytes, name: str) -> dict[str, int]:
     return {"pose": pose_bits, "contours": contour_bits, "padding": 8 * len(data) - pose_bits - contour_bits}
 
 
-class ParamEncoder:
-    """Quantises and codes each frame's parameters, intra every ``intra_period`` frames."""
+def hold_levels(values: np.ndarray, steps, previous: np.ndarray, hysteresis: float) -> np.ndarray:
+    """Nearest levels, except that a level stays at ``previous`` while the value lies within
+    ``0.5 + hysteresis`` steps of it: tracker jitter of under a step then costs no bits."""
+    scaled = np.asarray(values, dtype=np.float64) / steps
+    nearest = np.rint(scaled).astype(np.int64)
+    return np.where(np.abs(scaled - previous) <= 0.5 + hysteresis, previous, nearest)
 
-    def __init__(self, quantiser: Quantiser, intra_period: int):
+
+class ParamEncoder:
+    """Quantises and codes each frame's parameters, intra every ``intra_period`` frames.
+
+    ``hysteresis`` (in steps, encoder-side only) keeps a level unchanged while the measured
+    value stays within 0.5 + hysteresis steps of it, so the reconstruction error is at most
+    0.5 + hysteresis steps.
+    """
+
+    def __init__(self, quantiser: Quantiser, intra_period: int, hysteresis: float = 0.0):
         if intra_period < 1:
             raise ValueError("intra_period must be at least 1")
+        if not 0 <= hysteresis < 10:
+            raise ValueError("hysteresis must be in [0, 10) steps")
         self.quantiser = quantiser
         self.intra_period = intra_period
+        self.hysteresis = hysteresis
         self._since_intra: int | None = None
         self._prev = (np.zeros(POSE_PARAMS, np.int64), np.zeros((CONTOUR_GROUPS, COEFFS_PER_GROUP), np.int64))
 
@@ -120,7 +130,9 @@ class ParamEncoder:
 
     def encode(self, pose, coeffs) -> tuple[bytes, np.ndarray, np.ndarray]:
         """Coded params and the reconstructed (dequantised) pose and coefficients."""
-        q_pose, q_coef = self.quantiser.quantise(pose, coeffs)
+        q = self.quantiser
+        q_pose = hold_levels(pose, q.pose_steps, self._prev[0], self.hysteresis)
+        q_coef = hold_levels(np.reshape(coeffs, self._prev[1].shape), q.contour_step, self._prev[1], self.hysteresis)
         intra = self._since_intra is None or self._since_intra + 1 >= self.intra_period
         if intra:
             data = build_params(True, q_pose, q_coef)
