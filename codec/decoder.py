@@ -72,8 +72,8 @@ class Decoder:
         if len(frames):
             span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
             self._warn(f"{span} {why}; concealed by repeating the previous frame")
-            self.concealed.extend(frames)
-        for _ in frames:
+        for number in frames:  # recorded as delivered: a claimed gap of 2^28 frames costs nothing up front
+            self.concealed.append(number)
             yield self._picture if self._picture is not None else self._keyframe
 
     def _start_keyframe(self, packet: RawPacket) -> int:
