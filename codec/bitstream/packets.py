@@ -111,6 +111,24 @@ class StreamHeader:
         )
 
 
+#: Longest varint a reader accepts (spec §1: values below 2^28), in payloads as in packet heads.
+MAX_VARINT_BYTES = 4
+
+
+def _varint_end(payload: bytes, pos: int, name: str, what: str) -> tuple[int, int]:
+    """(value, end) of the varint at ``pos``, refusing one longer than MAX_VARINT_BYTES.
+
+    construct's VarInt reads any length, so the payload varints are checked here first."""
+    value = 0
+    for i in range(MAX_VARINT_BYTES):
+        if pos + i >= len(payload):
+            raise BitstreamError(f"{name}: malformed {what} packet")
+        value |= (payload[pos + i] & 0x7F) << (7 * i)
+        if not payload[pos + i] & 0x80:
+            return value, pos + i + 1
+    raise BitstreamError(f"{name}: {what} packet has a varint longer than {MAX_VARINT_BYTES} bytes")
+
+
 @dataclass
 class Keyframe:
     """The KEYFRAME packet: the coded picture and the face-model fit (empty: none)."""
@@ -127,6 +145,9 @@ class Keyframe:
 
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "Keyframe":
+        _, pos = _varint_end(payload, 0, name, "keyframe")  # frame_number
+        image_bytes, pos = _varint_end(payload, pos + 1, name, "keyframe")  # after image_codec
+        _varint_end(payload, pos + image_bytes, name, "keyframe")  # fit
         try:
             p = KeyframePayload.parse(payload)
         except ConstructError:
@@ -160,6 +181,7 @@ def end_payload(frame_count: int) -> bytes:
 
 
 def parse_end(payload: bytes, name: str) -> int:
+    _varint_end(payload, 0, name, "end")
     try:
         return EndPayload.parse(payload).frame_count
     except ConstructError:
