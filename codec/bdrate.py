@@ -17,8 +17,9 @@ Two interpolations are offered:
   ``scipy.interpolate.PchipInterpolator``), the refinement of VCEG-AL22 (Bjøntegaard 2008) that
   JCT-VC common test conditions use; it passes through every point and never overshoots.
 
-Where the curves share no interval (one lives entirely below the other's lowest rate, say),
-the result has ``overlap=False`` and ``value=None``: a number would be an extrapolation.
+Where the curves share no interval (one lives entirely below the other's lowest rate, say), or
+a curve has fewer than two distinct points, the result has ``overlap=False`` and
+``value=None``, with a ``note`` saying why: a number would be an extrapolation.
 """
 
 from __future__ import annotations
@@ -60,9 +61,7 @@ class BDResult:
 
 
 def _points(curve: Curve, name: str) -> tuple[np.ndarray, np.ndarray]:
-    arr = np.asarray(list(curve), dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2:
-        raise ValueError(f"the {name} curve needs at least two (rate, psnr) points")
+    arr = np.asarray(list(curve), dtype=np.float64).reshape(-1, 2) if len(curve) else np.zeros((0, 2))
     rate, psnr = arr[:, 0], arr[:, 1]
     if np.any(rate <= 0) or not np.all(np.isfinite(arr)):
         raise ValueError(f"the {name} curve has a non-positive or non-finite value")
@@ -140,7 +139,7 @@ def _delta(xa, ya, xt, yt, metric: str, method: str, what: str) -> BDResult:
     xa, ya = _unique_sorted(xa, ya)
     xt, yt = _unique_sorted(xt, yt)
     if len(xa) < 2 or len(xt) < 2:
-        return BDResult(metric, method, False, None, None, f"fewer than two distinct {what} values on a curve")
+        return BDResult(metric, method, False, None, None, f"a curve has fewer than two distinct {what} values")
     lo, hi = max(xa[0], xt[0]), min(xa[-1], xt[-1])
     if hi <= lo:
         return BDResult(
@@ -169,8 +168,8 @@ def bd_psnr(anchor: Curve, test: Curve, method: str = "cubic") -> BDResult:
     """Average PSNR difference (dB) of ``test`` against ``anchor`` at equal rate."""
     la, pa = _points(anchor, "anchor")
     lt, pt = _points(test, "test")
-    res = _delta(la, pa, lt, pt, "bd_psnr", method, "log10 rate")
-    if not res.overlap and res.interval is None and "do not overlap" in res.note:
+    res = _delta(la, pa, lt, pt, "bd_psnr", method, "rate")
+    if "do not overlap" in res.note:
         # Say it in rate units, not log10.
         res.note = (
             f"the curves do not overlap in rate: anchor {10 ** la.min():.3g}..{10 ** la.max():.3g}, "

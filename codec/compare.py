@@ -20,8 +20,10 @@ Peers are decoded back to Y4M with ffmpeg (``-fps_mode passthrough``, so no fram
 repeated) and measured with :mod:`codec.metrics` as fc-report measures fc: mean per-frame PSNR
 of Y, U, V, mean Y PSNR inside the face box, mean SSIM of Y.
 
-fc is swept over :data:`FC_SWEEP`, a list of keyword dicts for :func:`codec.encode`; add a
-model mode's ``{"mode": ..., "quality": q}`` entries there when it lands. The face box is the
+fc is swept over :data:`FC_SWEEP`, a list of keyword dicts for :func:`codec.encode` (one RD
+point each; a curve per mode, named ``fc-<mode>``). Keywords left out take encode()'s defaults,
+read from its signature, and each mode's point at the defaults is added when the sweep lacks it:
+that point (``"default": true``) is where the issue-7 targets are checked. The face box is the
 bounding box of the 468 mesh points over all compared frames of ``REF.landmarks.npz`` beside
 the clip (see ``../shared/data/README.md``), unless a box is given.
 
@@ -33,6 +35,7 @@ instead of giving a number.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import math
 import os
@@ -51,14 +54,41 @@ import numpy as np
 from codec.bdrate import bd_all
 from codec.errors import CodecError, CodecWarning
 from codec.fileio import atomic_output
-from codec.keyframe import DEFAULT_QUALITY
 from codec.metrics import mse, psnr_from_mse, ssim
 from codec.y4m import Y4MReader, Y4MWriter
 
-#: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each).
-FC_SWEEP: list[dict] = [{"mode": "freeze", "keyframe_quality": q} for q in (5, 15, 30, 45, 60, 75, 90)]
-#: The fc point the issue-7 targets are checked at (fc's default settings).
-FC_DEFAULT: dict = {"mode": "freeze", "keyframe_quality": DEFAULT_QUALITY}
+#: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Model mode is swept
+#: over the keyframe's WebP quality (the keyframe is most of its rate) at the default --quality;
+#: add ``{"mode": "model", "quality": q}`` entries for a parameter-quality sweep.
+FC_SWEEP: list[dict] = [{"mode": "freeze", "keyframe_quality": q} for q in (5, 15, 30, 45, 60, 75, 90)] + [
+    {"mode": "model", "keyframe_quality": q} for q in (5, 10, 20, 40, 60, 80)
+]
+#: The encode() keywords a sweep varies; the others keep their defaults.
+SWEPT = ("mode", "keyframe_quality", "quality")
+#: Keywords that do not apply to a mode (left out of its labels and of its default check).
+UNUSED = {"freeze": ("quality",)}
+
+
+def encode_defaults() -> dict:
+    """:func:`codec.encode`'s defaults of the swept keywords, read from its signature."""
+    from codec.encoder import encode
+
+    params = inspect.signature(encode).parameters
+    return {k: params[k].default for k in SWEPT if k in params and params[k].default is not inspect.Parameter.empty}
+
+
+def resolve(kwargs: dict) -> dict:
+    """``kwargs`` with encode()'s defaults filled in for the swept keywords the mode uses."""
+    out = {**encode_defaults(), **kwargs}
+    for k in UNUSED.get(out.get("mode"), ()):
+        out.pop(k, None)
+    return out
+
+
+def is_default(kwargs: dict) -> bool:
+    """Whether ``kwargs`` encodes with encode()'s defaults, apart from the mode."""
+    r = resolve(kwargs)
+    return r == resolve({"mode": r.get("mode")})
 
 #: Number of frames beyond which no keyframe may be placed (far longer than any clip we compare).
 GOP = 100000
@@ -333,7 +363,14 @@ def peer_point(peer: Peer, reference: Path, crf: int, workdir: Path, frames: int
 
 
 def fc_label(kwargs: dict) -> str:
-    return " ".join(f"{k.replace('keyframe_quality', 'Q')}={v}" if k != "mode" else str(v) for k, v in kwargs.items())
+    """``model Q=20 q=50``: mode, keyframe quality (Q) and parameter quality (q), then the rest."""
+    short = {"keyframe_quality": "Q", "quality": "q"}
+    r = resolve(kwargs)
+    return " ".join(str(v) if k == "mode" else f"{short.get(k, k)}={v}" for k, v in r.items())
+
+
+def fc_curve(kwargs: dict) -> str:
+    return f"fc-{resolve(kwargs).get('mode', 'default')}"
 
 
 def fc_point(reference: Path, kwargs: dict, workdir: Path, box) -> dict:
@@ -341,19 +378,20 @@ def fc_point(reference: Path, kwargs: dict, workdir: Path, box) -> dict:
     from codec.encoder import encode
     from codec.report import measure, stream_breakdown
 
-    name = "_".join(f"{v}" for v in kwargs.values())
+    name = fc_label(kwargs).replace(" ", "_").replace("=", "")
     stream = workdir / f"{reference.stem}.fc.{name}.fcb"
     encode(reference, stream, quiet=True, **kwargs)
     rep = measure(reference, stream, box=box)
     after = stream_breakdown(stream).after_keyframe_bytes
     total = rep["bytes"]["total"]
     return {
-        "codec": "fc",
+        "codec": fc_curve(kwargs),
         "setting": fc_label(kwargs),
-        "params": dict(kwargs),
+        "params": resolve(kwargs),
+        "default": is_default(kwargs),
         "stream": str(stream),
         "bytes_total": total,
-        "bytes_first_frame": total - after,
+        "bytes_first_frame": int(total - after),
         "bytes_info_sei": 0,
         "access_units": rep["frames"],
         "kbps_total": rep["kbps"]["total"],
@@ -379,11 +417,18 @@ def cut_clip(reference: str | os.PathLike, frames: int, out: Path) -> Path:
     return out
 
 
-def _targets(curves: dict[str, list[dict]], fc_default: dict | None) -> dict | None:
-    """The issue-7 targets at fc's default quality against x264's lowest reachable rate."""
-    if ANCHOR not in curves or fc_default is None:
-        return None
-    low = min(curves[ANCHOR], key=lambda p: p["kbps_total"])
+def _targets(curves: dict[str, list[dict]]) -> dict[str, dict]:
+    """The issue-7 targets at each fc curve's default point against x264's lowest rate."""
+    out = {}
+    for name, pts in curves.items():
+        fc_default = next((p for p in pts if p.get("default")), None)
+        if ANCHOR in curves and fc_default is not None:
+            out[name] = _target(curves[ANCHOR], fc_default)
+    return out
+
+
+def _target(anchor: list[dict], fc_default: dict) -> dict:
+    low = min(anchor, key=lambda p: p["kbps_total"])
     rate_ok = fc_default["kbps_total"] <= 0.5 * low["kbps_total"]
     face_ok = None
     if fc_default["face_psnr_y"] is not None and low["face_psnr_y"] is not None:
@@ -423,6 +468,9 @@ def compare(
     """
     peers = list(peers)
     fc_sweep = list(FC_SWEEP if fc_sweep is None else fc_sweep)
+    for mode in dict.fromkeys(resolve(kw).get("mode") for kw in fc_sweep):
+        if not any(is_default(kw) and resolve(kw).get("mode") == mode for kw in fc_sweep):
+            fc_sweep.append({"mode": mode})  # each mode's point at the defaults
     say = progress or (lambda msg: None)
     for name in peers:
         if name not in PEERS:
@@ -457,8 +505,7 @@ def compare(
                 point = fc_point(clip, setting, workdir, box)
             else:
                 point = peer_point(PEERS[name], clip, setting, workdir, n, info.fps, box)
-            curves.setdefault(name, []).append(point)
-        fc_default = next((p for p in curves.get("fc", []) if p["params"] == FC_DEFAULT), None)
+            curves.setdefault(point["codec"], []).append(point)
         bd = {}
         if ANCHOR in curves:
             anchor = curves[ANCHOR]
@@ -486,7 +533,8 @@ def compare(
             "peers": {p: peer_description(PEERS[p]) for p in peers},
             "curves": curves,
             "bd_vs_anchor": bd,
-            "targets": _targets(curves, fc_default),
+            "fc_defaults": encode_defaults(),
+            "targets": _targets(curves),
         }
         if tmp is not None:  # the streams go with the temporary folder
             for pts in curves.values():
@@ -500,7 +548,8 @@ def compare(
 
 # --- output --------------------------------------------------------------------------------
 
-COLORS = {"fc": "tab:red", "x264": "tab:blue", "x265": "tab:green", "av1": "tab:purple"}
+COLORS = {"fc-freeze": "tab:red", "fc-model": "tab:orange", "x264": "tab:blue", "x265": "tab:green",
+          "av1": "tab:purple"}
 
 
 def plot_rd(result: dict, path: str | os.PathLike) -> None:
@@ -518,14 +567,13 @@ def plot_rd(result: dict, path: str | os.PathLike) -> None:
     for ax, (key, label) in zip(axes[0], keys):
         for name, pts in result["curves"].items():
             pts = sorted(pts, key=lambda p: p["kbps_total"])
-            lab = "fc (freeze)" if name == "fc" else result["peers"].get(name, {}).get("label", name)
+            lab = result["peers"].get(name, {}).get("label", name)
             ax.plot([p["kbps_total"] for p in pts], [p[key] for p in pts], "o-", ms=3.5,
                     color=COLORS.get(name), label=lab)
-            if name == "fc":
-                for p in pts:
-                    if p["params"] == FC_DEFAULT:
-                        ax.plot(p["kbps_total"], p[key], "*", ms=12, color=COLORS["fc"], label="fc default")
-        t = result.get("targets")
+            for p in pts:
+                if p.get("default"):
+                    ax.plot(p["kbps_total"], p[key], "*", ms=12, color=COLORS.get(name), label=f"{name} default")
+        t = next(iter(result.get("targets", {}).values()), None)
         ax.set_xscale("log")
         if t is not None and key == "face_psnr_y" and t["x264_lowest_face_psnr_y"] is not None:
             (left, right), (bottom, top) = ax.get_xlim(), ax.get_ylim()
@@ -569,7 +617,7 @@ def format_markdown(result: dict, plot: str | None = None, heading: str = "##") 
     ]
     for name, pts in r["curves"].items():
         for p in sorted(pts, key=lambda p: p["kbps_total"]):
-            star = " (default)" if name == "fc" and p["params"] == FC_DEFAULT else ""
+            star = " (default)" if p.get("default") else ""
             lines.append(
                 f"| {name} | {p['setting']}{star} | {p['kbps_total']:.2f} | {p['kbps_steady_state']:.2f} | "
                 f"{p['bytes_first_frame']} | {p['bytes_info_sei'] or '–'} | {p['psnr_y']:.2f} | "
@@ -582,8 +630,8 @@ def format_markdown(result: dict, plot: str | None = None, heading: str = "##") 
             "negative is better; BD-PSNR: PSNR gain at equal rate). cubic = VCEG-M33 fit, pchip = VCEG-AL22 "
             "piecewise cubic.",
             "",
-            "| codec | PSNR | BD-rate cubic | BD-rate pchip | BD-PSNR cubic | BD-PSNR pchip |",
-            "|---|---|---:|---:|---:|---:|",
+            "| codec | PSNR | BD-rate cubic | BD-rate pchip | BD-PSNR cubic | BD-PSNR pchip | shared PSNR dB | shared kbit/s |",
+            "|---|---|---:|---:|---:|---:|---:|---:|",
         ]
         for name, entry in r["bd_vs_anchor"].items():
             for key, what in (("face_psnr_y", "face"), ("psnr_y", "full frame")):
@@ -595,15 +643,18 @@ def format_markdown(result: dict, plot: str | None = None, heading: str = "##") 
                     v = e[k]
                     unit = " %" if k.startswith("bd_rate") else " dB"
                     cells.append(f"{v['value']:+.1f}{unit}" if v["overlap"] else "no overlap")
+                ip, ir = e["bd_rate_cubic"]["interval"], e["bd_psnr_cubic"]["interval"]
+                cells.append(f"{ip[0]:.2f}..{ip[1]:.2f}" if ip else "none")
+                cells.append(f"{10 ** ir[0]:.2f}..{10 ** ir[1]:.2f}" if ir else "none")
                 lines.append(f"| {name} | {what} | " + " | ".join(cells) + " |")
         notes = sorted({f"{name}, {'face' if key == 'face_psnr_y' else 'full-frame'} PSNR: {e[k]['note']}"
                         for name, entry in r["bd_vs_anchor"].items() for key, e in entry.items()
                         for k in e if not e[k]["overlap"] and k.endswith("cubic")})
         if notes:
-            lines += ["", "Not overlapping, so no number (it would be an extrapolation):"]
+            lines += ["", "Not overlapping, so no number (it would be an extrapolation); a narrow shared interval "
+                      "makes a number that says little:"]
             lines += [f"- {n}" for n in notes]
-    t = r.get("targets")
-    if t is not None:
+    for t in r.get("targets", {}).values():
         verdict = "**met**" if t["met"] else "**not met**"
         lines += [
             "",
@@ -637,7 +688,8 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 def run_compare(args: argparse.Namespace) -> dict:
     """Run the comparison fc-report's arguments ask for; writes --plot and --markdown if given.
 
-    Progress goes to stderr unless ``args.quiet``. Returns the JSON-ready result.
+    Progress goes to stderr unless ``args.quiet``; ``args.fc_sweep``, if set, replaces
+    :data:`FC_SWEEP`. Returns the JSON-ready result.
     """
     quiet = getattr(args, "quiet", False)
     if getattr(args, "stream", None):
@@ -648,6 +700,7 @@ def run_compare(args: argparse.Namespace) -> dict:
         box=getattr(args, "box", None),
         landmarks=getattr(args, "landmarks", None),
         frames=getattr(args, "frames", None),
+        fc_sweep=getattr(args, "fc_sweep", None),
         workdir=getattr(args, "compare_dir", None),
         progress=None if quiet else (lambda msg: print(f"fc-report: {msg}", file=sys.stderr, flush=True)),
     )

@@ -76,6 +76,11 @@ def test_bd_all_is_json_ready():
     assert out["bd_psnr_pchip"]["value"] > 0
 
 
-def test_too_few_points_is_an_error():
+def test_a_single_point_gives_no_number():
+    for res in (bd_rate([(12.0, 27.0)], ANCHOR), bd_psnr(ANCHOR, [(12.0, 27.0), (12.0, 27.0)])):
+        assert not res.overlap and res.value is None and "fewer than two" in res.note
+
+
+def test_bad_values_are_an_error():
     with pytest.raises(ValueError):
-        bd_rate([(1.0, 20.0)], ANCHOR)
+        bd_rate([(0.0, 20.0), (1.0, 21.0)], ANCHOR)

@@ -11,11 +11,14 @@ import numpy as np
 import pytest
 
 from codec.compare import (
-    FC_DEFAULT,
     PEERS,
     access_unit_sizes,
     add_compare_arguments,
     compare,
+    encode_defaults,
+    fc_label,
+    is_default,
+    resolve,
     face_box_from_landmarks,
     format_markdown,
     parse_peers,
@@ -92,15 +95,27 @@ def test_arguments_wire_into_a_report_parser(tmp_path):
 
 def test_fc_only_comparison_needs_no_ffmpeg(tmp_path):
     ref = clip_path("suzie_qcif_120f")
-    sweep = [FC_DEFAULT, {"mode": "freeze", "keyframe_quality": 20}]
+    default_q = encode_defaults()["keyframe_quality"]
+    sweep = [{"mode": "freeze", "keyframe_quality": min(100, default_q + 40)}]
     result = compare(ref, [], frames=6, fc_sweep=sweep)
-    pts = result["curves"]["fc"]
-    assert [p["params"] for p in pts] == sweep
+    pts = result["curves"]["fc-freeze"]
+    # The freeze point at encode()'s defaults is added to the sweep.
+    assert [p["params"] for p in pts] == [resolve(sweep[0]), {"mode": "freeze", "keyframe_quality": default_q}]
+    assert [p["default"] for p in pts] == [False, True]
     assert all(p["frames_decoded"] == 6 and p["face_psnr_y"] is not None for p in pts)
     assert pts[0]["bytes_total"] > pts[1]["bytes_total"]
-    assert result["targets"] is None and result["bd_vs_anchor"] == {}
+    assert result["targets"] == {} and result["bd_vs_anchor"] == {}
     json.dumps(result)
-    assert "| fc | freeze Q=60 (default) |" in format_markdown(result)
+    assert f"| fc-freeze | freeze Q={default_q} (default) |" in format_markdown(result)
+
+
+def test_sweep_keywords_take_encode_defaults():
+    d = encode_defaults()
+    assert {"mode", "keyframe_quality"} <= set(d)
+    assert is_default({}) and is_default({"mode": "freeze"})
+    assert not is_default({"keyframe_quality": d["keyframe_quality"] + 1})
+    assert "quality" not in resolve({"mode": "freeze"})  # freeze has no parameter quality
+    assert fc_label({"mode": "freeze", "keyframe_quality": 7}) == "freeze Q=7"
 
 
 @needs_ffmpeg
@@ -109,7 +124,7 @@ def test_x264_on_a_short_cut(tmp_path):
     args = argparse.Namespace(
         reference=str(ref), compare=["x264"], box=None, landmarks=None, frames=10,
         compare_dir=str(tmp_path / "streams"), plot=str(tmp_path / "rd.png"), markdown=str(tmp_path / "rd.md"),
-        quiet=True,
+        quiet=True, fc_sweep=[{"mode": "freeze"}],
     )
     import codec.compare as cmp
 
@@ -137,7 +152,8 @@ def test_x264_on_a_short_cut(tmp_path):
             assert len(probe) == 10 and probe.count("I") == 1 and probe[0] == "I"  # one keyframe
     assert x264[0]["kbps_total"] > x264[1]["kbps_total"]
     assert x264[1]["psnr_y"] < x264[0]["psnr_y"]
-    assert result["face_box"] is not None and result["targets"]["x264_lowest_setting"] == "CRF 51"
+    assert result["face_box"] is not None and all(
+        t["x264_lowest_setting"] == "CRF 51" for t in result["targets"].values())
     assert (tmp_path / "rd.png").stat().st_size > 0
     md = (tmp_path / "rd.md").read_text()
     assert "](rd.png)" in md and "| x264 | CRF 51 |" in md

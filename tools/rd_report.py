@@ -29,6 +29,14 @@ CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 COMMAND = ".venv/bin/python tools/rd_report.py"
 
 
+def git_revision() -> str:
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True,
+                              text=True).stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
 def ffmpeg_version() -> str:
     try:
         out = subprocess.run(["ffmpeg", "-version"], capture_output=True, text=True).stdout
@@ -39,20 +47,18 @@ def ffmpeg_version() -> str:
 
 def summary_table(results: list[dict]) -> list[str]:
     lines = [
-        "| clip | fc default kbit/s | fc face PSNR | x264 lowest kbit/s (with info SEI) | x264 face PSNR there | "
+        "| clip | fc at defaults | total kbit/s | face PSNR | x264 lowest kbit/s (with info SEI) | x264 face PSNR there | "
         "target ≤ kbit/s | rate | face PSNR | target |",
-        "|---|---:|---:|---:|---:|---:|---|---|---|",
+        "|---|---|---:|---:|---:|---:|---:|---|---|---|",
     ]
     for r in results:
-        t = r.get("targets")
-        if t is None:
-            continue
+      for t in r.get("targets", {}).values():
         lines.append(
-            f"| {r['clip']} | {t['fc_kbps_total']:.2f} | {t['fc_face_psnr_y']:.2f} | "
+            f"| {r['clip']} | {t['fc_setting']} | {t['fc_kbps_total']:.2f} | {t['fc_face_psnr_y']:.2f} | "
             f"{t['x264_lowest_kbps_total']:.2f} ({t['x264_lowest_kbps_total_with_info_sei']:.2f}) | "
             f"{t['x264_lowest_face_psnr_y']:.2f} | {t['rate_limit_kbps']:.2f} | "
             f"{'ok' if t['rate_ok'] else 'too high'} | {'ok' if t['face_psnr_ok'] else 'too low'} | "
-            f"{'met' if t['met'] else 'not met'} |"
+            f"{'met' if t['met'] else 'not met'}{'' if r['width'] == 176 else ' (CIF: not a target clip)'} |"
         )
     lines += [
         "",
@@ -75,12 +81,18 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(REPO / "conformance"), help="folder for report.md and the PNGs")
     ap.add_argument("--peers", type=parse_peers, default=list(PEERS), help="peers (default: all)")
     ap.add_argument("--frames", type=int, help="first N frames of each clip only (a quick look)")
+    ap.add_argument("--from-json", metavar="FILE", help="redraw report.md and the PNGs from a saved report.json, "
+                    "encoding nothing")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
     start = time.perf_counter()
-    for clip in CLIPS:
+    if args.from_json:
+        results = json.loads(Path(args.from_json).read_text())
+        for result in results:
+            plot_rd(result, out / f"rd_{result['clip']}.png")
+    for clip in CLIPS if not args.from_json else ():
         ref = Path(args.data) / f"{clip}.y4m"
         if not ref.exists():
             print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
@@ -95,9 +107,12 @@ def main(argv=None) -> int:
         )
         result["reference"] = os.path.relpath(ref, REPO)
         result["seconds"] = round(time.perf_counter() - t0, 1)
+        result["revision"] = git_revision()
         plot_rd(result, out / f"rd_{clip}.png")
         results.append(result)
-    elapsed = time.perf_counter() - start
+    elapsed = time.perf_counter() - start if not args.from_json else sum(r.get("seconds", 0) for r in results)
+    revision = results[0].get("revision", "unknown") if results else git_revision()
+    defaults = results[0].get("fc_defaults", {}) if results else {}
     peers_used = {p: PEERS[p] for p in args.peers}
     md = [
         "# fc against waveform codecs: rate-distortion report",
@@ -105,10 +120,13 @@ def main(argv=None) -> int:
         f"Regenerate with `{COMMAND}` from the repository root"
         f"{' (this run: --frames ' + str(args.frames) + ')' if args.frames else ''}; "
         "it reads the clips in `../shared/data` and takes a few minutes. Generated "
-        f"{datetime.date.today().isoformat()} in {elapsed:.0f} s with {ffmpeg_version()}, Python {platform.python_version()}.",
+        f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from revision {revision} with {ffmpeg_version()}, "
+        f"Python {platform.python_version()}.",
         "",
-        "How it is measured (codec/compare.py): fc is swept over `codec.compare.FC_SWEEP` "
-        "(freeze mode over keyframe quality Q; fc's default is Q=60); each peer encodes the clip with one "
+        "How it is measured (codec/compare.py): fc is swept over `codec.compare.FC_SWEEP`: one curve per mode "
+        "(fc-freeze: keyframe only, over keyframe WebP quality Q; fc-model: the model-based mode, over Q at the "
+        "default parameter quality q), plus each mode's point at `codec.encode`'s defaults "
+        f"({', '.join(f'{k}={v}' for k, v in defaults.items())}), marked (default) and ★. Each peer encodes the clip with one "
         "keyframe (GOP longer than the clip, no scene-cut keyframes) over a CRF sweep up to its maximum. "
         "Rates are raw elementary streams, no container (`-f h264`, `-f hevc`, `-f obu`), over frames / fps. "
         "x264's and x265's informational SEI (encoder version and options, which no decoder needs) is removed "
@@ -130,7 +148,7 @@ def main(argv=None) -> int:
         md.append(f"- decode: `{results[0]['peers'][next(iter(peers_used))]['decode']}` (format per codec)")
     md += [
         "",
-        "## Issue-7 targets (fc at its default quality, total rate with the keyframe)",
+        "## Issue-7 targets (fc at its default settings, total rate with the keyframe)",
         "",
         "Target on each QCIF clip: total rate ≤ ½ of x264's lowest reachable rate, and face-region PSNR ≥ "
         "x264's at that rate. x264's lowest is counted without its info SEI (the stricter reading; with it in "
