@@ -73,9 +73,10 @@ def test_initialisation_on_first_frame(clip):
     np.testing.assert_allclose(a.pose, 0.0, atol=1e-2)
 
 
-# (clip, frames, mean NME bound, max NME bound); measured over these frames with tools/track_accuracy.py
-LOCKED = [("foreman_qcif_100f", 50, 0.07, 0.15), ("suzie_qcif_120f", 120, 0.09, 0.25),
-          ("akiyo_cif_60f", 60, 0.06, 0.10)]
+# (clip, frames, mean NME bound, max NME bound): whole clips, no restart.  Measured with
+# tools/track_accuracy.py: foreman 0.069 / 0.195, suzie 0.063 / 0.134, akiyo 0.032 / 0.050.
+LOCKED = [("foreman_qcif_100f", 100, 0.08, 0.25), ("suzie_qcif_120f", 120, 0.075, 0.2),
+          ("akiyo_cif_60f", 60, 0.045, 0.08)]
 
 
 @pytest.mark.parametrize("clip,n,mean_bound,max_bound", LOCKED)

@@ -118,7 +118,7 @@ class FaceTracker:
 
     #: Loss thresholds.
     MIN_INLIERS = 8
-    MIN_NCC = 0.25
+    MIN_NCC = 0.15
     MAX_ANGLE = 0.7
     SCALE_RANGE = (0.6, 1.6)
     MAX_ENERGY = 0.6
