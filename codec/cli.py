@@ -205,6 +205,48 @@ def _inspect(args: argparse.Namespace) -> int:
     return status
 
 
+def synth_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc-synth",
+        description="Render a talking head with a known pose trajectory from a real face picture, "
+        "and write its ground truth beside it (formats: codec/synth.py and the README).",
+    )
+    p.add_argument("texture", help="a face picture: PNG/JPEG, or a .y4m (see --frame)")
+    p.add_argument("output", help="output .y4m (the ground truth goes to OUTPUT with .truth.json)")
+    p.add_argument("--trajectory", required=True, metavar="FILE.json", help="poses and contour motion per frame")
+    p.add_argument("--frame", type=_int_in(0, None), default=0, help="frame of a .y4m texture to use (default 0)")
+    p.add_argument("--init", metavar="FILE.json", help="initial feature points by hand, as fc-encode --init")
+    p.add_argument("--fcb", metavar="OUT.fcb", help="also encode the ground-truth parameters as a stream (no tracking)")
+    p.add_argument("--quality", type=_percent, default=DEFAULT_PARAM_QUALITY, metavar="Q", help="parameter quality of --fcb")
+    p.add_argument("--keyframe-quality", type=_quality, default=DEFAULT_QUALITY, metavar="Q", help="keyframe quality of --fcb")
+    return p
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from codec.synth import encode_truth, fit_texture, load_texture, write_synthetic
+
+    try:
+        trajectory = json.loads(open(args.trajectory, encoding="utf-8").read())
+    except (OSError, ValueError) as exc:
+        raise CodecError(f"{args.trajectory}: cannot read the trajectory ({exc})") from None
+    init = None
+    if args.init is not None:
+        from codec.analysis.face_tracker import load_init
+
+        init = load_init(args.init)
+    texture = load_texture(args.texture, args.frame)
+    fit = fit_texture(texture, init)
+    truth = write_synthetic(texture, fit, trajectory, args.output)
+    if args.fcb:
+        encode_truth(texture, fit, trajectory, args.fcb, quality=args.quality, keyframe_quality=args.keyframe_quality)
+    print(f"fc-synth: {args.output}: {truth['frames']} frames at {truth['fps']} fps", file=sys.stderr)
+    return 0
+
+
+def synth_main(argv: Sequence[str] | None = None) -> int:
+    return _run("fc-synth", _synth, synth_parser(), argv)
+
+
 def encode_main(argv: Sequence[str] | None = None) -> int:
     return _run("fc-encode", _encode, encode_parser(), argv)
 

@@ -42,7 +42,6 @@ from codec.errors import CodecError
 from codec.face.fit import COEFFS_PER_GROUP, TRACKED_GROUPS, KeyframeFit
 from codec.face.model import FEATURE_GROUPS, FaceModel, default_model
 from codec.fileio import atomic_output
-from codec.keyframe import bgr_to_frame
 from codec.synthesis.animator import FaceAnimator
 from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
@@ -101,7 +100,10 @@ def load_texture(path: str | os.PathLike, frame_number: int = 0) -> Frame:
     if bgr is None:
         raise CodecError(f"{path}: cannot read the picture")
     h, w = bgr.shape[:2]
-    return bgr_to_frame(np.ascontiguousarray(bgr[: h - h % 2, : w - w % 2]))
+    h, w = h - h % 2, w - w % 2
+    i420 = cv2.cvtColor(np.ascontiguousarray(bgr[:h, :w]), cv2.COLOR_BGR2YUV_I420).ravel()
+    n, c = h * w, (h // 2) * (w // 2)
+    return Frame(i420[:n].reshape(h, w), i420[n : n + c].reshape(h // 2, w // 2), i420[n + c :].reshape(h // 2, w // 2))
 
 
 def feature_points(model: FaceModel, vertices: np.ndarray) -> np.ndarray:
@@ -116,6 +118,31 @@ def synthesise(texture: Frame, fit: KeyframeFit, poses: np.ndarray, coeffs: np.n
     for pose, c in zip(poses, coeffs):
         vertices = animator.vertices(pose, c)
         yield Frame(*animator.renderer.render(vertices)), vertices
+
+
+def fit_texture(texture: Frame, init: dict | None = None) -> KeyframeFit:
+    """Fit the face model to a texture picture with the encoder's initialisation."""
+    from codec.analysis.face_tracker import FaceTracker
+
+    return FaceTracker(default_model(), init=init).start(texture)
+
+
+def encode_truth(texture: Frame, fit: KeyframeFit, trajectory: dict, out: str | os.PathLike, *,
+                 quality: int, keyframe_quality: int) -> None:
+    """Encode a trajectory's ground-truth parameters as a MODEL stream (no tracking)."""
+    from codec.bitstream.writer import FcbWriter
+    from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+
+    fps, poses, coeffs = parse_trajectory(trajectory)
+    h, w = texture.y.shape
+    with atomic_output(out) as stream:
+        writer = FcbWriter(stream)
+        coder = ModelStreamEncoder(writer, StreamInfo(w, h, fps, (1, 1), "420jpeg"), default_model(),
+                                   quantiser_for_quality(quality), keyframe_quality)
+        coder.keyframe(0, texture, fit)
+        for i, (pose, c) in enumerate(zip(poses, coeffs)):
+            coder.frame(i, pose, c)
+        writer.end()
 
 
 def write_synthetic(texture: Frame, fit: KeyframeFit, trajectory: dict, out: str | os.PathLike,
