@@ -80,7 +80,7 @@ def encode_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--mode",
         choices=MODES,
-        default="freeze",
+        default="model",
         help="model: track the face and send pose and contour parameters every frame; "
         "freeze: send the keyframe only, every frame repeats it (the baseline). Default: %(default)s",
     )

@@ -1,7 +1,8 @@
 """Encode, decode and report the bundled sample clip: ``python -m codec.demo [OUTDIR]``.
 
-The sample is the first 50 frames of Foreman (QCIF, 25 fps) that ship with the package; the
-stream, its decode and a JSON report land in OUTDIR (default ``fc-demo``).
+The sample is the first 50 frames of Foreman (QCIF, 25 fps) that ship with the package.  It is
+encoded in model mode and, for comparison, as the freeze baseline; the streams, their decodes
+and a JSON report land in OUTDIR (default ``fc-demo``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,11 @@ from codec.encoder import encode
 from codec.report import format_report, measure
 
 
+#: Face region of the sample clip: the bounding box of the reference face landmarks over its
+#: 50 frames (../shared/data/foreman_qcif_100f.landmarks.npz), end-exclusive.
+SAMPLE_FACE_BOX = (48, 27, 127, 130)
+
+
 def sample_clip() -> Path:
     """Path of the bundled sample clip."""
     return Path(str(resources.files("codec") / "data" / "foreman_qcif_50f.y4m"))
@@ -25,14 +31,19 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     outdir = Path(argv[0] if argv else "fc-demo")
     outdir.mkdir(parents=True, exist_ok=True)
-    clip, stream, decoded = sample_clip(), outdir / "sample.fcb", outdir / "sample.y4m"
-    summary = encode(clip, stream, mode="freeze")
-    print(f"encoded {clip.name}: {summary.line()}")
-    decode_to_file(stream, decoded)
-    report = measure(clip, stream, decoded=decoded)
-    (outdir / "report.json").write_text(json.dumps(report, indent=1))
-    print(format_report(report))
-    print(f"stream, decode and report.json are in {outdir}/")
+    clip = sample_clip()
+    reports = {}
+    for mode in ("model", "freeze"):
+        stream, decoded = outdir / f"sample.{mode}.fcb", outdir / f"sample.{mode}.y4m"
+        summary = encode(clip, stream, mode=mode)
+        print(f"fc-encode --mode {mode} {clip.name}: {summary.line()}")
+        decode_to_file(stream, decoded)
+        reports[mode] = measure(clip, stream, decoded=decoded, box=SAMPLE_FACE_BOX)
+    (outdir / "report.json").write_text(json.dumps(reports, indent=1))
+    print(format_report(reports["model"]))
+    freeze = reports["freeze"]
+    print(f"  freeze baseline: {freeze['kbps']['total']:.3f} kbit/s, face-region PSNR Y {freeze['face_psnr_y']:.2f} dB")
+    print(f"streams, decodes and report.json are in {outdir}/")
     return 0
 
 

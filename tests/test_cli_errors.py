@@ -51,14 +51,14 @@ def test_encoder_refuses_missing_input_and_unwritable_output(tmp_path, capsys, s
     out = tmp_path / "out.fcb"
     check_refused(capsys, encode_main([str(tmp_path / "none.y4m"), str(out)]), "none.y4m", "cannot open", out)
     bad = tmp_path / "no" / "such" / "dir" / "out.fcb"
-    assert encode_main([str(small_clip), str(bad)]) == 2
+    assert encode_main([str(small_clip), str(bad), "--mode", "freeze"]) == 2
     assert "cannot write" in capsys.readouterr().err
 
 
 def test_a_single_truncated_frame_is_no_input(tmp_path, capsys):
     src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
     src.write_bytes(y4m_bytes(16, 16, 1)[:-10])
-    assert encode_main([str(src), str(out)]) == 2
+    assert encode_main([str(src), str(out), "--mode", "freeze"]) == 2
     warning, error = capsys.readouterr().err.strip().splitlines()
     assert "warning" in warning and "truncated" in warning
     assert error == f"fc-encode: {src}: the input has no complete frame"
@@ -68,7 +68,7 @@ def test_a_single_truncated_frame_is_no_input(tmp_path, capsys):
 def test_truncated_last_frame_encodes_with_a_warning(tmp_path, capsys):
     src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
     src.write_bytes(y4m_bytes(16, 16, 3)[:-5])
-    assert encode_main([str(src), str(out)]) == 0
+    assert encode_main([str(src), str(out), "--mode", "freeze"]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "truncated" in err and "2 frames" in err
 
@@ -76,7 +76,7 @@ def test_truncated_last_frame_encodes_with_a_warning(tmp_path, capsys):
 @pytest.fixture
 def good_stream(tmp_path, small_clip) -> Path:
     out = tmp_path / "good.fcb"
-    assert encode_main([str(small_clip), str(out), "--quiet"]) == 0
+    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"]) == 0
     return out
 
 
@@ -141,7 +141,7 @@ def test_inspect_marks_damage(capsys, good_stream):
 def test_pipes_through_stdin_and_stdout(small_clip, tmp_path):
     """The console scripts in an ffmpeg-style pipe: Y4M on stdin, Y4M on stdout."""
     enc = subprocess.run(
-        [str(BIN / "fc-encode"), "-", "-", "--quiet"], input=small_clip.read_bytes(), capture_output=True, check=True
+        [str(BIN / "fc-encode"), "-", "-", "--mode", "freeze", "--quiet"], input=small_clip.read_bytes(), capture_output=True, check=True
     )
     assert enc.stdout[:4] == b"\x89FCB" and enc.stderr == b""
     dec = subprocess.run([str(BIN / "fc-decode"), "-", "-o", "-"], input=enc.stdout, capture_output=True, check=True)
@@ -158,8 +158,16 @@ def test_console_script_error_has_no_traceback(tmp_path):
     assert run.stderr == f"fc-encode: {bad}: not a YUV4MPEG2 stream (bad magic)\n"
 
 
+def test_no_face_is_an_error_or_a_freeze_stream_with_fallback(tmp_path, capsys, small_clip):
+    out = tmp_path / "o.fcb"
+    check_refused(capsys, encode_main([str(small_clip), str(out)]), "small.y4m", "no face found", out)
+    assert encode_main([str(small_clip), str(out), "--fallback", "freeze", "--quiet"]) == 0
+    assert "sending a freeze stream instead" in capsys.readouterr().err
+    assert decode_main([str(out), "-o", str(tmp_path / "o.y4m"), "--quiet"]) == 0
+
+
 def test_help_explains_every_command():
-    for cmd in ("fc-encode", "fc-decode", "fc-report", "fc-inspect"):
+    for cmd in ("fc-encode", "fc-decode", "fc-report", "fc-inspect", "fc-synth"):
         run = subprocess.run([str(BIN / cmd), "--help"], capture_output=True, text=True, check=True)
         assert "usage:" in run.stdout and len(run.stdout) > 200
 
