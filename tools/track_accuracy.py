@@ -1,17 +1,18 @@
 """Tracking accuracy of codec.analysis.face_tracker against the shared reference landmarks.
 
 For each clip: the five feature points' NME per frame (mean point error / reference
-inter-ocular distance), its mean and worst frame; the tracked eye and lip contours' mean
-distance (pixels, and / inter-ocular distance) to the reference points of the same MediaPipe
-indices (the model vertices' ``mediapipe_index``); lost flags; restarts; and the tracker's
-speed in frames per second (start + track of every frame, restarts included, wall clock; and per CPU-second of this process, ``cpu fps``, which
-is what a loaded shared machine does not disturb; OpenCV is limited to one thread).
+inter-ocular distance), its mean and worst frame, and frame 0's (the initialisation); the
+tracked eye and lip contours' mean distance (pixels) to the reference points of the same
+MediaPipe indices (the model vertices' ``mediapipe_index``); frames flagged lost and restarts;
+and the tracker's speed: frames per second of wall clock (start + track of every frame,
+restarts included) and per CPU-second of this process (``cpu fps``, which other load on a
+shared machine does not disturb).  OpenCV is limited to one thread, as one encoder would be
+on a 2-core machine shared with another job.
 
 Like the encoder, the tool calls ``restart`` on a frame flagged lost (``--no-restart``: not).
-
 The reference landmarks are read here only, to measure; the tracker never sees them.
 
-    .venv/bin/python tools/track_accuracy.py [--json] [--clips NAME ...] [--data DIR]
+    .venv/bin/python tools/track_accuracy.py [--json] [--clips NAME ...] [--frames N] [--data DIR]
 """
 
 from __future__ import annotations
@@ -104,13 +105,19 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(results, indent=1))
         return 0
-    print(f"{'clip':20s} {'frames':>6s} {'NME mean':>8s} {'NME max':>8s} {'(frame)':>7s} {'f0':>6s} "
-          f"{'>0.20':>5s} {'lost':>4s} {'rst':>3s} {'eyeR px':>7s} {'eyeL px':>7s} {'lipsO px':>8s} {'lipsI px':>8s} {'fps':>6s} {'cpu fps':>7s}")
+    cols = [("clip", 18), ("frames", 6), ("NME mean", 8), ("NME max", 8), ("@frame", 6), ("NME f0", 6),
+            (">0.20", 5), ("lost", 4), ("rst", 3), ("eyeR px", 7), ("eyeL px", 7), ("lipO px", 7),
+            ("lipI px", 7), ("fps", 6), ("cpu fps", 7)]
+    print(" ".join(f"{name:>{w}s}" if i else f"{name:{w}s}" for i, (name, w) in enumerate(cols)))
     for r in results:
         c = r["contour_px"]
-        print(f"{r['clip']:20s} {r['frames']:6d} {r['nme_mean']:8.4f} {r['nme_max']:8.4f} {r['worst_frame']:7d} "
-              f"{r['nme_frame0']:6.3f} {r['frames_over_0.20']:5d} {r['lost_frames']:4d} {r['restarts']:3d} {c['right_eye']:7.2f} "
-              f"{c['left_eye']:7.2f} {c['outer_lips']:8.2f} {c['inner_lips']:8.2f} {r['fps']:6.1f} {r['cpu_fps']:7.1f}")
+        row = [r["clip"], r["frames"], f"{r['nme_mean']:.4f}", f"{r['nme_max']:.4f}", r["worst_frame"],
+               f"{r['nme_frame0']:.3f}", r["frames_over_0.20"], r["lost_frames"], r["restarts"],
+               f"{c['right_eye']:.2f}", f"{c['left_eye']:.2f}", f"{c['outer_lips']:.2f}", f"{c['inner_lips']:.2f}",
+               f"{r['fps']:.1f}", f"{r['cpu_fps']:.1f}"]
+        print(" ".join(f"{str(v):>{w}s}" if i else f"{str(v):{w}s}" for i, (v, (_, w)) in enumerate(zip(row, cols))))
+    ok = all(r["nme_mean"] <= 0.06 and r["nme_max"] <= 0.20 for r in results)
+    print(f"targets (mean NME <= 0.06, no frame above 0.20, every clip): {'met' if ok else 'NOT met'}")
     return 0
 
 

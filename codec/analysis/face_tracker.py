@@ -3,34 +3,48 @@
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
 the five feature points are in the order of :data:`codec.face.model.FEATURE_GROUPS` (right-eye
 centre, left-eye centre, nose tip, right mouth corner, left mouth corner; the subject's right
-is the image left).  Only the luma plane is analysed.
+is the image left).  Only the luma plane is analysed.  Sizes scale with the keyframe's
+inter-ocular distance (iod), so QCIF and CIF faces are handled alike.
+
+Keyframe (:meth:`FaceTracker.start`, :meth:`FaceTracker.restart`): the five points come from
+:mod:`codec.analysis.face_init` (Haar cascades and image analysis) or from the user's init
+file; the eye and lip snakes start from the model's contours placed on them and settle in
+their potential fields; :func:`codec.analysis.model_fit.fit_keyframe` fits the model.
 
 Per frame (:meth:`FaceTracker.track`):
 
-1. **Rigid motion of the face region.**  Corner features picked in the keyframe's face region
-   are followed with pyramidal Lucas-Kanade optical flow (``cv2.calcOpticalFlowPyrLK``) from the
-   previous frame, and then matched directly against the keyframe starting from that guess
-   (drift-free; forward-backward checked), and a similarity transform keyframe -> frame is fitted
-   with RANSAC (``cv2.estimateAffinePartial2D``).  The thesis's snakes alone lose a 10 px eye
-   that moves 6-7 px between frames (§2.7); Foreman moves up to 23 px.  The start guess of each
-   frame is the centre-of-gravity prediction of eq. 2.24 applied to the whole face region
-   (constant velocity of the transform).
-2. **Feature points.**  Each point is the keyframe point under that transform, refined by a
-   local Lucas-Kanade match of its own patch against the keyframe (eyes and nose are rigid
-   patches; the mouth corners move with speech), accepted only within a radius of the rigid
-   prediction.
+1. **Rigid motion of the face region** (a library helper where snakes alone are weak: §2.7
+   notes that a snake loses an eye moving 6-7 px between frames, and Foreman moves up to
+   23 px).  Corner features of the keyframe's face region (``cv2.goodFeaturesToTrack``) are
+   followed with pyramidal Lucas-Kanade flow (``cv2.calcOpticalFlowPyrLK``) from the previous
+   frame, forward-backward checked, and each is then re-matched against its keyframe patch
+   (drift-free) where that match passes its own forward-backward check; a similarity
+   keyframe -> frame is fitted to them with RANSAC (``cv2.estimateAffinePartial2D``).  The
+   start guess is the centre-of-gravity prediction of eq. 2.24 applied to the whole face
+   region (constant velocity of the transform).
+2. **Feature points.**  Each point is followed the same way on its own patch (window 0.4 iod),
+   its keyframe match tried from the frame-to-frame result and from the rigid prediction (which
+   recovers a point that drifted), and accepted within a radius of the rigid prediction (eyes
+   0.15 iod, nose 0.35, mouth corners 0.25).  The mouth corners are then averaged with the ends
+   of the dark line between the lips (:func:`~codec.analysis.face_init.mouth_corners`) where
+   that detection lies within 0.12 iod: it keeps the corners from drifting along the lips.
 3. **Contours.**  Each tracked contour starts as the keyframe contour under the transform,
    shifted with its feature's local motion, and is refined by its snake in its own potential
    field (Sobel for the eyes, horizontal edges for the lips, §2.7) on an upsampled region
-   (:mod:`codec.analysis.features`).
-4. **Pose** from the five points by the network (:class:`~codec.analysis.pose.PoseEstimator`).
-5. **Loss** (``FrameAnalysis.lost``): too few features follow, the transform is implausible
-   (scale, rotation, face out of frame), the warped face no longer resembles the keyframe
-   (normalised cross-correlation with the previous frame's face), the pose is beyond the trained range, or the snakes sit far
-   from any edge.  Once lost the tracker stays lost (returning the last good measurement,
-   flagged) until :meth:`FaceTracker.restart`.
+   (:mod:`codec.analysis.features`); the eye contours are centred on the eye points (the
+   reference eye centre is the mean of the eyelid contour) and the lip corner vertices pinned
+   to the mouth corners, so contours and points agree.
+4. **Pose** from the five points by the network (:class:`~codec.analysis.pose.PoseEstimator`),
+   relative to the keyframe.
+5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow; the
+   transform is implausible (scale outside 0.6-1.6, roll beyond 0.7 rad, face centre out of
+   the frame); the face region no longer correlates with the previous frame's (NCC < 0.15:
+   blank, covered, gone); a point left its keyframe layout by more than 0.6 iod (shape); the
+   snakes' mean potential (eq. 2.21) is above 0.6 I_max, i.e. no feature edges (energy); or the
+   pose is beyond 0.7 rad.  Once lost, the tracker stays lost (returning the last good
+   measurement, flagged) until :meth:`FaceTracker.restart` succeeds.
 
-Memory is bounded: the keyframe, the previous frame and a few arrays.
+Memory is bounded: the keyframe, the previous frame and a few small arrays.
 """
 
 from __future__ import annotations
@@ -116,18 +130,20 @@ class FaceTracker:
         the automatic detection.  :meth:`restart` always detects automatically.
     """
 
-    #: Loss thresholds.
-    MIN_INLIERS = 8
-    MIN_NCC = 0.15
-    MAX_ANGLE = 0.7
-    SCALE_RANGE = (0.6, 1.6)
-    MAX_ENERGY = 0.6
-    RECOVER = True
-    FEAT_WIN = 0.4
-    FACE_WIN = 0.45
-    CORNER_GATE = 0.12
-    CORNER_BLEND = 0.5
-    RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)
+    # Loss thresholds (see the module docstring).
+    MIN_INLIERS = 8               # face features that must follow the face
+    MIN_NCC = 0.15                # face region vs the previous frame's
+    MAX_ANGLE = 0.7               # rad: face roll, and each pose angle
+    SCALE_RANGE = (0.6, 1.6)      # face scale relative to the keyframe
+    MAX_ENERGY = 0.6              # mean snake potential / I_max
+    MAX_LAYOUT = 0.6              # iod: a point's move within the face
+    # Tracking settings, tuned on the shared clips (fractions of the iod).
+    RECOVER = True                # also match keyframe patches from the rigid prediction
+    FEAT_WIN = 0.4                # LK window of the feature points
+    FACE_WIN = 0.45               # LK window of the face features
+    CORNER_GATE = 0.12            # mouth-corner detection accepted this near ...
+    CORNER_BLEND = 0.5            # ... and given this weight
+    RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)   # per point: accepted distance from the rigid prediction
 
     def __init__(self, model: FaceModel | None = None, *, init: dict | None = None):
         self.model = model or default_model()
@@ -203,7 +219,7 @@ class FaceTracker:
         self._pin(contours, pts)
         fit = fit_keyframe(model, pts, contours)
         anchors = self._anchors(y, pts, iod)
-        self._key = dict(y=y, pts=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
+        self._key = dict(y=y.copy(), pts=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
                          iod=iod, anchors=anchors, snakes=snakes, fit=fit,
                          estimator=PoseEstimator(pts, model), box=self._face_box(pts, iod, y.shape))
         self._prev_patch = self._template(y, self._key["box"])
@@ -324,16 +340,20 @@ class FaceTracker:
         if ncc < self.MIN_NCC:
             return self._declare_lost(f"face no longer matches the keyframe (NCC {ncc:.2f})")
         pts = self._refine_points(y, pred, m)
-        contours, energy = {}, {}
+        # shape: in the face's own frame the points keep roughly their keyframe layout
+        layout = np.linalg.norm(_apply(cv2.invertAffineTransform(m), pts) - key["pts"], axis=1).max()
+        if layout > self.MAX_LAYOUT * key["iod"]:
+            return self._declare_lost(f"implausible feature layout (a point moved {layout:.1f} px in the face)")
+        starts = {}
         for g in TRACKED_GROUPS:
-            drv = _CONTOUR_DRIVER[g]
-            shift = (pts[list(drv)] - pred[list(drv)]).mean(0)
-            start = _apply(m, key["contours"][g]) + shift
-            try:
-                fitted = key["snakes"].refine(y, g, start)
+            drv = list(_CONTOUR_DRIVER[g])
+            starts[g] = _apply(m, key["contours"][g]) + (pts[drv] - pred[drv]).mean(0)
+        contours, energy = {}, {}
+        for g, fitted in key["snakes"].refine_all(y, starts).items():
+            if fitted is None:
+                contours[g], energy[g] = starts[g], 1.0
+            else:
                 contours[g], energy[g] = fitted.points, fitted.energy
-            except AnalysisError:
-                contours[g], energy[g] = start, 1.0
         quality["energy"] = energy
         if np.mean(list(energy.values())) > self.MAX_ENERGY:
             return self._declare_lost("snakes found no feature edges")
@@ -363,7 +383,8 @@ class FaceTracker:
         last = self._last
         if last is None:
             key = self._key
-            last = FrameAnalysis(key["pts"].copy(), np.zeros(5), {g: c.copy() for g, c in key["contours"].items()}, False)
+            last = FrameAnalysis(key["pts"].copy(), np.zeros(5),
+                                 {g: c.copy() for g, c in key["contours"].items()}, False)
         return FrameAnalysis(points5=last.points5.copy(), pose=last.pose.copy(),
                              contours={g: c.copy() for g, c in last.contours.items()}, lost=True, reason=reason,
                              quality={})

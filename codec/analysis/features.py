@@ -29,6 +29,13 @@ from codec.errors import AnalysisError
 __all__ = ["EDGE_OPERATOR", "FeatureSnakes", "SnakeFit"]
 
 #: Edge operator of each tracked group's potential field (§2.7).
+#: Largest normal move of a contour point away from its start (the keyframe contour carried by
+#: the face motion), fraction of the inter-ocular distance.  Measured against the reference
+#: contours, every increase of this freedom (0.015 -> 0.03 -> 0.06 iod for the eyes) moved the
+#: contours further from the reference: the Sobel / horizontal edges the snakes find (lashes,
+#: lid shadow, the mouth slit) are not where the reference draws the lids and lips.
+MOVE_EYE = 0.03
+MOVE_LIPS = 0.04
 EDGE_OPERATOR = {"right_eye": "sobel", "left_eye": "sobel", "outer_lips": "horizontal", "inner_lips": "horizontal"}
 
 
@@ -62,14 +69,14 @@ class FeatureSnakes:
         self.upsample = int(np.clip(round(100.0 / self.iod), 1, 6))
         u = self.iod / 27.0                                  # frame pixels per QCIF pixel
         self.margin = 0.18 * self.iod
-        self.max_move = {"right_eye": 0.06 * self.iod, "left_eye": 0.06 * self.iod,
-                         "outer_lips": 0.09 * self.iod, "inner_lips": 0.09 * self.iod}
+        self.max_move = {"right_eye": MOVE_EYE * self.iod, "left_eye": MOVE_EYE * self.iod,
+                         "outer_lips": MOVE_LIPS * self.iod, "inner_lips": MOVE_LIPS * self.iod}
         self.field_args = {
             "sobel": dict(edge="sobel", smooth_sigma=0.7 * u, threshold=0.3, q_sigma=2.0 * u, force_sigma=0.6 * u),
             "horizontal": dict(edge="horizontal", smooth_sigma=0.8 * u, threshold=0.3, q_sigma=2.0 * u,
                                force_sigma=0.6 * u),
         }
-        params = SnakeParams(alpha=0.05, beta=0.1, max_iter=24, tol=0.03 * u, check_every=4,
+        params = SnakeParams(alpha=0.05, beta=0.1, max_iter=12, tol=0.03 * u, check_every=4,
                              max_step=0.5 * u, record_energy=False)
         self.snakes = {g: Snake(params) for g in self.groups}
 
@@ -81,16 +88,15 @@ class FeatureSnakes:
         return potential_field(y, **self.field_args[EDGE_OPERATOR[group]],
                                roi=roi, upsample=self.upsample)
 
-    def refine(self, y: np.ndarray, group: str, start: np.ndarray) -> SnakeFit:
+    def refine(self, y: np.ndarray, group: str, start: np.ndarray, field: PotentialField | None = None) -> SnakeFit:
         """Fit the group's snake from ``start`` and keep the capped normal motion (see module doc).
 
+        ``field`` may be given (e.g. shared by the two lip contours, see :meth:`refine_all`).
         Raises AnalysisError when the contour leaves the frame or the region has no edges.
         """
         start = np.asarray(start, dtype=np.float64)
-        h, w = y.shape
-        if (start.min(axis=0) < 1).any() or start[:, 0].max() > w - 2 or start[:, 1].max() > h - 2:
-            raise AnalysisError(f"{group} contour leaves the frame")
-        fld = self.field(y, group, start)
+        self._check_inside(y, group, start)
+        fld = self.field(y, group, start) if field is None else field
         bx0, by0, bx1, by1 = fld.bounds
         begin = np.clip(start, (bx0, by0), (bx1, by1))
         res = self.snakes[group].fit(fld, begin)
@@ -99,3 +105,31 @@ class FeatureSnakes:
         pts = start + along[:, None] * n
         _, pot = fld.sample(pts)
         return SnakeFit(points=pts, energy=float(pot.mean() / fld.i_max), iterations=res.iterations)
+
+    @staticmethod
+    def _check_inside(y, group, start):
+        h, w = y.shape
+        if (start.min(axis=0) < 1).any() or start[:, 0].max() > w - 2 or start[:, 1].max() > h - 2:
+            raise AnalysisError(f"{group} contour leaves the frame")
+
+    def refine_all(self, y: np.ndarray, starts: dict[str, np.ndarray]) -> dict[str, SnakeFit | None]:
+        """Refine several contours; the lip contours share one horizontal-edge field.
+
+        A contour that cannot be refined (it leaves the frame, no edges) maps to None.
+        """
+        out: dict[str, SnakeFit | None] = {}
+        lips = [g for g in ("outer_lips", "inner_lips") if g in starts]
+        shared = None
+        if len(lips) == 2:
+            try:
+                both = np.vstack([np.asarray(starts[g], np.float64) for g in lips])
+                self._check_inside(y, "lips", both)
+                shared = self.field(y, lips[0], both)
+            except AnalysisError:
+                shared = None
+        for g, start in starts.items():
+            try:
+                out[g] = self.refine(y, g, start, shared if g in lips else None)
+            except AnalysisError:
+                out[g] = None
+        return out
