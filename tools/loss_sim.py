@@ -1,0 +1,208 @@
+"""Packet loss and damage: drop or corrupt N % of a MODEL stream's packets, decode, and measure
+face-region Y PSNR against the original clip.
+
+    python tools/loss_sim.py                                   # the shared clips, real encodes
+    python tools/loss_sim.py --clips suzie_qcif_120f --rates 0 10 --seeds 8 --json
+    python tools/loss_sim.py --intra-periods 10 30 --damage corrupt
+
+Streams: ``codec.encode(clip, mode="model", intra_period=P)`` of each shared clip (the tracker's
+real encode), or with ``--stream FILE.fcb --reference CLIP.y4m`` a given stream.
+
+Damage (seeded, per packet, independently with probability N %): ``drop`` removes the packet;
+``corrupt`` flips one random bit anywhere in the packet's bytes (type, length, payload or CRC) —
+usually a CRC mismatch, sometimes a broken length field that ends decoding there (the rest of the
+stream is then concealed as a truncation).  The HEADER and the first KEYFRAME are never touched
+(without them nothing decodes: spec §6 steps 3-4, a BitstreamError).  Later keyframes (re-keys)
+and the END packet may be hit; a decode that comes out short (END lost after a truncation) is
+padded with its last picture, as a player would hold it.
+
+Face region: the bounding box (end-exclusive) of all 468 reference mesh landmarks over all frames
+of ``../shared/data/CLIP.landmarks.npz``.  The figure is the mean over frames of the per-frame Y
+PSNR in that box (as fc-report's ``face_psnr_y``), against the original clip; ``delta`` is against
+the loss-free decode of the same stream.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import random
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from codec.bitstream.container import read_packets, read_signature  # noqa: E402
+from codec.bitstream.syntax import SIGNATURE, PacketType  # noqa: E402
+from codec.decoder import Decoder  # noqa: E402
+from codec.errors import CodecError, DecodeWarning  # noqa: E402
+from codec.metrics import psnr  # noqa: E402
+from codec.y4m import Y4MReader  # noqa: E402
+
+SHARED = REPO.parent / "shared" / "data"
+CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
+
+
+def face_box(landmarks_npz: Path, width: int, height: int) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1), end-exclusive: the box of the 468 mesh landmarks over all frames."""
+    pts = np.load(landmarks_npz)["landmarks"][:, :468].reshape(-1, 2)
+    x0, y0 = np.floor(pts.min(0)).astype(int)
+    x1, y1 = np.ceil(pts.max(0)).astype(int) + 1
+    return int(max(0, x0)), int(max(0, y0)), int(min(width, x1)), int(min(height, y1))
+
+
+def packet_spans(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, size, type) of each packet."""
+    stream = io.BytesIO(data)
+    read_signature(stream, "stream")
+    return [(p.offset, p.size, p.type) for p in read_packets(stream, "stream")]
+
+
+def damage(data: bytes, rate: float, seed: int, mode: str) -> tuple[bytes, int]:
+    """The stream with each packet but the HEADER and first KEYFRAME dropped or corrupted with
+    probability ``rate``; returns (bytes, packets hit)."""
+    rng = random.Random(seed)
+    spans = packet_spans(data)
+    first_key = next(i for i, (_, _, t) in enumerate(spans) if t == PacketType.KEYFRAME)
+    out, hit = bytearray(SIGNATURE), 0
+    for i, (off, size, ptype) in enumerate(spans):
+        packet = bytearray(data[off : off + size])
+        if i > first_key and rng.random() < rate:
+            hit += 1
+            if mode == "drop":
+                continue
+            bit = rng.randrange(8 * size)
+            packet[bit // 8] ^= 1 << (bit % 8)
+        out += packet
+    return bytes(out), hit
+
+
+def decode_all(data: bytes) -> tuple[list, list[int], int]:
+    """(frames, concealed frame numbers, DecodeWarnings) of a stream."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DecodeWarning)
+        decoder = Decoder(io.BytesIO(data))
+        frames = list(decoder)
+    return frames, list(decoder.concealed), sum(issubclass(w.category, DecodeWarning) for w in caught)
+
+
+def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, list[float]]:
+    x0, y0, x1, y1 = box
+    if not frames:
+        return float("nan"), []
+    frames = frames[: len(reference)] + [frames[-1]] * (len(reference) - len(frames))
+    per = [psnr(ref[y0:y1, x0:x1], f.y[y0:y1, x0:x1]) for ref, f in zip(reference, frames)]
+    return float(np.mean(per)), per
+
+
+def encode_model(clip: Path, intra_period: int, out: Path) -> dict:
+    import codec
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = codec.encode(clip, out, mode="model", intra_period=intra_period)
+    return {"frames": summary.frames, "bytes": summary.total_bytes, "keyframes": summary.keyframes}
+
+
+def run(args) -> dict:
+    results = []
+    tmp = Path(tempfile.mkdtemp(prefix="loss_sim_"))
+    jobs = []
+    if args.stream:
+        jobs.append((Path(args.reference).stem, Path(args.reference), Path(args.stream), None))
+    else:
+        for name in args.clips:
+            clip = SHARED / f"{name}.y4m"
+            for period in args.intra_periods:
+                out = tmp / f"{name}_p{period}.fcb"
+                t = time.perf_counter()
+                info = encode_model(clip, period, out)
+                print(f"encoded {name} intra period {period}: {info} in {time.perf_counter() - t:.1f} s", file=sys.stderr)
+                jobs.append((name, clip, out, period))
+    for name, clip, stream, period in jobs:
+        with Y4MReader(clip) as reader:
+            reference = [f.y.copy() for f in reader]
+            width, height = reader.info.width, reader.info.height
+        lm = SHARED / f"{name}.landmarks.npz"
+        box = face_box(lm, width, height) if lm.exists() else (0, 0, width, height)
+        data = stream.read_bytes()
+        n_packets = len(packet_spans(data))
+        clean, _, _ = decode_all(data)
+        base, _ = face_psnr(reference, clean, box)
+        for rate in args.rates:
+            for s in range(args.seeds if rate > 0 else 1):
+                damaged, hit = damage(data, rate / 100, 1000 * s + int(rate * 10), args.damage)
+                try:
+                    frames, concealed, warned = decode_all(damaged)
+                    value, _ = face_psnr(reference, frames, box)
+                    error = None
+                except CodecError as exc:
+                    frames, concealed, warned, value, error = [], [], 0, float("nan"), str(exc)
+                results.append({
+                    "clip": name, "intra_period": period, "damage": args.damage, "rate_pct": rate, "seed": s,
+                    "packets": n_packets, "packets_hit": hit, "frames_decoded": len(frames), "frames_concealed": len(concealed),
+                    "warnings": warned, "face_psnr_y": round(value, 3), "loss_free_face_psnr_y": round(base, 3),
+                    "delta_db": round(value - base, 3), "error": error,
+                })
+        print(f"{name} intra period {period}: loss-free face PSNR {base:.2f} dB, box {box}", file=sys.stderr)
+    return {"face_boxes": "bounding box of the 468 reference landmarks over all frames", "results": results,
+            "summary": summarise(results)}
+
+
+def summarise(results: list[dict]) -> list[dict]:
+    rows = {}
+    for r in results:
+        rows.setdefault((r["clip"], r["intra_period"], r["rate_pct"]), []).append(r)
+    out = []
+    for (clip, period, rate), rs in rows.items():
+        d = np.array([r["delta_db"] for r in rs], float)
+        out.append({"clip": clip, "intra_period": period, "rate_pct": rate, "runs": len(rs),
+                    "loss_free_face_psnr_y": rs[0]["loss_free_face_psnr_y"],
+                    "face_psnr_y_mean": round(float(np.nanmean([r["face_psnr_y"] for r in rs])), 3),
+                    "delta_db_mean": round(float(np.nanmean(d)), 3), "delta_db_worst": round(float(np.nanmin(d)), 3),
+                    "concealed_mean": round(float(np.mean([r["frames_concealed"] for r in rs])), 1),
+                    "errors": sum(r["error"] is not None for r in rs)})
+    return out
+
+
+def table(summary: list[dict], damage_mode: str) -> str:
+    lines = [f"damage: {damage_mode}",
+             "| clip | intra period | loss % | runs | face PSNR Y dB (mean) | Δ vs loss-free dB (mean) | Δ worst | concealed frames (mean) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in summary:
+        lines.append(f"| {r['clip']} | {r['intra_period']} | {r['rate_pct']:g} | {r['runs']} | {r['face_psnr_y_mean']:.2f} | "
+                     f"{r['delta_db_mean']:+.2f} | {r['delta_db_worst']:+.2f} | {r['concealed_mean']:.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--clips", nargs="+", default=list(CLIPS))
+    ap.add_argument("--stream", help="a given .fcb instead of encoding (needs --reference)")
+    ap.add_argument("--reference", help="the original .y4m of --stream")
+    ap.add_argument("--rates", nargs="+", type=float, default=[0, 1, 5, 10, 20], help="loss rates in %%")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds per non-zero rate (default %(default)s)")
+    ap.add_argument("--intra-periods", nargs="+", type=int, default=[30], help="encoder --intra-period values")
+    ap.add_argument("--damage", choices=("drop", "corrupt"), default="drop")
+    ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
+    args = ap.parse_args(argv)
+    if args.stream and not args.reference:
+        ap.error("--stream needs --reference")
+    t = time.perf_counter()
+    report = run(args)
+    report["seconds"] = round(time.perf_counter() - t, 1)
+    report["command"] = "python tools/loss_sim.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    print(json.dumps(report, indent=1) if args.json else table(report["summary"], args.damage))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
