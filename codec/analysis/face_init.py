@@ -62,6 +62,7 @@ INIT_CONTOUR_GROUPS = ("right_eye", "left_eye", "outer_lips", "inner_lips")
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
 EYE_DARK_FRACTION = 0.08    # eye: the darkest fraction of its window
 NOSE_ABOVE_NOSTRILS = 3.0   # nose tip above the nostrils' midpoint, canonical px (iod = 64)
+EYE_DROP = 0.02            # eye centre: moved this much of the iod down, towards the lid contour's centre
 EYE_CASCADE_WEIGHT = 0.5    # eye centre: this much of the cascade box centre, the rest dark-region centre
 
 # Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
@@ -313,7 +314,9 @@ def initial_points(y: np.ndarray) -> FaceDetection:
     mouth, mouth_y = _find_mouth(can)
     nose = _find_nose(can, mouth_y)
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
-    pts[:2] = eyes
+    # the dark region's centre lies above the eyelid contour's (the upper lashes are darkest)
+    d = eyes[1] - eyes[0]
+    pts[:2] = eyes + EYE_DROP * np.array([-d[1], d[0]])
     return FaceDetection(points5=pts, face_box=tuple(float(v) for v in box), eye_found=(ok[0], ok[1]))
 
 

@@ -140,6 +140,8 @@ class FaceTracker:
     # Tracking settings, tuned on the shared clips (fractions of the iod).
     RECOVER = True                # also match keyframe patches from the rigid prediction
     FEAT_WIN = 0.4                # LK window of the feature points
+    FACE_LEVELS = 3               # LK pyramid levels, face features
+    FEAT_LEVELS = 2               # LK pyramid levels, feature points
     FACE_WIN = 0.45               # LK window of the face features
     CORNER_GATE = 0.12            # mouth-corner detection accepted this near ...
     CORNER_BLEND = 0.5            # ... and given this weight
@@ -232,10 +234,10 @@ class FaceTracker:
         self._last: FrameAnalysis | None = None
         self._fresh = True
         win = int(max(7, round(self.FACE_WIN * iod)) | 1)
-        self._lk_face = dict(winSize=(win, win), maxLevel=3,
+        self._lk_face = dict(winSize=(win, win), maxLevel=self.FACE_LEVELS,
                              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
         fwin = int(max(7, round(self.FEAT_WIN * iod)) | 1)
-        self._lk_feat = dict(winSize=(fwin, fwin), maxLevel=2,
+        self._lk_feat = dict(winSize=(fwin, fwin), maxLevel=self.FEAT_LEVELS,
                              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
                              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
         return fit
