@@ -51,7 +51,7 @@ def blank(value: int = 128, shape=QCIF) -> Frame:
                  np.full((h // 2, w // 2), 128, np.uint8))
 
 
-# measured initial NME on frame 0: foreman 0.046, suzie 0.057, akiyo 0.034
+# measured initial NME on frame 0: foreman 0.040, suzie 0.053, akiyo 0.029
 @pytest.mark.parametrize("clip", ["foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f"])
 def test_initialisation_on_first_frame(clip):
     f = frames(clip, 1)[0]
@@ -74,7 +74,7 @@ def test_initialisation_on_first_frame(clip):
 
 
 # (clip, frames, mean NME bound, max NME bound): whole clips, no restart.  Measured with
-# tools/track_accuracy.py: foreman 0.069 / 0.195, suzie 0.063 / 0.134, akiyo 0.032 / 0.050.
+# tools/track_accuracy.py: foreman 0.063 / 0.209, suzie 0.063 / 0.137, akiyo 0.033 / 0.055.
 LOCKED = [("foreman_qcif_100f", 100, 0.08, 0.25), ("suzie_qcif_120f", 120, 0.075, 0.2),
           ("akiyo_cif_60f", 60, 0.045, 0.08)]
 
