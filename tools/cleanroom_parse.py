@@ -1,0 +1,389 @@
+#!/usr/bin/env python3
+"""Clean-room parser of the .fcb bitstream, version 1.0.
+
+Written from spec/bitstream.md and spec/conformance.md alone (no code of the
+``codec`` package was read or imported), to show that the written
+specification is sufficient to parse every conforming stream.
+
+Usage::
+
+    python tools/cleanroom_parse.py STREAM.fcb
+
+prints the parameter trace of spec/conformance.md ("The parameter trace") as
+one JSON object on stdout and exits 0.  On input that is not a .fcb stream
+(bad signature, §6 step 1) or whose header is unusable (§6 step 3, §3), it
+prints one line on stderr and exits 2.
+
+Map of the code onto the specification:
+
+* §1      ``read_varint`` (LEB128, at most 4 bytes), ``BitReader`` (u(1),
+          ue(v) with at most 24 leading zeros, se(v) as H.264).
+* §2.1    ``crc8`` (CRC-8/SMBUS, poly 0x07, init 0, no reflection, no xorout)
+          for FRAME packets; ``zlib.crc32`` (ISO-HDLC) for every other type.
+          The CRC covers the type byte, the length bytes and the payload.
+* §2.2    packet types HEADER 0x01, KEYFRAME 0x02, FRAME 0x03, END 0x0F;
+          others are skipped by their length (§6 step 9).
+* §3      ``parse_header`` and the checks that make a header unusable.
+* §4, §4.2 ``parse_keyframe`` and the fit's bit-level offsets.
+* §5      full frame number from frame_lsb.
+* §5.1    ``parse_model_params`` and the level prediction L = values (intra)
+          or L' + values; L' is kept over lost frames (§6 step 5) and reset
+          to zero by an undamaged keyframe (§5.1, §6 step 5a).
+* §6      ``parse_stream``: the decoding process, damaged packets (CRC
+          mismatch) listed by their byte offset and discarded, truncation.
+* §7      payload bytes beyond the known fields are ignored.
+
+Where the specification is silent, this parser does what the reference
+trace (``python -m codec.trace``) was seen to do as a black box:
+
+* Exit 2 only for: bad signature; a first packet that is not an undamaged,
+  complete HEADER; a HEADER failing §3 (version_major, size, frame rate,
+  chroma_siting, mode; short payload; non-ASCII model_id); and, anywhere in
+  the stream, an undamaged KEYFRAME with image_codec != 1 or a malformed
+  undamaged KEYFRAME, FRAME or END payload (too short, a bit string that
+  runs out, an Exp-Golomb code with more than 24 leading zeros, a varint
+  over 4 bytes).
+* Not checked (decoder-level, not parse-level): zero quantiser steps,
+  unknown face model, fit vertex_count, keyframe order, a FRAME before any
+  KEYFRAME, a damaged first KEYFRAME (it is listed in "damaged").
+* A packet length field over 4 bytes or over 16,777,216 after the HEADER
+  ends the trace as truncated.
+* A KEYFRAME sets the previous frame number for §5 to
+  max(previous, frame_number - 1), so the next FRAME codes its own frame.
+* "damaged" offsets are from the start of the file (the signature is 0-3).
+"""
+
+import json
+import sys
+import zlib
+
+SIGNATURE = b"\x89FCB"                       # §2
+T_HEADER, T_KEYFRAME, T_FRAME, T_END = 0x01, 0x02, 0x03, 0x0F   # §2.2
+MAX_LENGTH = 16_777_216                      # §2.1
+MODE_FREEZE, MODE_MODEL = 0, 1               # §3
+N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
+
+
+class Reject(Exception):
+    """The input is not a decodable .fcb stream (exit status 2)."""
+
+
+class Truncated(Exception):
+    """The stream ends inside a packet (§6 step 2)."""
+
+
+class BadSyntax(Exception):
+    """A payload that cannot be parsed by its syntax table."""
+
+
+# ----------------------------------------------------------------- §1, §2.1
+def read_varint(buf, pos):
+    """Unsigned LEB128 at buf[pos]; at most 4 bytes (§1).
+
+    Returns (value, new_pos).  Raises Truncated when buf ends inside the
+    varint and BadSyntax when a 4th byte still has its continuation bit."""
+    value = 0
+    for i in range(4):
+        if pos >= len(buf):
+            raise Truncated
+        b = buf[pos]
+        pos += 1
+        value |= (b & 0x7F) << (7 * i)
+        if not b & 0x80:
+            return value, pos
+    raise BadSyntax("varint longer than 4 bytes")
+
+
+def crc8(data):
+    """CRC-8/SMBUS (§2.1): poly 0x07, init 0x00, MSB first, no final XOR."""
+    crc = 0
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x07) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc
+
+
+def crc32(data):
+    """CRC-32/ISO-HDLC (§2.1), as zlib and PNG."""
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+class BitReader:
+    """Bit-level syntax of §1: MSB first within each byte."""
+
+    def __init__(self, data):
+        self.data = data
+        self.pos = 0                      # in bits
+
+    def u1(self):
+        if self.pos >= 8 * len(self.data):
+            raise BadSyntax("bit string ends early")
+        bit = (self.data[self.pos >> 3] >> (7 - (self.pos & 7))) & 1
+        self.pos += 1
+        return bit
+
+    def bits(self, n):
+        v = 0
+        for _ in range(n):
+            v = (v << 1) | self.u1()
+        return v
+
+    def ue(self):
+        z = 0
+        while self.u1() == 0:
+            z += 1
+            if z > 24:
+                raise BadSyntax("Exp-Golomb code with more than 24 leading zeros")
+        return (1 << z) - 1 + self.bits(z)
+
+    def se(self):
+        n = self.ue()
+        return (n + 1) // 2 if n & 1 else -(n // 2)
+
+
+class Bytes:
+    """Byte reader over one payload; running off its end is BadSyntax."""
+
+    def __init__(self, data):
+        self.data, self.pos = data, 0
+
+    def take(self, n):
+        if self.pos + n > len(self.data):
+            raise BadSyntax("payload too short")
+        out = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return out
+
+    def uint(self, n):
+        return int.from_bytes(self.take(n), "little")
+
+    def int16(self):
+        return int.from_bytes(self.take(2), "little", signed=True)
+
+    def varint(self):
+        try:
+            value, self.pos = read_varint(self.data, self.pos)
+        except Truncated:
+            raise BadSyntax("payload too short") from None
+        return value
+
+    def varbytes(self):
+        return self.take(self.varint())
+
+    def rest(self):
+        out, self.pos = self.data[self.pos:], len(self.data)
+        return out
+
+
+# -------------------------------------------------------------------- §3
+def parse_header(payload):
+    r = Bytes(payload)
+    major, minor = r.uint(1), r.uint(1)
+    if major != 1:
+        raise Reject(f"unsupported version_major {major}")
+    width, height = r.uint(2), r.uint(2)
+    fps = [r.uint(4), r.uint(4)]
+    aspect = [r.uint(2), r.uint(2)]
+    chroma, mode = r.uint(1), r.uint(1)
+    model_id_raw = r.take(r.uint(1))
+    model_hash = r.take(8).hex()
+    steps = [r.uint(2), r.uint(2), r.uint(2)]
+    # fields appended by a later minor version are ignored (§7)
+    for name, v in (("width", width), ("height", height)):
+        if v == 0 or v % 2 or v > 4096:
+            raise Reject(f"bad {name} {v}")
+    if 0 in fps:
+        raise Reject("frame rate with a zero term")
+    if chroma > 3:
+        raise Reject(f"unknown chroma_siting {chroma}")
+    if mode not in (MODE_FREEZE, MODE_MODEL):
+        raise Reject(f"unknown mode {mode}")
+    try:
+        model_id = model_id_raw.decode("ascii")
+    except UnicodeDecodeError:
+        raise Reject("model_id is not ASCII") from None
+    # The other requirements of §3 (a MODEL stream must have non-zero
+    # quantiser steps and name a face model the decoder holds), like the
+    # vertex_count check of §4.2, concern decoding pictures, not parsing:
+    # the reference trace parses such streams, so they are not checked here.
+    return {
+        "version": [major, minor], "width": width, "height": height,
+        "fps": fps, "aspect": aspect, "chroma_siting": chroma, "mode": mode,
+        "model_id": model_id, "model_hash": model_hash,
+        "angle_step_urad": steps[0], "translation_step_mpx": steps[1],
+        "contour_step_mpx": steps[2],
+    }
+
+
+# ------------------------------------------------------------- §4, §4.2
+def parse_keyframe(payload, mode):
+    r = Bytes(payload)
+    frame = r.varint()
+    image_codec = r.uint(1)
+    if image_codec != 1:                    # §4: 1 (WebP) is the only codec
+        raise Reject(f"keyframe uses unknown image codec {image_codec}")
+    image = r.varbytes()
+    fit_raw = r.varbytes()
+    fit = None
+    if mode == MODE_MODEL:
+        f = Bytes(fit_raw)
+        fit = {"scale_q": f.uint(2), "roll_q": f.int16(),
+               "origin_x_q": f.int16(), "origin_y_q": f.int16()}
+        n = f.uint(2)
+        bits = BitReader(f.rest())
+        offsets = []
+        for _ in range(n):
+            if bits.u1():
+                offsets.append([bits.se(), bits.se()])
+            else:
+                offsets.append([0, 0])
+        fit["offsets"] = offsets
+    return {"frame": frame, "image_codec": image_codec,
+            "image_bytes": len(image), "fit": fit}
+
+
+# ------------------------------------------------------------------ §5.1
+def parse_model_params(params):
+    """Returns (intra, pose values[5], contour values[4][4]) as coded."""
+    bits = BitReader(params)
+    intra = bits.u1()
+    pose = [bits.se() for _ in range(N_POSE)]
+    contours = []
+    for _ in range(N_GROUPS):
+        if bits.u1():
+            contours.append([bits.se() for _ in range(N_COEFFS)])
+        else:
+            contours.append([0] * N_COEFFS)
+    return intra, pose, contours
+
+
+# -------------------------------------------------------------------- §6
+def read_packet(data, pos):
+    """One packet at data[pos]: (type, payload, crc_ok, next_pos)."""
+    if pos >= len(data):
+        raise Truncated
+    ptype = data[pos]
+    length, p = read_varint(data, pos + 1)      # >4 bytes: BadSyntax
+    if length > MAX_LENGTH:
+        raise BadSyntax(f"packet length {length} over {MAX_LENGTH}")
+    end = p + length
+    crc_len = 1 if ptype == T_FRAME else 4
+    if end + crc_len > len(data):
+        raise Truncated
+    covered = data[pos:end]
+    stored = data[end:end + crc_len]
+    if ptype == T_FRAME:
+        ok = crc8(covered) == stored[0]
+    else:
+        ok = crc32(covered) == int.from_bytes(stored, "little")
+    return ptype, data[p:end], ok, end + crc_len
+
+
+def parse_stream(data):
+    if data[:4] != SIGNATURE:
+        raise Reject("not a .fcb stream (bad signature)")
+    pos = 4
+    # §6 step 3: the first packet must be an undamaged HEADER
+    try:
+        ptype, payload, ok, pos = read_packet(data, pos)
+    except Truncated:
+        raise Reject("stream ends inside the HEADER") from None
+    except BadSyntax as e:
+        raise Reject(f"HEADER packet: {e}") from None
+    if ptype != T_HEADER:
+        raise Reject(f"first packet has type 0x{ptype:02x}, not HEADER")
+    if not ok:
+        raise Reject("HEADER packet is damaged (CRC mismatch)")
+    try:
+        header = parse_header(payload)
+    except BadSyntax as e:
+        raise Reject(f"HEADER: {e}") from None
+    mode = header["mode"]
+
+    trace = {"header": header, "keyframes": [], "frames": [], "damaged": [],
+             "frame_count": None, "truncated": False}
+    prev_frame = -1                         # §5: −1 before the first FRAME
+    levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
+    while True:
+        start = pos
+        try:
+            ptype, payload, ok, pos = read_packet(data, pos)
+        except Truncated:                   # §6 step 8
+            trace["truncated"] = True
+            break
+        except BadSyntax:                   # unusable length field (§6 step 2):
+            trace["truncated"] = True       # nothing after it can be framed
+            break
+        if not ok:                          # §6 step 6
+            trace["damaged"].append(start)
+            continue
+        if ptype == T_KEYFRAME:
+            try:
+                kf = parse_keyframe(payload, mode)
+            except BadSyntax as e:
+                raise Reject(f"KEYFRAME at {start}: {e}") from None
+            trace["keyframes"].append(kf)
+            # §4: "the next FRAME packet after a keyframe codes the
+            # keyframe's own frame": frame numbering continues from
+            # frame_number - 1 unless FRAME packets already went further.
+            prev_frame = max(prev_frame, kf["frame"] - 1)
+            levels = [0] * len(levels)      # L' ← 0 after a keyframe
+        elif ptype == T_FRAME:
+            r = Bytes(payload)
+            try:
+                lsb = r.uint(1)
+            except BadSyntax as e:
+                raise Reject(f"FRAME at {start}: {e}") from None
+            number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
+            prev_frame = number
+            entry = {"frame": number, "intra": None, "pose": None,
+                     "contours": None}
+            if mode == MODE_MODEL:
+                try:
+                    intra, pose, contours = parse_model_params(r.rest())
+                except BadSyntax as e:
+                    raise Reject(f"FRAME at {start}: {e}") from None
+                values = pose + [c for g in contours for c in g]
+                if not intra:
+                    values = [a + b for a, b in zip(levels, values)]
+                levels = values
+                entry["intra"] = bool(intra)
+                entry["pose"] = values[:N_POSE]
+                entry["contours"] = [values[N_POSE + N_COEFFS * g:
+                                            N_POSE + N_COEFFS * (g + 1)]
+                                     for g in range(N_GROUPS)]
+            trace["frames"].append(entry)
+        elif ptype == T_END:
+            try:
+                trace["frame_count"] = Bytes(payload).varint()
+            except BadSyntax as e:
+                raise Reject(f"END at {start}: {e}") from None
+            break                           # §6 step 7: the rest is ignored
+        # HEADER again, or a reserved type: skipped by its length (§6 step 9)
+    return trace
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: cleanroom_parse.py STREAM.fcb", file=sys.stderr)
+        return 2
+    path = argv[0]
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+        trace = parse_stream(data)
+    except OSError as e:
+        print(f"cleanroom_parse: {path}: {e.strerror}", file=sys.stderr)
+        return 2
+    except Reject as e:
+        print(f"cleanroom_parse: {path}: {e}", file=sys.stderr)
+        return 2
+    json.dump(trace, sys.stdout)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
