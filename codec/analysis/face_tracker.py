@@ -140,6 +140,8 @@ class FaceTracker:
     # Tracking settings, tuned on the shared clips (fractions of the iod).
     RECOVER = True                # also match keyframe patches from the rigid prediction
     FEAT_WIN = 0.4                # LK window of the feature points
+    MAX_ANCHORS = 80              # corner features of the face region
+    LK_ITERS = 20                 # LK iterations per pyramid level, face features
     FACE_LEVELS = 3               # LK pyramid levels, face features
     FEAT_LEVELS = 2               # LK pyramid levels, feature points
     FACE_WIN = 0.45               # LK window of the face features
@@ -235,7 +237,7 @@ class FaceTracker:
         self._fresh = True
         win = int(max(7, round(self.FACE_WIN * iod)) | 1)
         self._lk_face = dict(winSize=(win, win), maxLevel=self.FACE_LEVELS,
-                             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
+                             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, self.LK_ITERS, 0.03))
         fwin = int(max(7, round(self.FEAT_WIN * iod)) | 1)
         self._lk_feat = dict(winSize=(fwin, fwin), maxLevel=self.FEAT_LEVELS,
                              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
@@ -297,8 +299,8 @@ class FaceTracker:
         x0, y0, x1, y1 = FaceTracker._face_box(pts, iod, y.shape)
         mask = np.zeros_like(y)
         mask[y0:y1, x0:x1] = 255
-        a = cv2.goodFeaturesToTrack(y, maxCorners=80, qualityLevel=0.01, minDistance=max(2.0, 0.08 * iod),
-                                    mask=mask, blockSize=5)
+        a = cv2.goodFeaturesToTrack(y, maxCorners=FaceTracker.MAX_ANCHORS, qualityLevel=0.01,
+                                    minDistance=max(2.0, 0.08 * iod), mask=mask, blockSize=5)
         a = np.zeros((0, 2), np.float32) if a is None else a.reshape(-1, 2)
         return np.vstack([a, pts.astype(np.float32)]).astype(np.float32)
 

@@ -29,6 +29,8 @@ from codec.errors import AnalysisError
 __all__ = ["EDGE_OPERATOR", "FeatureSnakes", "SnakeFit"]
 
 #: Edge operator of each tracked group's potential field (§2.7).
+#: Grid pixels between the eyes the fields are computed at (upsampling = round(GRID_IOD / iod)).
+GRID_IOD = 70.0
 #: Largest normal move of a contour point away from its start (the keyframe contour carried by
 #: the face motion), fraction of the inter-ocular distance.  Measured against the reference
 #: contours, every increase of this freedom (0.015 -> 0.03 -> 0.06 iod for the eyes) moved the
@@ -65,8 +67,8 @@ class FeatureSnakes:
             raise AnalysisError(f"face too small to track: inter-ocular distance {iod:.1f} px")
         self.iod = float(iod)
         self.groups = tuple(groups)
-        # ~100 grid pixels between the eyes: 4x at QCIF (iod ~27), 3x at CIF (iod ~34)
-        self.upsample = int(np.clip(round(100.0 / self.iod), 1, 6))
+        # ~70 grid pixels between the eyes: 3x at QCIF (iod ~27), 2x at CIF (iod ~34)
+        self.upsample = int(np.clip(round(GRID_IOD / self.iod), 1, 6))
         u = self.iod / 27.0                                  # frame pixels per QCIF pixel
         self.margin = 0.18 * self.iod
         self.max_move = {"right_eye": MOVE_EYE * self.iod, "left_eye": MOVE_EYE * self.iod,
