@@ -15,6 +15,7 @@ ffmpeg pipes::
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import warnings
@@ -87,6 +88,11 @@ def check_dimensions(width: int, height: int, source: str = "input") -> None:
         raise Y4MError(f"{source}: frame size {width}x{height} is odd; 4:2:0 needs even width and height")
 
 
+#: Largest frame-rate and pixel-aspect terms a .fcb HEADER holds (u32 and u16, spec §3).
+MAX_RATE_TERM = 0xFFFFFFFF
+MAX_ASPECT_TERM = 0xFFFF
+
+
 def _parse_ratio(token: str, what: str, source: str) -> tuple[int, int]:
     try:
         num, den = token.split(":")
@@ -137,10 +143,17 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
             if num <= 0 or den <= 0:
                 raise Y4MError(f"{source}: frame rate {val} is not positive")
             fps = Fraction(num, den)
+            if max(fps.numerator, fps.denominator) > MAX_RATE_TERM:
+                raise Y4MError(f"{source}: frame rate {val} has a term over {MAX_RATE_TERM} (the .fcb header's u32)")
         elif key == "A":
             aspect = _parse_ratio(val, "pixel aspect", source)
             if aspect[0] < 0 or aspect[1] < 0:
                 raise Y4MError(f"{source}: pixel aspect {val} is negative")
+            if max(aspect) > MAX_ASPECT_TERM:
+                g = math.gcd(*aspect) or 1
+                aspect = (aspect[0] // g, aspect[1] // g)
+                if max(aspect) > MAX_ASPECT_TERM:
+                    raise Y4MError(f"{source}: pixel aspect {val} has a term over {MAX_ASPECT_TERM} (the .fcb header's u16)")
         elif key == "I":
             interlace = val
         elif key == "C":
