@@ -51,7 +51,7 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init", "mouth_corners"]
+__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init", "eye_centres", "mouth_corners"]
 
 #: Keys an init file may hold.
 INIT_KEYS = ("points5", "contours", "comment")
@@ -159,16 +159,19 @@ def _cascade_eyes(y: np.ndarray, box) -> tuple[np.ndarray, list[bool]]:
 class Canonical:
     """A face image normalised for roll and scale: eyes at (-32, 0), (32, 0).
 
-    ``image`` is float32, covering canonical x in CANON_X, y in CANON_Y (pixel (0, 0) at
-    (CANON_X[0], CANON_Y[0])).  ``to_frame`` maps canonical points back to frame pixels.
+    ``image`` is float32, covering canonical x in [x0, x1), y in [y0, y1) of ``region``
+    (default CANON_X, CANON_Y; pixel (0, 0) at (x0, y0)).  ``to_frame`` maps canonical points
+    back to frame pixels.
     """
 
     image: np.ndarray
     matrix: np.ndarray      # 2x3: frame -> canvas pixels
     inverse: np.ndarray     # 2x3: canvas pixels -> frame
+    origin: tuple[int, int] = (CANON_X[0], CANON_Y[0])
 
     @classmethod
-    def from_eyes(cls, y: np.ndarray, eyes: np.ndarray) -> "Canonical":
+    def from_eyes(cls, y: np.ndarray, eyes: np.ndarray, region=None) -> "Canonical":
+        x0, x1, y0, y1 = region if region is not None else (*CANON_X, *CANON_Y)
         e0, e1 = np.asarray(eyes, dtype=np.float64)
         d = e1 - e0
         s = CANON_IOD / max(np.hypot(*d), 1e-6)
@@ -176,20 +179,27 @@ class Canonical:
         c, sn = s * np.cos(a), s * np.sin(a)
         mid = (e0 + e1) / 2
         lin = np.array([[c, -sn], [sn, c]])
-        t = -lin @ mid - np.array([CANON_X[0], CANON_Y[0]])
+        t = -lin @ mid - np.array([x0, y0])
         m = np.hstack([lin, t[:, None]])
-        size = (CANON_X[1] - CANON_X[0], CANON_Y[1] - CANON_Y[0])
-        img = cv2.warpAffine(y.astype(np.float32), m, size, flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
-        return cls(img, m, cv2.invertAffineTransform(m))
+        img = cv2.warpAffine(y.astype(np.float32), m, (int(x1 - x0), int(y1 - y0)), flags=cv2.INTER_CUBIC,
+                             borderMode=cv2.BORDER_REPLICATE)
+        return cls(img, m, cv2.invertAffineTransform(m), (int(x0), int(y0)))
 
     def to_frame(self, pts) -> np.ndarray:
-        p = np.asarray(pts, dtype=np.float64).reshape(-1, 2) - (CANON_X[0], CANON_Y[0])
+        p = np.asarray(pts, dtype=np.float64).reshape(-1, 2) - self.origin
         return p @ self.inverse[:, :2].T + self.inverse[:, 2]
 
     def crop(self, x0, x1, y0, y1) -> tuple[np.ndarray, tuple[int, int]]:
         """Canvas window for canonical x in [x0, x1), y in [y0, y1) and its canonical origin."""
-        cx0, cy0 = int(x0 - CANON_X[0]), int(y0 - CANON_Y[0])
+        cx0, cy0 = int(x0 - self.origin[0]), int(y0 - self.origin[1])
+        if cx0 < 0 or cy0 < 0:
+            raise ValueError("crop outside the canonical region")
         return self.image[cy0:cy0 + int(y1 - y0), cx0:cx0 + int(x1 - x0)], (int(x0), int(y0))
+
+
+#: Canonical regions the per-frame refinements need (eyes; mouth), x0, x1, y0, y1.
+EYE_REGION = (-52, 52, -12, 12)
+MOUTH_REGION = (-56, 56, 44, 100)
 
 
 def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarray, float] | None:
@@ -213,7 +223,7 @@ def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarr
 def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray:
     eyes = eyes.copy()
     for _ in range(rounds):
-        can = Canonical.from_eyes(y, eyes)
+        can = Canonical.from_eyes(y, eyes, EYE_REGION)
         new = []
         for cx in (-32, 32):
             win, (ox, oy) = can.crop(cx - 20, cx + 20, -12, 12)
@@ -228,8 +238,7 @@ def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray
 
 def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
     """Mouth corners (2, 2) in canonical coordinates and the mouth line's y."""
-    x0, x1, y0, y1 = -56, 56, 44, 100
-    win, (ox, oy) = can.crop(x0, x1, y0, y1)
+    win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
     # the slit between the lips: darkest row of the central part
     centre = sm[:, 40:72]
@@ -286,11 +295,19 @@ def _find_nose(can: Canonical, mouth_y: float) -> np.ndarray:
     return np.array([best[0], best[1] - NOSE_ABOVE_NOSTRILS])
 
 
+def eye_centres(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
+    """Eye centres (2, 2), frame pixels, re-found near the given ones (or None)."""
+    d = np.asarray(eyes[1], np.float64) - eyes[0]
+    if not np.hypot(*d) > 4:
+        return None
+    return _refine_eyes(y, np.asarray(eyes, np.float64), rounds=1) + EYE_DROP * np.array([-d[1], d[0]])
+
+
 def mouth_corners(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
     """Mouth corners (2, 2), frame pixels, found below the given eye centres (or None)."""
     if not np.hypot(*(eyes[1] - eyes[0])) > 4:
         return None
-    can = Canonical.from_eyes(y, eyes)
+    can = Canonical.from_eyes(y, eyes, MOUTH_REGION)
     return can.to_frame(_find_mouth(can)[0])
 
 

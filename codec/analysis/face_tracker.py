@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from codec.analysis.face_init import check_init, initial_points, load_init, mouth_corners
+from codec.analysis.face_init import check_init, eye_centres, initial_points, load_init, mouth_corners
 from codec.analysis.features import FeatureSnakes
 from codec.analysis.model_fit import fit_keyframe, similarity
 from codec.analysis.pose import PoseEstimator
@@ -145,6 +145,8 @@ class FaceTracker:
     FACE_LEVELS = 3               # LK pyramid levels, face features
     FEAT_LEVELS = 2               # LK pyramid levels, feature points
     FACE_WIN = 0.45               # LK window of the face features
+    EYE_GATE = 0.06               # eye re-detection accepted this near ...
+    EYE_BLEND = 0.3               # ... and given this weight
     CORNER_GATE = 0.12            # mouth-corner detection accepted this near ...
     CORNER_BLEND = 0.5            # ... and given this weight
     RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)   # per point: accepted distance from the rigid prediction
@@ -460,6 +462,11 @@ class FaceTracker:
             else:   # keep the point's last offset from the rigid prediction
                 out[i] = pred[i] + np.clip(self._pts[i] - _apply(self._m, key["pts"][i:i + 1])[0],
                                            -radius[i], radius[i])
+        if self.EYE_BLEND > 0:
+            det = eye_centres(y, out[:2])
+            if det is not None:
+                near = np.linalg.norm(det - out[:2], axis=1) < self.EYE_GATE * key["iod"]
+                out[:2][near] += self.EYE_BLEND * (det[near] - out[:2][near])
         if self.CORNER_BLEND > 0:
             # the mouth corners are the ends of the dark line between the lips (face_init):
             # where that detection agrees with the followed corner, average the two
