@@ -74,7 +74,7 @@ def test_initialisation_on_first_frame(clip):
 
 
 # (clip, frames, mean NME bound, max NME bound): whole clips, no restart.  Measured with
-# tools/track_accuracy.py: foreman 0.063 / 0.209, suzie 0.063 / 0.137, akiyo 0.033 / 0.055.
+# tools/track_accuracy.py: foreman 0.061 / 0.196, suzie 0.062 / 0.137, akiyo 0.031 / 0.051.
 LOCKED = [("foreman_qcif_100f", 100, 0.08, 0.25), ("suzie_qcif_120f", 120, 0.075, 0.2),
           ("akiyo_cif_60f", 60, 0.045, 0.08)]
 

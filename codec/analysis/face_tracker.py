@@ -25,9 +25,11 @@ Per frame (:meth:`FaceTracker.track`):
 2. **Feature points.**  Each point is followed the same way on its own patch (window 0.4 iod),
    its keyframe match tried from the frame-to-frame result and from the rigid prediction (which
    recovers a point that drifted), and accepted within a radius of the rigid prediction (eyes
-   0.15 iod, nose 0.35, mouth corners 0.25).  The mouth corners are then averaged with the ends
-   of the dark line between the lips (:func:`~codec.analysis.face_init.mouth_corners`) where
-   that detection lies within 0.12 iod: it keeps the corners from drifting along the lips.
+   0.15 iod, nose 0.35, mouth corners 0.25).  Then the initialisation's own detectors are
+   re-run near the points and averaged in where they agree, which stops slow drift: the eye
+   centres (dark region, :func:`~codec.analysis.face_init.eye_centres`) with weight 0.3 within
+   0.06 iod, the mouth corners (ends of the dark line between the lips,
+   :func:`~codec.analysis.face_init.mouth_corners`) with weight 0.5 within 0.12 iod.
 3. **Contours.**  Each tracked contour starts as the keyframe contour under the transform,
    shifted with its feature's local motion, and is refined by its snake in its own potential
    field (Sobel for the eyes, horizontal edges for the lips, §2.7) on an upsampled region
