@@ -16,7 +16,14 @@ automatically:
    blobs between eyes and mouth), slightly above their midpoint.
 
 Every step falls back on face proportions where the image gives no clear answer, so the
-result is always five points in a plausible arrangement once a face box is found.
+result is always five points in a plausible arrangement once a face box is found.  The eye
+centre is the average of the cascade's box centre and the dark region's centre, moved down by
+0.02 of the eye distance (the darkest part, the upper lashes, lies above the centre of the lid
+contour that the reference eye centre is the mean of; the offset had the same sign on all three
+shared clips).  The constants were tuned on frames 0, 10, 30, 70, 90 of the shared clips.
+
+:func:`eye_centres` and :func:`mouth_corners` re-run the eye and mouth steps near given points;
+the tracker uses them every frame against drift.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
