@@ -74,7 +74,7 @@ def test_initialisation_on_first_frame(clip):
 
 
 # (clip, frames, mean NME bound, max NME bound): whole clips, no restart.  Measured with
-# tools/track_accuracy.py: foreman 0.061 / 0.196, suzie 0.062 / 0.137, akiyo 0.031 / 0.051.
+# tools/track_accuracy.py: foreman 0.061 / 0.200, suzie 0.061 / 0.132, akiyo 0.032 / 0.055.
 LOCKED = [("foreman_qcif_100f", 100, 0.08, 0.25), ("suzie_qcif_120f", 120, 0.075, 0.2),
           ("akiyo_cif_60f", 60, 0.045, 0.08)]
 
@@ -193,6 +193,20 @@ def test_face_leaves_and_returns():
     assert restarts >= 1
     assert not flags[-1]
     assert np.mean(after) < 0.08                # recovered by restart
+
+
+def test_still_face_gives_the_keyframe_exactly():
+    f = frames("suzie_qcif_120f", 1)[0]
+    tracker = FaceTracker()
+    tracker.start(f)
+    first = tracker.track(f)
+    for _ in range(3):
+        a = tracker.track(f)
+        assert not a.lost
+        np.testing.assert_allclose(a.points5, first.points5, atol=1e-6)
+        np.testing.assert_allclose(a.pose, first.pose, atol=1e-6)
+        for g in TRACKED_GROUPS:
+            np.testing.assert_allclose(a.contours[g], first.contours[g], atol=1e-5)
 
 
 def test_overlay_draws_on_a_copy():

@@ -29,8 +29,11 @@ Per frame (:meth:`FaceTracker.track`):
    re-run near the points and averaged in where they agree, which stops slow drift: the eye
    centres (dark region, :func:`~codec.analysis.face_init.eye_centres`) with weight 0.3 within
    0.06 iod, the mouth corners (ends of the dark line between the lips,
-   :func:`~codec.analysis.face_init.mouth_corners`) with weight 0.5 within 0.12 iod.
-3. **Contours.**  Each tracked contour starts as the keyframe contour under the transform,
+   :func:`~codec.analysis.face_init.mouth_corners`) with weight 0.5 within 0.12 iod.  What
+   each detector says on the keyframe itself is subtracted (its bias against the keyframe
+   points), so a still face gives exactly the keyframe's points.
+3. **Contours.**  Each tracked contour starts as the keyframe's snake start (the model contour
+   placed on the keyframe's points) under the transform,
    shifted with its feature's local motion, and is refined by its snake in its own potential
    field (Sobel for the eyes, horizontal edges for the lips, §2.7) on an upsampled region
    (:mod:`codec.analysis.features`); the eye contours are centred on the eye points (the
@@ -208,17 +211,18 @@ class FaceTracker:
         # Initial contours: the model's, placed by a similarity fit, each shifted onto its feature.
         rigid = fit_keyframe(model, pts, {})
         base = keyframe_points(model, rigid)
-        contours = {}
+        contours, shapes = {}, {}
         for g in TRACKED_GROUPS:
             ids = model.groups[g]
             if g in given:
-                contours[g] = np.asarray(given[g], np.float64)
+                contours[g] = shapes[g] = np.asarray(given[g], np.float64)
                 continue
             c = base[ids]
             if g in ("right_eye", "left_eye"):
                 c = c + (pts[0 if g == "right_eye" else 1] - c.mean(0))
             else:
                 c = self._lips_on_corners(model, g, c, pts)
+            shapes[g] = c
             try:
                 contours[g] = snakes.refine(y, g, c).points
             except AnalysisError:
@@ -227,7 +231,16 @@ class FaceTracker:
         self._pin(contours, pts)
         fit = fit_keyframe(model, pts, contours)
         anchors = self._anchors(y, pts, iod)
+        # what the per-frame re-detections say on the keyframe itself: their bias, removed later
+        eye_det = eye_centres(y, pts[:2])
+        mouth_det = mouth_corners(y, pts[:2])
+        det_offset = np.zeros((5, 2))
+        if eye_det is not None:
+            det_offset[:2] = eye_det - pts[:2]
+        if mouth_det is not None:
+            det_offset[3:5] = mouth_det - pts[3:5]
         self._key = dict(y=y.copy(), pts=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
+                         shapes={g: c.copy() for g, c in shapes.items()}, det_offset=det_offset,
                          iod=iod, anchors=anchors, snakes=snakes, fit=fit,
                          estimator=PoseEstimator(pts, model), box=self._face_box(pts, iod, y.shape))
         self._prev_patch = self._template(y, self._key["box"])
@@ -355,7 +368,7 @@ class FaceTracker:
         starts = {}
         for g in TRACKED_GROUPS:
             drv = list(_CONTOUR_DRIVER[g])
-            starts[g] = _apply(m, key["contours"][g]) + (pts[drv] - pred[drv]).mean(0)
+            starts[g] = _apply(m, key["shapes"][g]) + (pts[drv] - pred[drv]).mean(0)
         contours, energy = {}, {}
         for g, fitted in key["snakes"].refine_all(y, starts).items():
             if fitted is None:
@@ -467,6 +480,7 @@ class FaceTracker:
         if self.EYE_BLEND > 0:
             det = eye_centres(y, out[:2])
             if det is not None:
+                det = det - key["det_offset"][:2]
                 near = np.linalg.norm(det - out[:2], axis=1) < self.EYE_GATE * key["iod"]
                 out[:2][near] += self.EYE_BLEND * (det[near] - out[:2][near])
         if self.CORNER_BLEND > 0:
@@ -474,6 +488,7 @@ class FaceTracker:
             # where that detection agrees with the followed corner, average the two
             det = mouth_corners(y, out[:2])
             if det is not None:
+                det = det - key["det_offset"][3:5]
                 near = np.linalg.norm(det - out[3:5], axis=1) < self.CORNER_GATE * key["iod"]
                 out[3:5][near] += self.CORNER_BLEND * (det[near] - out[3:5][near])
         return out
