@@ -71,7 +71,7 @@ def test_random_bytes(data):
     assert fuzz.decode_case(SIGNATURE + data)[0] in ("ok", "capped", "error")
 
 
-@settings(max_examples=1500, **FAST)
+@settings(max_examples=3000, **FAST)
 @given(st.sampled_from([FREEZE16, FREEZE32]), st.integers(0, 2**32), st.integers(1, 4))
 def test_mutated_freeze_streams(seed, rng_seed, rounds):
     data = _mutated(seed, rng_seed, rounds)
@@ -79,19 +79,19 @@ def test_mutated_freeze_streams(seed, rng_seed, rounds):
     fuzz.decode_case(data)
 
 
-@settings(max_examples=600, **FAST)
+@settings(max_examples=1200, **FAST)
 @given(st.sampled_from([MODEL32, MODEL32_REKEY]), st.integers(0, 2**32), st.integers(1, 4))
 def test_mutated_model_streams_parameter_layer(seed, rng_seed, rounds):
     fuzz.trace_case(_mutated(seed, rng_seed, rounds))
 
 
-@settings(max_examples=150, **FAST)
+@settings(max_examples=300, **FAST)
 @given(st.sampled_from([MODEL32, MODEL32_REKEY]), st.integers(0, 2**32), st.integers(1, 3))
 def test_mutated_model_streams_full_decode(seed, rng_seed, rounds):
     fuzz.decode_case(_mutated(seed, rng_seed, rounds), max_frames=16)
 
 
-@settings(max_examples=300, **FAST)
+@settings(max_examples=600, **FAST)
 @given(st.sampled_from([FREEZE16, MODEL32]), st.data())
 def test_truncation_and_bit_flips_everywhere(seed, data):
     """Cut at any byte, or flip any bit: a clean error, or frames with a DecodeWarning."""
