@@ -58,3 +58,27 @@ def test_runner_fails_a_wrong_parser(tmp_path):
     run = subprocess.run(RUN + ["--parser", f"{sys.executable} {fake} {{stream}}", "--case", "smallest"],
                          capture_output=True, text=True)
     assert run.returncode == 1 and "trace differs" in run.stdout
+
+
+CLEANROOM = REPO / "tools" / "cleanroom_parse.py"
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda p: p.name)
+def test_cleanroom_parser_agrees_on_every_case(case):
+    """The parser written from spec/bitstream.md alone prints the expected trace: the spec is complete."""
+    run = subprocess.run([sys.executable, str(CLEANROOM), str(case / "stream.fcb")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout) == json.loads((case / "trace.json").read_text())
+
+
+def test_cleanroom_parser_imports_nothing_from_the_codec():
+    source = CLEANROOM.read_text()
+    assert "import codec" not in source and "from codec" not in source
+    assert "construct" not in source.split('"""', 2)[-1]  # plain byte and bit reading
+
+
+def test_cleanroom_parser_refuses_non_streams(tmp_path):
+    bad = tmp_path / "x.fcb"
+    bad.write_bytes(b"RIFF not a stream")
+    run = subprocess.run([sys.executable, str(CLEANROOM), str(bad)], capture_output=True, text=True)
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
