@@ -74,7 +74,7 @@ def test_initialisation_on_first_frame(clip):
 
 
 # (clip, frames, mean NME bound, max NME bound): whole clips, no restart.  Measured with
-# tools/track_accuracy.py: foreman 0.061 / 0.200, suzie 0.061 / 0.132, akiyo 0.032 / 0.055.
+# tools/track_accuracy.py: foreman 0.060 / 0.187, suzie 0.060 / 0.131, akiyo 0.032 / 0.055.
 LOCKED = [("foreman_qcif_100f", 100, 0.08, 0.25), ("suzie_qcif_120f", 120, 0.075, 0.2),
           ("akiyo_cif_60f", 60, 0.045, 0.08)]
 

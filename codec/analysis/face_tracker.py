@@ -27,7 +27,7 @@ Per frame (:meth:`FaceTracker.track`):
    recovers a point that drifted), and accepted within a radius of the rigid prediction (eyes
    0.15 iod, nose 0.35, mouth corners 0.25).  Then the initialisation's own detectors are
    re-run near the points and averaged in where they agree, which stops slow drift: the eye
-   centres (dark region, :func:`~codec.analysis.face_init.eye_centres`) with weight 0.3 within
+   centres (dark region, :func:`~codec.analysis.face_init.eye_centres`) with weight 0.5 within
    0.06 iod, the mouth corners (ends of the dark line between the lips,
    :func:`~codec.analysis.face_init.mouth_corners`) with weight 0.5 within 0.12 iod.  What
    each detector says on the keyframe itself is subtracted (its bias against the keyframe
@@ -151,7 +151,7 @@ class FaceTracker:
     FEAT_LEVELS = 2               # LK pyramid levels, feature points
     FACE_WIN = 0.45               # LK window of the face features
     EYE_GATE = 0.06               # eye re-detection accepted this near ...
-    EYE_BLEND = 0.3               # ... and given this weight
+    EYE_BLEND = 0.5               # ... and given this weight
     CORNER_GATE = 0.12            # mouth-corner detection accepted this near ...
     CORNER_BLEND = 0.5            # ... and given this weight
     RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)   # per point: accepted distance from the rigid prediction
