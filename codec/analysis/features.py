@@ -29,6 +29,9 @@ from codec.errors import AnalysisError
 __all__ = ["EDGE_OPERATOR", "FeatureSnakes", "SnakeFit"]
 
 #: Edge operator of each tracked group's potential field (§2.7).
+#: Snake steps per frame and distance transform of the fields (see codec.analysis.potential).
+SNAKE_STEPS = 8
+DISTANCE = "chamfer"
 #: Grid pixels between the eyes the fields are computed at (upsampling = round(GRID_IOD / iod)).
 GRID_IOD = 70.0
 #: Largest normal move of a contour point away from its start (the keyframe contour carried by
@@ -74,11 +77,12 @@ class FeatureSnakes:
         self.max_move = {"right_eye": MOVE_EYE * self.iod, "left_eye": MOVE_EYE * self.iod,
                          "outer_lips": MOVE_LIPS * self.iod, "inner_lips": MOVE_LIPS * self.iod}
         self.field_args = {
-            "sobel": dict(edge="sobel", smooth_sigma=0.7 * u, threshold=0.3, q_sigma=2.0 * u, force_sigma=0.6 * u),
+            "sobel": dict(edge="sobel", smooth_sigma=0.7 * u, threshold=0.3, q_sigma=2.0 * u, force_sigma=0.6 * u,
+                          distance=DISTANCE),
             "horizontal": dict(edge="horizontal", smooth_sigma=0.8 * u, threshold=0.3, q_sigma=2.0 * u,
-                               force_sigma=0.6 * u),
+                               force_sigma=0.6 * u, distance=DISTANCE),
         }
-        params = SnakeParams(alpha=0.05, beta=0.1, max_iter=12, tol=0.03 * u, check_every=4,
+        params = SnakeParams(alpha=0.05, beta=0.1, max_iter=SNAKE_STEPS, tol=0.03 * u, check_every=4,
                              max_step=0.5 * u, record_energy=False)
         self.snakes = {g: Snake(params) for g in self.groups}
 
