@@ -111,7 +111,12 @@ def main(argv=None) -> int:
         plot_rd(result, out / f"rd_{clip}.png")
         results.append(result)
     elapsed = time.perf_counter() - start if not args.from_json else sum(r.get("seconds", 0) for r in results)
-    revision = results[0].get("revision", "unknown") if results else git_revision()
+    revs = [r.get("revision", "unknown") for r in results] or [git_revision()]
+    if len(set(revs)) == 1:
+        revision = f"revision {revs[0]}"
+    else:  # others committed while it ran: say which code measured which clip
+        revision = "revisions " + ", ".join(f"{r['clip']} {r.get('revision', 'unknown')}" for r in results) + (
+            " (revision at the end of each clip; the tree changed during the run)")
     defaults = results[0].get("fc_defaults", {}) if results else {}
     peers_used = {p: PEERS[p] for p in args.peers}
     md = [
@@ -120,7 +125,7 @@ def main(argv=None) -> int:
         f"Regenerate with `{COMMAND}` from the repository root"
         f"{' (this run: --frames ' + str(args.frames) + ')' if args.frames else ''}; "
         "it reads the clips in `../shared/data` and takes a few minutes. Generated "
-        f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from revision {revision} with {ffmpeg_version()}, "
+        f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from {revision} with {ffmpeg_version()}, "
         f"Python {platform.python_version()}.",
         "",
         "How it is measured (codec/compare.py): fc is swept over `codec.compare.FC_SWEEP`: one curve per mode "
