@@ -23,7 +23,8 @@ def test_packets_round_trip_and_detect_damage():
     data = build_packet(PacketType.FRAME, b"\x05abc") + build_packet(PacketType.END, b"\x06")
     packets = list(read_packets(io.BytesIO(data), "t", offset=0))
     assert [(p.type, p.payload, p.crc_ok) for p in packets] == [(3, b"\x05abc", True), (0x0F, b"\x06", True)]
-    assert packets[0].size == 1 + 1 + 4 + 1 and packets[1].offset == 7
+    assert data[0] == 0x84  # short FRAME head: payload length 4
+    assert packets[0].size == 1 + 4 + 1 and packets[1].offset == 6
     for bit in range(8 * len(data)):
         damaged = bytearray(data)
         damaged[bit // 8] ^= 1 << (bit % 8)
@@ -32,6 +33,19 @@ def test_packets_round_trip_and_detect_damage():
         except BitstreamError:
             continue  # a damaged length that runs past the end is reported as truncation
         assert not all(p.crc_ok for p in got) or [p.payload for p in got] != [b"\x05abc", b"\x06"]
+
+
+def test_long_frame_payloads_take_an_explicit_length():
+    payload = bytes(range(200))
+    data = build_packet(PacketType.FRAME, payload)
+    assert data[:3] == bytes([PacketType.FRAME, 0xC8, 0x01])
+    (packet,) = read_packets(io.BytesIO(data), "t", offset=0)
+    assert packet.type == PacketType.FRAME and packet.payload == payload and packet.crc_ok
+    # A reader accepts the explicit form for a short payload too.
+    explicit = bytes([PacketType.FRAME, 1, 7])
+    explicit += bytes([crc8(explicit)])
+    (packet,) = read_packets(io.BytesIO(explicit), "t", offset=0)
+    assert packet.payload == b"\x07" and packet.crc_ok
 
 
 def test_oversized_length_is_refused_before_reading():

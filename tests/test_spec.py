@@ -111,7 +111,9 @@ def test_spec_table_matches_construct(heading):
 
 def test_packet_type_table_matches_enum():
     rows = spec_table("2.2 Packet types")
-    assert {(int(code, 16), name) for code, name in rows} == {(t.value, t.name) for t in syntax.PacketType}
+    assert ("0x80-0xFF", "FRAME") in rows and syntax.SHORT_FRAME == 0x80
+    single = {(int(code, 16), name) for code, name in rows if "-" not in code}
+    assert single == {(t.value, t.name) for t in syntax.PacketType}
 
 
 def spec_hex_dump() -> bytes:
@@ -124,16 +126,16 @@ def spec_hex_dump() -> bytes:
 
 def test_worked_example_parses_as_stated(tmp_path):
     data = spec_hex_dump()
-    assert len(data) == 124
+    assert len(data) == 122
     path = tmp_path / "example.fcb"
     path.write_bytes(data)
     rows = list(inspect_packets(path))
     assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
         (4, "header", 41, True),
         (45, "keyframe", 64, True),
-        (109, "frame", 4, True),
-        (113, "frame", 4, True),
-        (117, "end", 7, True),
+        (109, "frame", 3, True),
+        (112, "frame", 3, True),
+        (115, "end", 7, True),
     ]
     assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
     assert rows[1]["image_bytes"] == 54 and rows[4]["frame_count"] == 2

@@ -264,7 +264,10 @@ def read_packet(data, pos):
     if pos >= len(data):
         raise Truncated
     ptype = data[pos]
-    length, p = read_varint(data, pos + 1)      # >4 bytes: BadSyntax
+    if ptype >= 0x80:                           # short FRAME head (§2.1): length in the low 7 bits
+        ptype, length, p = T_FRAME, data[pos] & 0x7F, pos + 1
+    else:
+        length, p = read_varint(data, pos + 1)  # >4 bytes: BadSyntax
     if length > MAX_LENGTH:
         raise BadSyntax(f"packet length {length} over {MAX_LENGTH}")
     end = p + length

@@ -12,7 +12,7 @@ from typing import BinaryIO, Iterator
 
 from construct import ConstructError, VarInt
 
-from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, PacketHead, PacketType
+from codec.bitstream.syntax import MAX_PAYLOAD, SHORT_FRAME, SIGNATURE, PacketHead, PacketType
 from codec.errors import BitstreamError
 
 
@@ -48,10 +48,14 @@ def packet_crc(ptype: int, head_and_payload: bytes) -> int:
 
 
 def build_packet(ptype: int, payload: bytes) -> bytes:
-    """The bytes of one packet: head, payload and CRC."""
+    """The bytes of one packet: head, payload and CRC (a FRAME under 128 bytes takes the short head)."""
     if len(payload) > MAX_PAYLOAD:
         raise ValueError(f"payload of {len(payload)} bytes exceeds MAX_PAYLOAD")
-    body = PacketHead.build({"type": int(ptype), "length": len(payload)}) + payload
+    if ptype == PacketType.FRAME and len(payload) < SHORT_FRAME:
+        head = PacketHead.build({"type": SHORT_FRAME | len(payload), "length": None})
+    else:
+        head = PacketHead.build({"type": int(ptype), "length": len(payload)})
+    body = head + payload
     return body + packet_crc(ptype, body).to_bytes(crc_size(ptype), "little")
 
 
@@ -103,7 +107,7 @@ def read_packets(stream: BinaryIO, name: str, offset: int = len(SIGNATURE)) -> I
             return
         ptype = first[0]
         length_bytes = b""
-        while True:
+        while ptype < SHORT_FRAME:
             b = stream.read(1)
             if not b:
                 raise BitstreamError(f"{name}: truncated packet at offset {offset}")
@@ -112,10 +116,13 @@ def read_packets(stream: BinaryIO, name: str, offset: int = len(SIGNATURE)) -> I
                 break
             if len(length_bytes) >= 4:
                 raise BitstreamError(f"{name}: packet at offset {offset} has an oversized length field")
-        try:
-            length = VarInt.parse(length_bytes)
-        except ConstructError:
-            raise BitstreamError(f"{name}: bad length field at offset {offset}") from None
+        if ptype >= SHORT_FRAME:
+            ptype, length = PacketType.FRAME, first[0] & 0x7F
+        else:
+            try:
+                length = VarInt.parse(length_bytes)
+            except ConstructError:
+                raise BitstreamError(f"{name}: bad length field at offset {offset}") from None
         if length > MAX_PAYLOAD:
             raise BitstreamError(f"{name}: packet at offset {offset} claims {length} bytes, over the {MAX_PAYLOAD} limit")
         payload = _read_exact(stream, length)

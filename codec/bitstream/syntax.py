@@ -78,13 +78,18 @@ class ImageCodec(enum.IntEnum):
     WEBP = 1  #: a lossy WebP image of the frame, converted to 4:2:0 on decoding
 
 
+#: A type byte with bit 7 set is a *short FRAME* head: a FRAME packet whose payload length is
+#: the byte's low 7 bits, with no length field.  Frame packets are small and frequent; the
+#: short form saves a byte on each.
+SHORT_FRAME = 0x80
+
 #: Framing of every packet: type, payload length, then ``length`` payload bytes and the CRC.
-#: The CRC covers the type byte, the length bytes and the payload: CRC-8 (polynomial 0x07,
-#: initial value 0, no reflection, no final XOR) for FRAME packets, which are small and
-#: frequent; CRC-32 (ISO-HDLC, as zlib.crc32) for every other type.
+#: The CRC covers the head bytes and the payload: CRC-8 (polynomial 0x07, initial value 0, no
+#: reflection, no final XOR) for FRAME packets, short or not; CRC-32 (ISO-HDLC, as
+#: zlib.crc32) for every other type.
 PacketHead = Struct(
     "type" / Int8ul,
-    "length" / VarInt,
+    "length" / If(this.type < SHORT_FRAME, VarInt),
 )
 
 #: HEADER payload: stream parameters, the face model the stream needs, the quantiser steps.
