@@ -139,7 +139,9 @@ class Decoder:
                     self._warn(f"{str(exc).removeprefix(self.name + ': ')}; decoding stops there")
                     break
                 if not packet.crc_ok:
-                    if packet.type == PacketType.HEADER or (packet.type == PacketType.KEYFRAME and self._keyframe is None):
+                    # The stream header was read (undamaged) by FcbReader; a damaged HEADER-typed
+                    # packet later on — often a FRAME packet whose type byte was hit — is discarded.
+                    if packet.type == PacketType.KEYFRAME and self._keyframe is None:
                         raise BitstreamError(f"{self.name}: the {packet.type_name} packet at offset {packet.offset} is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                     continue
