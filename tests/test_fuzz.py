@@ -237,3 +237,25 @@ def test_a_keyframe_picture_that_is_not_webp_is_refused():
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, png.tobytes()).to_payload())
     with pytest.raises(BitstreamError, match="not a WebP"):
         list(Decoder(io.BytesIO(fuzz.join_packets(packets))))
+
+
+def test_a_damaged_header_typed_packet_mid_stream_is_discarded():
+    """A damaged packet typed HEADER after the stream header made the whole decode fail ("the
+    HEADER packet at offset N is damaged"), losing every frame — one bit flip in a FRAME head
+    does it.  The stream header was already read undamaged, so it is discarded like any damaged
+    packet (spec §6 step 6), as the parameter trace does.  (Found by tools/loss_sim.py --damage
+    corrupt.)"""
+    packets = fuzz.split_packets(FREEZE32)
+    frames = [i for i, (t, _) in enumerate(packets) if t == PacketType.FRAME]
+    head = fuzz.join_packets(packets[: frames[2]])
+    bad = fuzz.raw_packet(PacketType.HEADER, bytes([len(packets[0][1])]), packets[0][1], good_crc=False)
+    data = head + bad + fuzz.join_packets(packets[frames[2]:])[len(SIGNATURE):]
+    with pytest.warns(DecodeWarning, match="damaged HEADER packet"):
+        decoder = Decoder(io.BytesIO(data))
+        assert len(list(decoder)) == 5 and not decoder.concealed
+    assert len(head) in stream_trace(io.BytesIO(data))["damaged"]
+    # The bit flip itself: FRAME head -> type 0x01; the framing after it is lost, the frames before it kept.
+    flipped = bytearray(fuzz.join_packets(packets))
+    flipped[len(head)] = PacketType.HEADER
+    with pytest.warns(DecodeWarning):
+        assert len(list(Decoder(io.BytesIO(bytes(flipped))))) >= 2

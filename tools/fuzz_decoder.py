@@ -51,7 +51,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from codec.bitstream.container import build_packet, crc_size, packet_crc  # noqa: E402
+from codec.bitstream.container import build_packet, crc_size, packet_crc, read_packets  # noqa: E402
 from codec.bitstream.packets import Keyframe, StreamHeader  # noqa: E402
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType  # noqa: E402
 from codec.bitstream.writer import FcbWriter  # noqa: E402
@@ -149,25 +149,14 @@ def is_model(data: bytes) -> bool:
 
 # ----------------------------------------------------------------------------- packets
 def split_packets(data: bytes) -> list[tuple[int, bytes]]:
-    """(type, payload) of each well-framed packet after the signature; stops at the first bad one."""
-    out, pos = [], len(SIGNATURE)
-    while pos < len(data):
-        ptype, pos = data[pos], pos + 1
-        length, shift, n = 0, 0, 0
-        while pos < len(data) and n < 4:
-            b = data[pos]
-            pos, n = pos + 1, n + 1
-            length |= (b & 0x7F) << shift
-            shift += 7
-            if not b & 0x80:
-                break
-        else:
-            return out
-        end = pos + length + crc_size(ptype)
-        if end > len(data):
-            return out
-        out.append((ptype, data[pos : pos + length]))
-        pos = end
+    """(type, payload) of each well-framed packet after the signature, as the container reads
+    them (whatever head form a packet uses); stops at the first one that does not frame."""
+    out = []
+    try:
+        for packet in read_packets(io.BytesIO(data[len(SIGNATURE):]), "seed"):
+            out.append((int(packet.type), packet.payload))
+    except CodecError:
+        pass
     return out
 
 
