@@ -29,7 +29,7 @@ from codec.bitstream.params import ParamEncoder, Quantiser, encode_fit, quantise
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.errors import AnalysisError, CodecWarning, Y4MError
-from codec.face.fit import KeyframeFit, contour_coefficients
+from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
 from codec.fileio import atomic_output
 from codec.keyframe import DEFAULT_QUALITY, encode_keyframe
@@ -125,6 +125,19 @@ class EncodeSummary:
         return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s{keys}, {speed:.1f} fps encoding"
 
 
+def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
+    """The fit with per-vertex offsets kept only on the tracked contour groups.
+
+    The contour coefficients are measured against those vertices, so they must sit on the face;
+    elsewhere the model's own shape serves.  Measured on the shared clips (default settings):
+    the dropped offsets cost 100-190 bytes and moved face-region PSNR by at most 0.02 dB.
+    """
+    keep = np.zeros(len(fit.offsets), bool)
+    for group in TRACKED_GROUPS:
+        keep[model.groups[group]] = True
+    return KeyframeFit(fit.scale, fit.roll, fit.origin, np.where(keep[:, None], fit.offsets, 0.0))
+
+
 def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool) -> dict:
     return {
         "frame": number,
@@ -165,13 +178,13 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
     from codec.analysis.overlay import draw_overlay
 
     model = coder.model
-    fit = coder.keyframe(0, first, fit)
+    fit = coder.keyframe(0, first, contour_only_fit(model, fit))
     keyframes, number, frame, is_key = 1, 0, first, True
     while frame is not None:
         analysis = tracker.track(frame)
         if analysis.lost and not is_key:
             try:
-                fit = coder.keyframe(number, frame, tracker.restart(frame))
+                fit = coder.keyframe(number, frame, contour_only_fit(model, tracker.restart(frame)))
             except AnalysisError:
                 pass  # no face here: code what the tracker holds and try again next frame
             else:
