@@ -19,6 +19,7 @@ from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, en
 from codec.errors import CodecError
 from codec.inspect import inspect_packets
 from codec.keyframe import DEFAULT_QUALITY
+from codec.compare import add_compare_arguments, print_compare, run_compare
 from codec.report import format_report, measure, plot_report
 
 
@@ -171,15 +172,21 @@ def report_parser() -> argparse.ArgumentParser:
         description="Bitrate by component, and PSNR/SSIM of a .fcb stream against its reference clip.",
     )
     p.add_argument("reference", help="the original .y4m")
-    p.add_argument("stream", help="the .fcb stream")
+    p.add_argument("stream", nargs="?", help="the .fcb stream (not needed with --compare)")
     p.add_argument("--decoded", metavar="OUT.y4m", help="an existing decode of the stream (default: decode it here)")
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
-    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG")
+    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
+    add_compare_arguments(p)
     return p
 
 
 def _report(args: argparse.Namespace) -> int:
+    if args.compare:
+        print_compare(run_compare(args), args.json)
+        return 0
+    if args.stream is None:
+        raise CodecError("give the .fcb stream to report on, or --compare PEERS")
     report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)
     if args.plot:
         plot_report(report, args.plot)
