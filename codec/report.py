@@ -14,7 +14,8 @@ are split by component:
 tracking was lost, included): the rate the stream settles to.
 Quality is PSNR of Y, U and V per frame and their means (arithmetic mean of per-frame values,
 as x264 reports it; ``y_global`` is PSNR of the mean squared error), SSIM of Y, and PSNR of Y
-inside a face box ``(x0, y0, x1, y1)``, end-exclusive, when one is known.
+inside a face box ``(x0, y0, x1, y1)``, end-exclusive: the one given, or for a MODEL stream
+its own — the bounding box of the face model in the first keyframe (:func:`stream_face_box`).
 """
 
 from __future__ import annotations
@@ -28,11 +29,12 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from codec.bitstream.packets import FrameParams, Keyframe
-from codec.bitstream.params import params_bits
+from codec.bitstream.params import decode_fit, params_bits
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
-from codec.decoder import Decoder
+from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
+from codec.face.fit import keyframe_points
 from codec.metrics import mse, psnr_from_mse, ssim
 from codec.y4m import Frame, Y4MReader
 
@@ -98,6 +100,22 @@ def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:
     return {"pose": bits["pose"] / 8, "contours": bits["contours"] / 8}
 
 
+def stream_face_box(path: str | os.PathLike) -> tuple[int, int, int, int] | None:
+    """The bounding box of the face model's vertices in a MODEL stream's first keyframe, or None."""
+    with FcbReader(path) as reader:
+        if reader.header.mode != Mode.MODEL:
+            return None
+        for packet in reader:
+            if packet.type == PacketType.KEYFRAME and packet.crc_ok:
+                fit = decode_fit(Keyframe.from_payload(packet.payload, reader.name).fit, reader.name)
+                points = keyframe_points(stream_model(reader.header, reader.name), fit)
+                h, w = reader.header.height, reader.header.width
+                x0, y0 = np.clip(np.floor(points.min(axis=0)).astype(int), 0, [w - 1, h - 1])
+                x1, y1 = np.clip(np.ceil(points.max(axis=0)).astype(int) + 1, [x0 + 1, y0 + 1], [w, h])
+                return int(x0), int(y0), int(x1), int(y1)
+    return None
+
+
 def _kbps(nbytes: int, frames: int, fps: float) -> float:
     return nbytes * 8 / (frames / fps) / 1000 if frames else 0.0
 
@@ -128,6 +146,9 @@ def measure(
     here, frame by frame.
     """
     breakdown = stream_breakdown(stream)
+    box_source = "given" if box is not None else "stream"
+    if box is None:
+        box = stream_face_box(stream)
     ref_reader = Y4MReader(reference)
     concealed: list[int] = []
     if decoded is not None:
@@ -199,6 +220,7 @@ def measure(
         },
         "ssim_y": mean("ssim_y"),
         "face_box": list(box) if box is not None else None,
+        "face_box_source": box_source if box is not None else None,
         "face_psnr_y": mean("face_psnr_y") if box is not None else None,
         "concealed_frames": concealed,
         "per_frame": per_frame,
@@ -218,7 +240,8 @@ def format_report(report: dict) -> str:
     lines.append(f"  {'steady state':<13}{'':>9}{k['steady_state']:>10.3f}")
     lines.append(f"  PSNR Y {p['y']:.2f} dB  U {p['u']:.2f} dB  V {p['v']:.2f} dB   SSIM Y {report['ssim_y']:.4f}")
     if report["face_psnr_y"] is not None:
-        lines.append(f"  face-region PSNR Y {report['face_psnr_y']:.2f} dB in box {report['face_box']}")
+        source = " (the stream's face model)" if report["face_box_source"] == "stream" else ""
+        lines.append(f"  face-region PSNR Y {report['face_psnr_y']:.2f} dB in box {report['face_box']}{source}")
     if report["concealed_frames"]:
         lines.append(f"  concealed frames: {len(report['concealed_frames'])}")
     return "\n".join(lines)

@@ -213,3 +213,22 @@ def test_stream_for_another_face_model_is_refused():
     rebuilt = SIGNATURE + build_packet(PacketType.HEADER, header.to_payload()) + data[reader.header_bytes:]
     with pytest.raises(BitstreamError, match="needs face model 'someone-elses-face'"):
         Decoder(io.BytesIO(rebuilt))
+
+
+def test_report_uses_the_streams_own_face_box(tmp_path):
+    from codec.report import measure, stream_face_box
+
+    data, reader = model_stream("suzie_qcif_120f", [np.zeros(5)] * 3)
+    path = tmp_path / "s.fcb"
+    path.write_bytes(data)
+    _, fit = reference_fit("suzie_qcif_120f")
+    points = keyframe_points(MODEL, quantised_fit(fit))
+    x0, y0, x1, y1 = stream_face_box(path)
+    assert x0 <= points[:, 0].min() < x0 + 1 and x1 - 1 <= points[:, 0].max() + 1 <= x1 + 1
+    assert y0 <= points[:, 1].min() < y0 + 1 and 0 <= x0 < x1 <= 176 and 0 <= y0 < y1 <= 144
+    clip = clip_path("suzie_qcif_120f")
+    short = tmp_path / "ref.y4m"
+    short.write_bytes(clip.read_bytes()[: clip.read_bytes().index(b"\n") + 1 + 3 * (6 + 176 * 144 * 3 // 2)])
+    report = measure(short, path)
+    assert report["face_box"] == [x0, y0, x1, y1] and report["face_box_source"] == "stream"
+    assert report["face_psnr_y"] > 40  # rest pose: the keyframe itself
