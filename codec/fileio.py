@@ -1,4 +1,4 @@
-"""Output files that appear only when complete, and ``-`` for standard output."""
+"""Inputs by path, ``-`` or stream; output files that appear only when complete."""
 
 from __future__ import annotations
 
@@ -9,6 +9,19 @@ import tempfile
 from typing import BinaryIO, Iterator
 
 from codec.errors import CodecError
+
+
+def open_input(source: str | os.PathLike | BinaryIO, error: type[CodecError]) -> tuple[str, BinaryIO, bool]:
+    """(name, binary stream, whether the caller must close it) for a path, ``-`` (stdin) or an
+    open binary stream; a path that cannot be opened raises ``error``."""
+    if not isinstance(source, (str, os.PathLike)):
+        return getattr(source, "name", "<stream>"), source, False
+    if str(source) == "-":
+        return "<stdin>", sys.stdin.buffer, False
+    try:
+        return str(source), open(source, "rb"), True
+    except OSError as exc:
+        raise error(f"{source}: cannot open: {exc.strerror}") from None
 
 
 def _umask() -> int:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -27,6 +26,7 @@ import cv2
 import numpy as np
 
 from codec.errors import CodecWarning, Y4MError
+from codec.fileio import open_input
 
 MAGIC = b"YUV4MPEG2"
 #: Largest accepted frame side, in pixels (checked before allocating a frame buffer).
@@ -198,21 +198,7 @@ class Y4MReader:
     """
 
     def __init__(self, path: str | os.PathLike | BinaryIO):
-        if isinstance(path, (str, os.PathLike)):
-            self.name = "<stdin>" if str(path) == "-" else str(path)
-            if str(path) == "-":
-                self._stream = sys.stdin.buffer
-                self._owns = False
-            else:
-                try:
-                    self._stream = open(path, "rb")
-                except OSError as exc:
-                    raise Y4MError(f"{self.name}: cannot open: {exc.strerror}") from None
-                self._owns = True
-        else:
-            self.name = getattr(path, "name", "<stream>")
-            self._stream = path
-            self._owns = False
+        self.name, self._stream, self._owns = open_input(path, Y4MError)
         try:
             got = _read_line(self._stream, self.name, "the stream header")
             if got is None:

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import os
-import sys
 from typing import BinaryIO, Iterator
 
 from codec.bitstream.container import RawPacket, read_packets, read_signature
 from codec.bitstream.packets import StreamHeader
 from codec.bitstream.syntax import SIGNATURE, PacketType
 from codec.errors import BitstreamError
+from codec.fileio import open_input
 
 
 class FcbReader:
@@ -21,17 +21,7 @@ class FcbReader:
     """
 
     def __init__(self, source: str | os.PathLike | BinaryIO):
-        if isinstance(source, (str, os.PathLike)):
-            self.name = "<stdin>" if str(source) == "-" else str(source)
-            if str(source) == "-":
-                self._stream, self._owns = sys.stdin.buffer, False
-            else:
-                try:
-                    self._stream, self._owns = open(source, "rb"), True
-                except OSError as exc:
-                    raise BitstreamError(f"{self.name}: cannot open: {exc.strerror}") from None
-        else:
-            self.name, self._stream, self._owns = getattr(source, "name", "<stream>"), source, False
+        self.name, self._stream, self._owns = open_input(source, BitstreamError)
         try:
             read_signature(self._stream, self.name)
             self._packets = read_packets(self._stream, self.name)
