@@ -23,6 +23,14 @@ def clip_path(name: str) -> Path:
     return path
 
 
+def landmarks(name: str):
+    """The reference landmarks of a shared clip (numpy npz), or skip the test without them."""
+    path = SHARED_DATA / f"{name}.landmarks.npz"
+    if not path.exists():
+        pytest.skip(f"{path} is not available")
+    return np.load(path)
+
+
 def y4m_bytes(width: int, height: int, frames: int, header_extra: str = "C420jpeg", seed: int = 0,
               plane_sizes: list[int] | None = None) -> bytes:
     """A Y4M stream of random frames, written by hand (independent of codec.y4m)."""

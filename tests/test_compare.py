@@ -163,7 +163,6 @@ def test_x264_on_a_short_cut(tmp_path):
 def test_arguments_fit_fc_reports_own_parser():
     from codec.cli import report_parser
 
-    p = report_parser()
-    add_compare_arguments(p)  # no clash with fc-report's options
+    p = report_parser()  # fc-report carries the comparison options without clashes
     args = p.parse_args(["REF.y4m", "S.fcb", "--compare", "all", "--plot", "rd.png", "--json"])
     assert args.compare == list(PEERS) and args.plot == "rd.png" and args.json

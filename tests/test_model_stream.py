@@ -35,7 +35,7 @@ from codec.inspect import inspect_packets
 from codec.metrics import psnr
 from codec.report import stream_breakdown
 from codec.y4m import Y4MReader
-from conftest import SHARED_DATA, clip_path
+from conftest import clip_path, landmarks
 
 MODEL = default_model()
 
@@ -104,7 +104,7 @@ def test_quantiser_for_quality_halves_steps_every_25_points():
 
 def reference_fit(clip: str) -> tuple[Y4MReader, KeyframeFit]:
     """The face model fitted to frame 0 of a shared clip through its reference landmarks."""
-    lm = np.load(SHARED_DATA / f"{clip}.landmarks.npz")
+    lm = landmarks(clip)
     pts = lm["landmarks"][0][MODEL.mediapipe_index].astype(np.float64)
     view = fit_view(pts, MODEL.vertices, np.zeros(3))
     rigid = KeyframeFit.rigid(MODEL, view.scale, 0.0, view.origin)
@@ -117,7 +117,7 @@ def test_fit_round_trip_and_reference_fit_matches_landmarks():
     assert abs(q.scale - fit.scale) <= 1 / 2048 and abs(q.roll - fit.roll) <= 1 / 8192
     assert np.abs(q.origin - fit.origin).max() <= 1 / 32 and np.abs(q.offsets - fit.offsets).max() <= 1 / 8
     assert decode_fit(encode_fit(q), "t").offsets.tolist() == q.offsets.tolist()
-    lm = np.load(SHARED_DATA / "suzie_qcif_120f.landmarks.npz")["landmarks"][0][MODEL.mediapipe_index]
+    lm = landmarks("suzie_qcif_120f")["landmarks"][0][MODEL.mediapipe_index]
     assert np.abs(keyframe_points(MODEL, q) - lm).max() < 0.2
     with pytest.raises(BitstreamError, match="malformed keyframe fit"):
         decode_fit(encode_fit(q)[:20], "t")
@@ -151,7 +151,7 @@ def model_stream(clip: str, poses, coeffs=None) -> tuple[bytes, Y4MReader]:
 
 
 def face_box(clip: str) -> tuple[int, int, int, int]:
-    lm = np.load(SHARED_DATA / f"{clip}.landmarks.npz")["landmarks"][:, :468]
+    lm = landmarks(clip)["landmarks"][:, :468]
     x0, y0 = np.floor(np.nanmin(lm, axis=(0, 1))).astype(int)
     x1, y1 = np.ceil(np.nanmax(lm, axis=(0, 1))).astype(int) + 1
     return x0, y0, x1, y1
