@@ -21,7 +21,11 @@ Per frame (:meth:`FaceTracker.track`):
    (drift-free) where that match passes its own forward-backward check; a similarity
    keyframe -> frame is fitted to them with RANSAC (``cv2.estimateAffinePartial2D``).  The
    start guess is the centre-of-gravity prediction of eq. 2.24 applied to the whole face
-   region (constant velocity of the transform).
+   region (constant velocity of the transform).  The same features (all that pass the
+   forward-backward checks: RANSAC's similarity rejects exactly those whose parallax shows
+   the turn), with their depth on the keyframe mesh (linear in its triangles; none off the
+   mesh), also give the face's 3-D rigid motion (orthographic, Gauss-Newton from the
+   similarity, one refit without the worst residuals); it predicts the five points.
 2. **Feature points.**  Each point is followed the same way on its own patch (window 0.4 iod),
    its keyframe match tried from the frame-to-frame result and from the rigid prediction (which
    recovers a point that drifted), and accepted within a radius of the rigid prediction (eyes
@@ -40,7 +44,13 @@ Per frame (:meth:`FaceTracker.track`):
    reference eye centre is the mean of the eyelid contour) and the lip corner vertices pinned
    to the mouth corners, so contours and points agree.
 4. **Pose** from the five points by the network (:class:`~codec.analysis.pose.PoseEstimator`),
-   relative to the keyframe.
+   relative to the keyframe.  The network models the model's feature vertices moving
+   rigidly; of the measured points only the eye centres do.  The nose tip's patch changes
+   as the head turns (its surroundings lie deeper), so its match lags the tip by about half
+   of its parallax, the very signal of θx and θy (on fc-synth clips θy came out at 0.4-0.7 of
+   the truth); the mouth corners move with speech.  So the network is given the measured eye
+   centres and the 3-D prediction of the nose tip and mouth corners (``POSE_FROM_3D``); the
+   reported points stay the measured ones.
 5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow; the
    transform is implausible (scale outside 0.6-1.6, roll beyond 0.7 rad, face centre out of
    the frame); the face region no longer correlates with the previous frame's (NCC < 0.15:
@@ -64,7 +74,8 @@ from codec.analysis.features import FeatureSnakes
 from codec.analysis.model_fit import fit_keyframe, similarity
 from codec.analysis.pose import PoseEstimator
 from codec.errors import AnalysisError
-from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
+from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_mesh, keyframe_points
+from codec.face.geometry import rotation_matrix
 from codec.face.model import FaceModel, default_model
 from codec.y4m import Frame
 
@@ -154,7 +165,9 @@ class FaceTracker:
     EYE_BLEND = 0.5               # ... and given this weight
     CORNER_GATE = 0.12            # mouth-corner detection accepted this near ...
     CORNER_BLEND = 0.5            # ... and given this weight
-    RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)   # per point: accepted distance from the rigid prediction
+    RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)
+    POSE3D = True                 # predict the points with the face features' 3-D motion
+    POSE_FROM_3D = (2, 3, 4)         # points given to the pose network from that prediction   # per point: accepted distance from the rigid prediction
 
     def __init__(self, model: FaceModel | None = None, *, init: dict | None = None):
         self.model = model or default_model()
@@ -231,6 +244,10 @@ class FaceTracker:
         self._pin(contours, pts)
         fit = fit_keyframe(model, pts, contours)
         anchors = self._anchors(y, pts, iod)
+        # depth (pixels, about the model centre) of the anchors and the five points, from the fit
+        mesh = keyframe_mesh(model, fit)
+        depth = self._depths(mesh[:, :2] + fit.origin, mesh[:, 2], model.triangles, anchors, 0.15 * iod)
+        depth[-5:] = fit.scale * model.feature_points()[:, 2]
         # what the per-frame re-detections say on the keyframe itself: their bias, removed later
         eye_det = eye_centres(y, pts[:2])
         mouth_det = mouth_corners(y, pts[:2])
@@ -241,12 +258,13 @@ class FaceTracker:
             det_offset[3:5] = mouth_det - pts[3:5]
         self._key = dict(y=y.copy(), pts=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
                          shapes={g: c.copy() for g, c in shapes.items()}, det_offset=det_offset,
-                         iod=iod, anchors=anchors, snakes=snakes, fit=fit,
+                         iod=iod, anchors=anchors, snakes=snakes, fit=fit, depth=depth,
                          estimator=PoseEstimator(pts, model), box=self._face_box(pts, iod, y.shape))
         self._prev_patch = self._template(y, self._key["box"])
         self._prev_y = y
         self._m = np.hstack([np.eye(2), np.zeros((2, 1))])       # keyframe -> current frame
         self._m_prev = self._m.copy()
+        self._rot = np.zeros(3)                                  # keyframe -> current 3-D rotation
         self._pts = pts.copy()
         self._anc = anchors.copy()
         self._lost = False
@@ -322,6 +340,70 @@ class FaceTracker:
         return np.vstack([a, pts.astype(np.float32)]).astype(np.float32)
 
     @staticmethod
+    def _depths(xy: np.ndarray, z: np.ndarray, triangles: np.ndarray, pts: np.ndarray, hole: float) -> np.ndarray:
+        """Mesh depth at ``pts``: linear within the keyframe mesh triangle holding each point, NaN
+        outside the mesh (hair, background); in its holes, or within ``hole`` pixels of a vertex,
+        the nearest vertices' depth."""
+        a, b, c = (xy[triangles[:, k]] for k in range(3))                 # (T, 2) each
+        e1, e2 = b - a, c - a
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        ok = np.abs(det) > 1e-9
+        d = pts.astype(np.float64)[:, None, :] - a[None]                   # (P, T, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = (d[..., 0] * e2[:, 1] - d[..., 1] * e2[:, 0]) / det
+            v = (e1[:, 0] * d[..., 1] - e1[:, 1] * d[..., 0]) / det
+        inside = ok & (u >= -1e-9) & (v >= -1e-9) & (u + v <= 1 + 1e-9)
+        zt = z[triangles]
+        out = np.full(len(pts), np.nan)
+        dist = np.linalg.norm(pts.astype(np.float64)[:, None, :] - xy[None], axis=2)   # (P, N)
+        for i in range(len(pts)):
+            j = np.flatnonzero(inside[i])
+            if len(j):
+                t = j[0]
+                out[i] = zt[t, 0] + u[i, t] * (zt[t, 1] - zt[t, 0]) + v[i, t] * (zt[t, 2] - zt[t, 0])
+            elif dist[i].min() < hole:
+                # in a hole of the mesh (eye, mouth) or just beside it: the nearest vertices' depth
+                near = np.argsort(dist[i])[:3]
+                w = 1.0 / (dist[i, near] + 1e-6)
+                out[i] = float(w @ z[near] / w.sum())
+        return out
+
+    def _pose3d(self, src: np.ndarray, z: np.ndarray, dst: np.ndarray, m: np.ndarray) -> np.ndarray | None:
+        """Orthographic rigid motion keyframe -> frame of points with depth: the 2x4 map
+        ``dst ≈ A @ (x - o, y - o, z, 1)`` with ``A = [s R[:2], t]``, fitted by Gauss-Newton from the
+        similarity ``m`` and the last rotation; None when it is ill-posed.  ``o`` is the model centre."""
+        o = self._key["fit"].origin
+        X = np.column_stack([src - o, z])
+        s, ang = _params(m)
+        th = self._rot.copy()
+        th[2] = ang
+        t = _apply(m, o[None])[0] - o
+        G = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]], [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
+                      [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], np.float64)
+        for _ in range(8):
+            R = rotation_matrix(th)
+            rx = rotation_matrix([th[0], 0.0, 0.0])
+            proj = X @ R[:2].T
+            r = (dst - o - t - s * proj).ravel()
+            cols = [s * (X @ d[:2].T).ravel() for d in (G[0] @ R, rx @ G[1] @ rx.T @ R, R @ G[2])]
+            cols += [proj.ravel(), np.tile([1.0, 0.0], len(X)), np.tile([0.0, 1.0], len(X))]
+            J = np.stack(cols, 1)
+            JtJ = J.T @ J + np.diag([1e-3, 1e-3, 0, 0, 0, 0]) * len(X) * s * s * 100.0
+            try:
+                step = np.linalg.solve(JtJ, J.T @ r)
+            except np.linalg.LinAlgError:
+                return None
+            th += step[:3]
+            s += step[3]
+            t = t + step[4:]
+            if np.abs(step).max() < 1e-6:
+                break
+        if not np.all(np.isfinite(th)) or np.abs(th).max() > 1.0:
+            return None
+        self._rot_next = th
+        return np.hstack([s * rotation_matrix(th)[:2], (t + o)[:, None]])
+
+    @staticmethod
     def _template(y, box):
         x0, y0, x1, y1 = box
         t = y[y0:y1, x0:x1].astype(np.float32)
@@ -360,7 +442,12 @@ class FaceTracker:
         quality["ncc"] = ncc
         if ncc < self.MIN_NCC:
             return self._declare_lost(f"face no longer matches the keyframe (NCC {ncc:.2f})")
-        pts = self._refine_points(y, pred, m)
+        pred3 = pred
+        if self._m3 is not None:
+            o = key["fit"].origin
+            X = np.column_stack([key["pts"] - o, key["depth"][-5:], np.ones(5)])
+            pred3 = X @ self._m3.T
+        pts = self._refine_points(y, pred3, m)
         # shape: in the face's own frame the points keep roughly their keyframe layout
         layout = np.linalg.norm(_apply(cv2.invertAffineTransform(m), pts) - key["pts"], axis=1).max()
         if layout > self.MAX_LAYOUT * key["iod"]:
@@ -380,18 +467,20 @@ class FaceTracker:
             return self._declare_lost("snakes found no feature edges")
         self._pin(contours, pts)
         self._m_prev, self._m = self._m, m
+        if self._m3 is not None:
+            self._rot = self._rot_next
         self._anc = self._anc_next
         self._prev_y = y
         self._prev_patch = patch
         self._pts = pts
-        res = self._result(pts, contours, quality)
+        res = self._result(pts, contours, quality, self._pose_pts)
         if np.abs(res.pose[:3]).max() > self.MAX_ANGLE:
             self._last = None
             return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
         return res
 
-    def _result(self, pts, contours, quality) -> FrameAnalysis:
-        pose = self._key["estimator"].estimate(pts)
+    def _result(self, pts, contours, quality, pose_pts=None) -> FrameAnalysis:
+        pose = self._key["estimator"].estimate(pts if pose_pts is None else pose_pts)
         res = FrameAnalysis(points5=pts, pose=pose, contours=contours, lost=False, quality=quality)
         self._last = res
         return res
@@ -458,6 +547,26 @@ class FaceTracker:
         good = np.zeros(len(a0), bool)
         good[np.flatnonzero(ok)[inl.ravel() == 1]] = True
         self._anc_next = np.where(good[:, None], cur, _apply(m, a0)).astype(np.float32)
+        # the same features with their mesh depth: the rotation out of the image plane
+        z = key["depth"]
+        # (all that passed the forward-backward checks: the similarity's RANSAC rejects the ones
+        # whose parallax is the very signal), robustly: a refit without the worst residuals
+        use = ok & np.isfinite(z)
+        use[-5:] = False                 # the feature points themselves are measured separately
+        self._m3 = None
+        if self.POSE3D and use.sum() >= self.MIN_INLIERS:
+            src, dst = a0.astype(np.float64), cur.astype(np.float64)
+            o = key["fit"].origin
+            for _ in range(2):
+                m3 = self._pose3d(src[use], z[use], dst[use], m)
+                if m3 is None:
+                    break
+                res = np.linalg.norm(np.column_stack([src - o, z, np.ones(len(z))]) @ m3.T - dst, axis=1)
+                keep = use & (res < max(1.0, 0.05 * key["iod"], 2.5 * np.median(res[use])))
+                if keep.sum() < self.MIN_INLIERS or keep.sum() == use.sum():
+                    break
+                use = keep
+            self._m3 = m3
         return m, n
 
     def _refine_points(self, y: np.ndarray, pred: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -491,6 +600,13 @@ class FaceTracker:
                 det = det - key["det_offset"][3:5]
                 near = np.linalg.norm(det - out[3:5], axis=1) < self.CORNER_GATE * key["iod"]
                 out[3:5][near] += self.CORNER_BLEND * (det[near] - out[3:5][near])
+        # The pose network's input: the nose tip's patch changes with the rotation (its
+        # surroundings lie deeper), so its match lags the tip out of the image plane; the face
+        # features' 3-D motion predicts the tip's projection better.
+        self._pose_pts = out.copy()
+        if self._m3 is not None:
+            sel = list(self.POSE_FROM_3D)
+            self._pose_pts[sel] = pred[sel]
         return out
 
     def _face_patch(self, y: np.ndarray, m: np.ndarray) -> np.ndarray | None:
