@@ -105,3 +105,30 @@ def test_critical_gain_lands_a_point_on_the_edge_in_one_step():
     start = np.array([[20.9, 20.0]])                   # 0.4 px right of the edge at x = 20.5
     force, _ = field.sample(start)
     assert abs(start[0, 0] + field.critical_gain * force[0, 0] - 20.5) < 0.15
+
+
+def test_squared_profile_force_is_the_vector_to_the_sub_pixel_edge():
+    img = _step(True, n=40, at=20)                       # edge at x = 20.5
+    field = potential_field(img, "sobel", profile="squared", roi=(5, 5, 30, 30))
+    assert field.critical_gain == 1.0 and field.scale == 1
+    xs = np.linspace(12.0, 29.0, 35)
+    pts = np.stack([xs, np.full_like(xs, 20.0)], axis=1)
+    force, p = field.sample(pts)
+    np.testing.assert_allclose(pts[:, 0] + force[:, 0], 20.5, atol=0.05)   # lands on the edge
+    np.testing.assert_allclose(force[:, 1], 0.0, atol=1e-5)
+    on_pixels = xs == np.round(xs)                       # P = d²/2 is exact at pixel centres
+    np.testing.assert_allclose(p[on_pixels], 0.5 * force[on_pixels, 0] ** 2, rtol=1e-4, atol=1e-6)
+    with pytest.raises(ValueError):
+        potential_field(img, profile="cubic")
+    with pytest.raises(AnalysisError):
+        potential_field(np.zeros((10, 10), np.uint8), profile="squared")
+
+
+def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
+    from codec.analysis.potential import _edges, subpixel_edges
+    yy, xx = np.mgrid[0:60, 0:60]
+    r = np.hypot(xx - 30.3, yy - 29.6)
+    img = (60 + 120 * np.clip(18.0 - r + 0.5, 0, 1)).astype(np.float32)    # anti-aliased disk, r = 18
+    pts = subpixel_edges(*_edges(smooth(img, 1.0), "sobel", 0.25, None, True))
+    err = np.abs(np.hypot(pts[:, 0] - 30.3, pts[:, 1] - 29.6) - 18.0)
+    assert len(pts) > 80 and err.mean() < 0.1 and err.max() < 0.3

@@ -203,3 +203,11 @@ def test_eye_sized_ellipse_in_a_qcif_frame_region():
     start = Shape.ellipse(60.3, 50.6, 9.5, 7.0).boundary(32)
     res = Snake(SnakeParams(alpha=0.01, beta=0.01, tol=0.05)).fit(field, start)
     assert res.converged and eye.distance(res.points).mean() < 0.5
+
+
+def test_squared_profile_fits_a_disk_in_a_few_iterations():
+    shape = Shape.disk(50.3, 49.6, 25.0)
+    field = potential_field(shape.render(100, 100), "sobel", profile="squared", roi=(7, 7, 87, 87))
+    res = Snake(SnakeParams(alpha=0.02, beta=0.02, tol=0.05, check_every=2)).fit(field, circle(50.3, 49.6, 40, 64))
+    assert res.converged and res.iterations <= 10
+    assert shape.distance(res.points).mean() < 0.15

@@ -3,11 +3,20 @@
 Cases: a disk (r = 25), an eye-sized ellipse (10 x 5 px) and a square (40 px), each clean and with
 additive Gaussian noise of variance 10; both implementations get the same uint8 image and the same
 initial contour (15 px outside the disk and square, >= 4 px outside the ellipse).  Accuracy is the
-distance from the converged contour (its polygon, 8 samples per segment) to the true boundary;
-``ms`` is the best wall time of ``--repeat`` runs of one fit *including* the image preprocessing each needs
-(facecodec: the potential field; scikit-image: Gaussian smoothing plus its internal Sobel and
-spline set-up); facecodec rows add ``fit_ms``, the snake alone on a ready field (the encoder
-builds one field per feature region and frame).  scikit-image gets, per case, the most accurate of a parameter sweep (printed).
+distance from the converged contour (its polygon, 8 samples per segment) to the true boundary.
+
+``ms`` is the best wall time of ``--repeat`` runs of one whole fit from the uint8 image:
+
+* facecodec: the region of interest (the initial contour's bounding box grown by the case's
+  margin, as the FaceTracker does), the potential field on that region (``profile="squared"``:
+  upsampling where set, Gaussian smoothing, Sobel, non-maximum suppression, sub-pixel edge
+  points, nearest-edge labels, force and potential) and the snake iterations;
+* scikit-image: Gaussian smoothing of the full image and ``active_contour`` on it (its own
+  Sobel edge image, spline set-up and iterations), with the most accurate settings of a
+  parameter sweep per case (printed), unchanged.
+
+facecodec rows add ``fit_ms``, the snake alone on a ready field (the encoder builds one field per
+feature region and frame).  The machine may be shared: compare the two sides of one run only.
 
 Usage::
 
@@ -45,19 +54,20 @@ class Case:
     smooth: tuple[float, float]     # facecodec Gaussian σ (px) for the clean and the noisy image
     snake: dict                     # facecodec SnakeParams settings
     sk_sigmas: tuple[float, ...]    # Gaussian σ values in scikit-image's sweep
+    margin: float                   # facecodec region of interest: the initial contour's box + margin (px)
 
 
-BIG_FIELD = dict(edge="sobel", upsample=2, q_sigma=20.0, force_sigma=1.0)
-BIG_SNAKE = dict(alpha=0.02, beta=0.02, tol=0.05)
+BIG_FIELD = dict(edge="sobel", upsample=1, profile="squared")
+BIG_SNAKE = dict(alpha=0.02, beta=0.02, tol=0.05, check_every=2)
 CASES = [
     Case("disk", Shape.disk(50.3, 49.6, 25.0), (100, 100), circle(50.3, 49.6, 40.0, 64),
-         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0)),
+         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0), 3.0),
     Case("ellipse", Shape.ellipse(16.2, 11.8, 5.0, 2.5), (32, 24), ellipse_points(16.2, 11.8, 9.5, 7.0, 32),
-         dict(edge="sobel", upsample=4, q_sigma=6.0, force_sigma=0.25), (0.8, 0.8),
-         dict(alpha=0.01, beta=0.01, tol=0.05),
-         (0.5, 1.0, 2.0)),
+         dict(edge="sobel", upsample=2, profile="squared"), (0.6, 0.6),
+         dict(alpha=0.01, beta=5.0, tol=0.05, check_every=2),
+         (0.5, 1.0, 2.0), 2.0),
     Case("square", Shape.square(50.4, 49.7, 20.0), (100, 100), circle(50.4, 49.7, 45.0, 64),
-         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0)),
+         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0), 3.0),
 ]
 SK_ALPHA = (0.005, 0.015, 0.05)
 SK_BETA = (0.1, 1.0, 10.0)
@@ -82,16 +92,24 @@ def best_ms(fn, repeat: int) -> float:
     return 1e3 * min(times)
 
 
+def roi_around(points: np.ndarray, margin: float) -> tuple[int, int, int, int]:
+    """(x, y, w, h) of the box around ``points`` grown by ``margin`` px (as the FaceTracker does)."""
+    x0, y0 = np.floor(points.min(axis=0) - margin)
+    x1, y1 = np.ceil(points.max(axis=0) + margin)
+    return int(x0), int(y0), int(x1 - x0) + 1, int(y1 - y0) + 1
+
+
 def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> dict:
     snake = Snake(SnakeParams(record_energy=False, **case.snake))
     smooth_sigma = case.smooth[noisy]
 
     def fit():
-        return snake.fit(potential_field(image, smooth_sigma=smooth_sigma, **case.field), case.init)
+        roi = roi_around(case.init, case.margin)
+        return snake.fit(potential_field(image, smooth_sigma=smooth_sigma, roi=roi, **case.field), case.init)
 
     result = fit()
     mean_px, max_px = contour_error(case.shape, result.points)
-    field = potential_field(image, smooth_sigma=smooth_sigma, **case.field)
+    field = potential_field(image, smooth_sigma=smooth_sigma, roi=roi_around(case.init, case.margin), **case.field)
     return dict(case=case.name, noisy=noisy, impl="fc", mean_px=mean_px, max_px=max_px,
                 iterations=result.iterations, ms=best_ms(fit, repeat),
                 fit_ms=best_ms(lambda: snake.fit(field, case.init), repeat))
@@ -203,6 +221,8 @@ def main(argv=None) -> int:
                   f"{r['iterations']:6d} {r['ms']:8.2f} {speed:>8s} {fit_ms:>7s}")
     print(f"\none iteration, {it['points']} points: {it['no_energy']:.1f} us "
           f"({it['with_energy']:.1f} us recording energies)")
+    print("ms = whole fit from the uint8 image; fc: ROI box + potential field on it + snake; "
+          "skimage: full-image Gaussian + active_contour")
     print("scikit-image settings (best of sweep):",
           "; ".join(f"{k}: " + " ".join(f"{n}={v}" for n, v in s.items()) for k, s in sweep.items()))
     return 0

@@ -34,6 +34,7 @@ same edge pixels; only the slope differs, by under 5 %).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -44,12 +45,14 @@ EDGE_OPERATORS = ("sobel", "horizontal", "canny")
 
 __all__ = [
     "EDGE_OPERATORS",
+    "PROFILES",
     "PotentialField",
     "distance_to_edges",
     "edge_map",
     "potential_field",
     "sigmoid_q",
     "smooth",
+    "subpixel_edges",
 ]
 
 
@@ -92,6 +95,11 @@ def edge_map(
         one-pixel lines.  The thesis thresholds without thinning; §2.7 notes that thick edges
         create spurious forces, and thin lines locate the edge to half a grid pixel.
     """
+    return _edges(image, edge, threshold, low_threshold, thin)[0]
+
+
+def _edges(image, edge, threshold, low_threshold, thin):
+    """(edge map, gx, gy, magnitude) of :func:`edge_map`; the edge map is None without any gradient."""
     if edge not in EDGE_OPERATORS:
         raise ValueError(f"edge must be one of {EDGE_OPERATORS}, got {edge!r}")
     img = np.asarray(image, dtype=np.float32)
@@ -99,20 +107,20 @@ def edge_map(
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE)
     if edge == "horizontal":
         gx[:] = 0.0
-    mag = np.sqrt(gx * gx + gy * gy)
+    mag = cv2.magnitude(gx, gy)
     peak = float(mag.max())
     if peak <= 0.0:
-        return np.zeros(img.shape, np.uint8)
+        return np.zeros(img.shape, np.uint8), gx, gy, mag
     hi = threshold * peak
     lo = hi if edge != "canny" else (low_threshold if low_threshold is not None else threshold / 2) * peak
     if not thin and edge != "canny":
-        return np.where(mag >= hi, 255, 0).astype(np.uint8)
+        return np.where(mag >= hi, 255, 0).astype(np.uint8), gx, gy, mag
     # cv2.Canny on given derivatives performs non-maximum suppression and hysteresis; with
     # lo == hi the hysteresis is a plain threshold.  Derivatives are rescaled to int16.
     scale = 16000.0 / peak
     dx = np.round(gx * scale).astype(np.int16)
     dy = np.round(gy * scale).astype(np.int16)
-    return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True)
+    return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True), gx, gy, mag
 
 
 DISTANCES = {"chamfer": cv2.DIST_MASK_3, "exact": cv2.DIST_MASK_PRECISE}
@@ -142,7 +150,8 @@ def sigmoid_q(d: np.ndarray, sigma: float = 4.0, i_max: float = 1.0) -> np.ndarr
     pulls hardest near edges and flattens far away.
     """
     d = np.asarray(d, dtype=np.float32)
-    return (2.0 * i_max) * (1.0 / (1.0 + np.exp(-d / sigma)) - 0.5)
+    # 2 (1 / (1 + e^-x) - 1/2) = tanh(x / 2): one pass instead of four.
+    return np.float32(i_max) * np.tanh(d * np.float32(0.5 / sigma))
 
 
 @dataclass(frozen=True)
@@ -170,15 +179,19 @@ class PotentialField:
     q_sigma: float = 4.0
     i_max: float = 1.0
     force_sigma: float = 0.0
+    profile: str = "sigmoid"
 
     @property
     def critical_gain(self) -> float:
         """Image-force weight k (eq. 2.20) for which k x (slope of the force across an edge) ≈ 1.
 
-        The force rises from 0 to Q'(0) = I_max / (2 q_sigma) (eq. 2.14) over about
-        ``max(force_sigma, 1 / scale)`` pixels; with this k (and τ/γ = 1) a point near an edge
-        lands on it in one step without overshoot.
+        Sigmoid profile: the force rises from 0 to Q'(0) = I_max / (2 q_sigma) (eq. 2.14) over
+        about ``max(force_sigma, 1 / scale)`` pixels; with this k (and τ/γ = 1) a point near an
+        edge lands on it in one step without overshoot.  Squared profile: the force is the vector
+        to the nearest edge point, so k = 1 lands on it from anywhere.
         """
+        if self.profile == "squared":
+            return 1.0
         return 2.0 * self.q_sigma * max(self.force_sigma, 1.0 / self.scale) / self.i_max
 
     @property
@@ -206,6 +219,60 @@ class PotentialField:
         return out[:, :2], out[:, 2]
 
 
+PROFILES = ("sigmoid", "squared")
+
+
+@lru_cache(maxsize=32)
+def _pixel_grid(h: int, w: int, upsample: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) of every grid pixel centre in frame pixels (relative to the grid's first), float32 (h, w) each."""
+    xs = np.arange(w, dtype=np.float32) / np.float32(upsample)
+    ys = np.arange(h, dtype=np.float32) / np.float32(upsample)
+    gx, gy = np.broadcast_to(xs[None, :], (h, w)).copy(), np.broadcast_to(ys[:, None], (h, w)).copy()
+    gx.flags.writeable = gy.flags.writeable = False
+    return gx, gy
+
+
+def subpixel_edges(edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    """(N, 2) float32 sub-pixel (x, y) of the N edge pixels, in ``np.nonzero`` (row-major) order.
+
+    Each thin edge pixel p is moved along its unit gradient direction n to the vertex of the
+    parabola through the magnitude at p - n, p, p + n (bilinear samples), by at most half a pixel.
+    """
+    xy = cv2.findNonZero(edges)                                         # (N, 1, 2) int32 (x, y), row-major
+    if xy is None:
+        return np.zeros((0, 2), np.float32)
+    xy = xy.reshape(-1, 2)
+    idx = xy[:, 1] * edges.shape[1] + xy[:, 0]
+    n = np.stack([gx.ravel()[idx], gy.ravel()[idx]], axis=1)
+    n /= np.maximum(np.sqrt((n * n).sum(axis=1, keepdims=True)), np.float32(1e-12))
+    p = xy.astype(np.float32)
+    m_minus, m_plus = cv2.remap(mag, np.stack([p - n, p + n]), None, cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+    den = m_minus + m_plus - 2.0 * mag.ravel()[idx]
+    # vertex of the parabola where the magnitude peaks across the edge (den < 0), else no shift
+    off = np.where(den < 0, (0.5 * (m_minus - m_plus)) / np.minimum(den, np.float32(-1e-12)), 0.0)
+    return p + np.clip(off, -0.5, 0.5).astype(np.float32)[:, None] * n
+
+
+def _squared_fields(edges, gx, gy, mag, upsample: int) -> tuple[np.ndarray, np.ndarray]:
+    """(P, fields) of the squared profile: P = d²/2, -∇P = (nearest sub-pixel edge point) - x."""
+    pts = subpixel_edges(edges, gx, gy, mag) * np.float32(1.0 / upsample)   # frame pixels
+    if len(pts) == 0:
+        raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
+    background = cv2.compare(edges, 0, cv2.CMP_EQ)
+    # DIST_LABEL_PIXEL numbers the edge pixels 1..N in scan (row-major) order, as np.nonzero.
+    _, labels = cv2.distanceTransformWithLabels(background, cv2.DIST_L2, cv2.DIST_MASK_3,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    grid_x, grid_y = _pixel_grid(*edges.shape, upsample)
+    fx = np.take(np.concatenate([pts[:1, 0], pts[:, 0]]), labels)
+    fy = np.take(np.concatenate([pts[:1, 1], pts[:, 1]]), labels)
+    fx -= grid_x
+    fy -= grid_y
+    d = cv2.magnitude(fx, fy)
+    p = cv2.multiply(d, d, scale=0.5)
+    return p, cv2.merge([fx, fy, p])
+
+
 def potential_field(
     image: np.ndarray,
     edge: str = "sobel",
@@ -220,6 +287,7 @@ def potential_field(
     distance: str = "chamfer",
     roi: tuple[int, int, int, int] | None = None,
     upsample: int = 1,
+    profile: str = "sigmoid",
 ) -> PotentialField:
     """Build the potential field P = Q(distance to edges) of a frame or a region of it.
 
@@ -247,6 +315,15 @@ def potential_field(
         Grid pixels per frame pixel; the region is enlarged by bicubic interpolation before
         smoothing so that edges are located to ``0.5 / upsample`` frame pixels (an eye at QCIF is
         ~10 px wide: use 4-8).
+    profile : {"sigmoid", "squared"}
+        ``"sigmoid"`` (default): P = Q(distance), eq. 2.13-2.14, on the edge pixels.
+        ``"squared"``: P = d²/2 with d the distance to the nearest *sub-pixel* edge point (each
+        thin edge pixel moved to the peak of the gradient magnitude across the edge), so the force
+        -∇P is exactly the vector to that point and the field's ``critical_gain`` is 1: a snake
+        point lands on the edge in one step from anywhere (a few iterations per fit instead of
+        tens), and edges are located to a fraction of a pixel without upsampling.  ``q_sigma``,
+        ``i_max``, ``force_sigma`` and ``distance`` are ignored (the nearest edge pixel is found by
+        the 3x3 chamfer propagation, the vector to it is exact).
 
     Returns
     -------
@@ -268,6 +345,12 @@ def potential_field(
     if upsample > 1:
         region = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
     smoothed = smooth(region, smooth_sigma * upsample)
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
+    if profile == "squared":
+        p, fields = _squared_fields(*_edges(smoothed, edge, threshold, low_threshold, thin), upsample)
+        return PotentialField(potential=p, fields=fields, origin=(float(x), float(y)), scale=upsample,
+                              q_sigma=float(q_sigma), i_max=float(i_max), force_sigma=0.0, profile=profile)
     edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
     dist = distance_to_edges(edges, distance) / upsample                        # frame pixels
     p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13

@@ -271,6 +271,21 @@ class Snake:
         history = [v.copy()] if history_every else []
         last = g.copy()
         tol = p.tol * s
+        if p.closed:
+            # normal_motion(last, g).max() < tol, without square roots (the hot check of closed fits)
+            nxt, prv = np.roll(np.arange(m), -1), np.roll(np.arange(m), 1)
+            tol2 = np.float32(tol * tol)
+
+            def settled(old, new):
+                if tol <= 0:
+                    return False
+                t = new[nxt] - new[prv]
+                d = new - old
+                cross = d[:, 0] * t[:, 1] - d[:, 1] * t[:, 0]
+                return bool((cross * cross < tol2 * np.maximum((t * t).sum(axis=1), 1e-24)).all())
+        else:
+            def settled(old, new):
+                return normal_motion(old, new, False).max() < tol
         converged = False
         it = 0
         while it < p.max_iter:
@@ -295,12 +310,14 @@ class Snake:
             if history_every and it % history_every == 0:
                 history.append(to_frame(np.clip(g, lo, hi)))
             if it % p.check_every == 0:
-                np.clip(g, lo, hi, out=g)
-                if normal_motion(last, g, p.closed).max() < tol:
+                np.maximum(g, lo, out=g)
+                np.minimum(g, hi, out=g)
+                if settled(last, g):
                     converged = True
                     break
                 last = g.copy()
-        np.clip(g, lo, hi, out=g)
+        np.maximum(g, lo, out=g)
+        np.minimum(g, hi, out=g)
         v = to_frame(g)
         if record:
             e_int.append(float((g * (a @ g)).sum()) * e_scale)
