@@ -265,6 +265,7 @@ class FaceTracker:
         self._m = np.hstack([np.eye(2), np.zeros((2, 1))])       # keyframe -> current frame
         self._m_prev = self._m.copy()
         self._rot = np.zeros(3)                                  # keyframe -> current 3-D rotation
+        self._m3 = None                                          # this frame's 3-D motion (2x4)
         self._pts = pts.copy()
         self._anc = anchors.copy()
         self._lost = False
