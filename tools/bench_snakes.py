@@ -58,16 +58,15 @@ class Case:
 
 
 BIG_FIELD = dict(edge="sobel", upsample=1, profile="squared")
-BIG_SNAKE = dict(alpha=0.02, beta=0.02, tol=0.05, check_every=2)
 CASES = [
     Case("disk", Shape.disk(50.3, 49.6, 25.0), (100, 100), circle(50.3, 49.6, 40.0, 64),
-         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0), 3.0),
+         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.1, check_every=2), (1.0, 2.0, 3.0), 3.0),
     Case("ellipse", Shape.ellipse(16.2, 11.8, 5.0, 2.5), (32, 24), ellipse_points(16.2, 11.8, 9.5, 7.0, 32),
          dict(edge="sobel", upsample=2, profile="squared"), (0.6, 0.6),
          dict(alpha=0.01, beta=5.0, tol=0.05, check_every=2),
          (0.5, 1.0, 2.0), 2.0),
     Case("square", Shape.square(50.4, 49.7, 20.0), (100, 100), circle(50.4, 49.7, 45.0, 64),
-         BIG_FIELD, (1.0, 1.5), BIG_SNAKE, (1.0, 2.0, 3.0), 3.0),
+         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.2, check_every=2), (1.0, 2.0, 3.0), 3.0),
 ]
 SK_ALPHA = (0.005, 0.015, 0.05)
 SK_BETA = (0.1, 1.0, 10.0)

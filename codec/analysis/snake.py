@@ -217,7 +217,7 @@ class Snake:
 
     def __init__(self, params: SnakeParams | None = None):
         self.params = params or SnakeParams()
-        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._cache: dict = {}
 
     def _system(self, alpha, beta, m: int) -> tuple[np.ndarray, np.ndarray]:
         """(A, (I + τ/γ A)^{-1}) for per-point weights."""
@@ -229,6 +229,20 @@ class Snake:
         if m not in self._cache:
             self._cache[m] = self._system(self.params.alpha, self.params.beta, m)
         return self._cache[m]
+
+    def _constant_inv32(self, m: int) -> np.ndarray:
+        key = ("inv32", m)
+        if key not in self._cache:
+            self._cache[key] = self._constant_system(m)[1].astype(np.float32)
+        return self._cache[key]
+
+    def _neighbours(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of each point's next and previous point on a closed contour (cached)."""
+        key = ("ring", m)
+        if key not in self._cache:
+            i = np.arange(m)
+            self._cache[key] = ((i + 1) % m, (i - 1) % m)
+        return self._cache[key]
 
     def fit(self, field: PotentialField, points, history_every: int = 0) -> SnakeResult:
         """Move the contour ``points`` (M, 2) in ``field`` until it settles.
@@ -260,7 +274,7 @@ class Snake:
         g = (v * s + off).astype(np.float32)
         lo = (np.array(bounds[:2]) * s + off).astype(np.float32)
         hi = (np.array(bounds[2:]) * s + off).astype(np.float32)
-        inv32 = inv.astype(np.float32)
+        inv32 = self._constant_inv32(m) if p.adaptive is None else inv.astype(np.float32)
         kf32, kb32 = np.float32(kf * s), np.float32(kb * s)
         cap = p.max_step * s if p.max_step else 0.0
         fields = field.fields
@@ -273,7 +287,7 @@ class Snake:
         tol = p.tol * s
         if p.closed:
             # normal_motion(last, g).max() < tol, without square roots (the hot check of closed fits)
-            nxt, prv = np.roll(np.arange(m), -1), np.roll(np.arange(m), 1)
+            nxt, prv = self._neighbours(m)
             tol2 = np.float32(tol * tol)
 
             def settled(old, new):
