@@ -115,3 +115,21 @@ def test_keyframe_and_frame_payloads():
 )
 def test_frame_number_extension(previous, lsb, expected):
     assert next_frame_number(previous, lsb) == expected
+
+
+def test_reader_resynchronises_after_a_damaged_length():
+    frames = [build_packet(PacketType.FRAME, bytes([i, 0x5A, i])) for i in range(8)]
+    data = b"".join(frames) + build_packet(PacketType.END, b"\x08")
+    bad = bytearray(data)
+    bad[len(frames[0]) * 2] = 0x80 | 60  # frame 2's short head now claims 60 bytes
+    bad = bytes(bad[:30]) + b"\x99\x01\xff\x83garbage" + bytes(bad[30:])
+    packets = list(read_packets(io.BytesIO(bad), "t", offset=0))
+    good = [p.payload[0] for p in packets if p.crc_ok and p.type == PacketType.FRAME]
+    assert good == [0, 1, 3, 4, 5, 6, 7][: len(good)] and good[-1] == 7
+    assert [p.crc_ok for p in packets].count(False) >= 1 and packets[-1].type == PacketType.END
+
+
+def test_damage_with_nothing_intact_after_it_is_a_truncation():
+    data = build_packet(PacketType.FRAME, b"\x00\x01") + bytes([0x85, 1, 2])
+    with pytest.raises(BitstreamError, match="truncated packet at offset 4"):
+        list(read_packets(io.BytesIO(data), "t", offset=0))

@@ -283,6 +283,33 @@ def read_packet(data, pos):
     return ptype, data[p:end], ok, end + crc_len
 
 
+RESYNC_WINDOW = 262144
+RESYNC_TYPES = (T_FRAME, T_KEYFRAME, T_END)
+
+
+def intact_size(data, pos, types=None, max_size=None):
+    """Size of an intact packet at data[pos] (§6 step 2), or None."""
+    try:
+        ptype, _, ok, end = read_packet(data, pos)
+    except (Truncated, BadSyntax):
+        return None
+    if not ok or (types is not None and ptype not in types):
+        return None
+    if max_size is not None and end - pos > max_size:
+        return None
+    return end - pos
+
+
+def resync(data, o):
+    """§6 step 6: the smallest p, o < p <= o + 262144, where an intact FRAME, KEYFRAME or END
+    packet of at most 262144 bytes begins, followed by an intact packet or the end of stream."""
+    for p in range(o + 1, min(len(data), o + RESYNC_WINDOW + 1)):
+        n = intact_size(data, p, RESYNC_TYPES, RESYNC_WINDOW)
+        if n is not None and (p + n == len(data) or intact_size(data, p + n) is not None):
+            return p
+    return None
+
+
 def parse_stream(data):
     if data[:4] != SIGNATURE:
         raise Reject("not a .fcb stream (bad signature)")
@@ -308,18 +335,37 @@ def parse_stream(data):
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
-    while True:
+    while pos < len(data):
         start = pos
         try:
             ptype, payload, ok, pos = read_packet(data, pos)
-        except Truncated:                   # §6 step 8
-            trace["truncated"] = True
-            break
-        except BadSyntax:                   # unusable length field (§6 step 2):
-            trace["truncated"] = True       # nothing after it can be framed
-            break
-        if not ok:                          # §6 step 6
+            framed_end = pos
+        except Truncated:                   # runs past the end: resync or truncation
+            p = resync(data, start)
+            if p is None:
+                trace["truncated"] = True   # §6 step 8: the truncation, not damage
+                break
             trace["damaged"].append(start)
+            pos = p
+            continue
+        except BadSyntax:                   # head cannot be framed (§6 step 2)
+            trace["damaged"].append(start)
+            p = resync(data, start)
+            if p is None:
+                trace["truncated"] = True
+                break
+            pos = p
+            continue
+        if not ok:                          # §6 step 6: damaged, then resynchronise
+            trace["damaged"].append(start)
+            if framed_end == len(data) or intact_size(data, framed_end) is not None:
+                pos = framed_end
+            else:
+                p = resync(data, start)
+                if p is None:
+                    trace["truncated"] = True
+                    break
+                pos = p
             continue
         if ptype == T_KEYFRAME:
             try:
@@ -364,6 +410,8 @@ def parse_stream(data):
                 raise Reject(f"END at {start}: {e}") from None
             break                           # §6 step 7: the rest is ignored
         # HEADER again, or a reserved type: skipped by its length (§6 step 9)
+    if trace["frame_count"] is None:
+        trace["truncated"] = True           # ends without an END packet
     return trace
 
 

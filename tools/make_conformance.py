@@ -158,6 +158,12 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                               "MODEL stream with two FRAME packets damaged (CRC mismatch): concealed", MODEL_LIMITS)
     cases["model_missing"] = (without_packets(big, rows[5:8] + rows[15:16]),
                               "MODEL stream with FRAME packets 5-7 and 15 missing: concealed", MODEL_LIMITS)
+    desync = bytearray(big)
+    desync[rows[6]["offset"]] = 0x80 | 40  # a FRAME head claiming 40 bytes: the length is damaged
+    garbage = bytes(range(0x83, 0x83 + 9)) * 3
+    desync = bytes(desync[: rows[12]["offset"]]) + garbage + bytes(desync[rows[12]["offset"]:])
+    cases["model_desync"] = (desync, "MODEL stream with a FRAME head whose length is damaged and 27 bytes of garbage "
+                             "between packets: the reader resynchronises (spec §6 step 6)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)
