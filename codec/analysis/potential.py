@@ -243,15 +243,24 @@ def subpixel_edges(edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.nd
         return np.zeros((0, 2), np.float32)
     xy = xy.reshape(-1, 2)
     idx = xy[:, 1] * edges.shape[1] + xy[:, 0]
-    n = np.stack([gx.ravel()[idx], gy.ravel()[idx]], axis=1)
-    n /= np.maximum(np.sqrt((n * n).sum(axis=1, keepdims=True)), np.float32(1e-12))
+    m0 = mag.take(idx)
+    inv = np.float32(1.0) / np.maximum(m0, np.float32(1e-12))           # mag = |(gx, gy)|
     p = xy.astype(np.float32)
-    m_minus, m_plus = cv2.remap(mag, np.stack([p - n, p + n]), None, cv2.INTER_LINEAR,
+    n = np.empty_like(p)
+    np.multiply(gx.take(idx), inv, out=n[:, 0])
+    np.multiply(gy.take(idx), inv, out=n[:, 1])
+    m_minus, m_plus = cv2.remap(mag, n * _MINUS_PLUS + p, None, cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_REPLICATE)
-    den = m_minus + m_plus - 2.0 * mag.ravel()[idx]
-    # vertex of the parabola where the magnitude peaks across the edge (den < 0), else no shift
-    off = np.where(den < 0, (0.5 * (m_minus - m_plus)) / np.minimum(den, np.float32(-1e-12)), 0.0)
-    return p + np.clip(off, -0.5, 0.5).astype(np.float32)[:, None] * n
+    den = m_minus + m_plus - 2.0 * m0
+    off = (0.5 * (m_minus - m_plus)) / np.minimum(den, np.float32(-1e-12))
+    off[den >= 0] = 0.0                    # vertex only where the magnitude peaks across the edge
+    np.minimum(off, np.float32(0.5), out=off)
+    np.maximum(off, np.float32(-0.5), out=off)
+    p += off[:, None] * n
+    return p
+
+
+_MINUS_PLUS = np.array([-1.0, 1.0], np.float32).reshape(2, 1, 1)
 
 
 def _squared_fields(edges, gx, gy, mag, upsample: int) -> tuple[np.ndarray, np.ndarray]:
