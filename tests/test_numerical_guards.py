@@ -199,30 +199,22 @@ def test_two_layer_mesh_with_extreme_constants_is_finite_or_refused(params, inte
     finite_or_clean(run)
 
 
-@pytest.mark.xfail(strict=True, reason="SpringMesh.relax takes NaN/inf targets silently and returns NaN positions; "
-                                       "repro: SpringMesh(GRID, EDGES).relax(np.full_like(GRID, np.nan), MASK)")
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_spring_relax_refuses_non_finite_targets(bad):
     finite_or_clean(lambda: SpringMesh(GRID, EDGES).relax(np.full_like(GRID, bad), MASK))
 
 
-@pytest.mark.xfail(strict=True, reason="a target 1e200 px away overflows the squared lengths to NaN (unreachable from a "
-                                       "stream, whose coefficients stay below ~1e12 px, but not refused either)")
 def test_spring_relax_with_a_target_beyond_1e154_is_finite_or_refused():
     target = GRID.copy()
     target[0] += 1e200
     finite_or_clean(lambda: SpringMesh(GRID, EDGES).relax(target, MASK))
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason="SpringParams(steps_per_frame=0) and mass=0 raise ZeroDivisionError in SpringMesh(), not ValueError")
 @pytest.mark.parametrize("params", [{"steps_per_frame": 0}, {"mass": 0}], ids=str)
 def test_spring_constants_that_divide_by_zero_are_refused(params):
     finite_or_clean(lambda: TwoLayerMesh(GRID, EDGES, SpringParams(**params)).relax(GRID, MASK))
 
 
-@pytest.mark.xfail(strict=True, reason="SpringParams(mass=-1) is accepted and gives NaN positions (sqrt of a negative in "
-                                       "the damping); repro: TwoLayerMesh(GRID, EDGES, SpringParams(mass=-1)).relax(...)")
 @pytest.mark.parametrize("integrator", ["explicit", "implicit"])
 def test_negative_mass_is_refused(integrator):
     def run():

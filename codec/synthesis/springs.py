@@ -81,10 +81,43 @@ class SpringParams:
     integrator: str = "explicit"
     sweeps: int = 4
 
+    def __post_init__(self) -> None:
+        positive = {"mass": self.mass, "strain_threshold": self.strain_threshold}
+        non_negative = {"stiffness": self.stiffness, "stiffness_large": self.stiffness_large,
+                        "damping_ratio": self.damping_ratio, "anchor_stiffness": self.anchor_stiffness,
+                        "drive_stiffness": self.drive_stiffness}
+        for name, value in positive.items():
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"SpringParams.{name} must be finite and positive, got {value}")
+        for name, value in non_negative.items():
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"SpringParams.{name} must be finite and non-negative, got {value}")
+        if int(self.steps_per_frame) != self.steps_per_frame or self.steps_per_frame < 1:
+            raise ValueError(f"SpringParams.steps_per_frame must be a whole number >= 1, got {self.steps_per_frame}")
+        if int(self.sweeps) != self.sweeps or self.sweeps < 1:
+            raise ValueError(f"SpringParams.sweeps must be a whole number >= 1, got {self.sweeps}")
+        if self.integrator not in ("explicit", "implicit"):
+            raise ValueError(f"SpringParams.integrator must be 'explicit' or 'implicit', got {self.integrator!r}")
+
     @property
     def dt(self) -> float:
         """Time step in frame intervals."""
         return 1.0 / self.steps_per_frame
+
+
+#: Largest coordinate (pixels) a target may have: far beyond any frame, well inside float64's
+#: range for the squared lengths the forces use.
+MAX_COORDINATE = 1e12
+
+
+def checked_targets(targets, target_mask) -> tuple[np.ndarray, np.ndarray]:
+    """Targets as float64 and the mask as bool, refusing non-finite or absurd driven targets."""
+    targets = np.asarray(targets, dtype=np.float64)
+    mask = np.asarray(target_mask, dtype=bool)
+    driven = targets[mask]
+    if not np.all(np.isfinite(driven)) or (driven.size and np.abs(driven).max() > MAX_COORDINATE):
+        raise ValueError(f"spring targets must be finite and within {MAX_COORDINATE:g} px")
+    return targets, mask
 
 
 def explicit_step_bound(mass: float, damping: float, stiffness: float) -> float:
@@ -392,8 +425,7 @@ class SpringMesh:
         ndarray, shape (N, D)
             A copy of the node positions afterwards.
         """
-        targets = np.asarray(targets, dtype=np.float64)
-        mask = np.asarray(target_mask, dtype=bool)
+        targets, mask = checked_targets(targets, target_mask)
         for _ in range(self.params.steps_per_frame if n_steps is None else n_steps):
             self.step(held=mask, held_positions=targets)
         return self.positions.copy()
@@ -455,8 +487,8 @@ class TwoLayerMesh:
             A copy of the skin positions afterwards.
         """
         p = self.skin.params
-        mask = np.asarray(target_mask, dtype=bool)
-        self.virtual = np.where(mask[:, None], np.asarray(targets, dtype=np.float64), self.skin.rest)
+        targets, mask = checked_targets(targets, target_mask)
+        self.virtual = np.where(mask[:, None], targets, self.skin.rest)
         self._attachment = np.where(mask, p.drive_stiffness, p.anchor_stiffness)
         for _ in range(p.steps_per_frame if n_steps is None else n_steps):
             self.skin.step(anchor=self.virtual, attachment=self._attachment)
