@@ -189,7 +189,7 @@ def iteration_us(points: int = 64, repeat: int = 100) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    ap.add_argument("--repeat", type=int, default=15, help="timed repetitions per fit (best is reported)")
+    ap.add_argument("--repeat", type=int, default=50, help="timed repetitions per fit, both sides (best is reported)")
     args = ap.parse_args(argv)
 
     rows, sweep = [], {}

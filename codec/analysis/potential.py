@@ -5,6 +5,13 @@ Pipeline, one function per step, composed by :func:`potential_field`::
     region of interest ─► upsample ─► Gaussian smoothing ─► edge operator + threshold
         ─► Euclidean distance transform ─► sigmoid Q (eq. 2.13-2.14) ─► P and its gradient
 
+``profile="squared"`` replaces the last two steps for speed: the thin edge pixels are moved to the
+magnitude's peak across the edge (sub-pixel, :func:`subpixel_edges`), the distance transform only
+labels every pixel with its nearest edge pixel, and P = d²/2 so that -∇P is exactly the vector to
+the nearest sub-pixel edge point: a snake with k = 1 lands on the edge in one step, and edges are
+located to ~0.1 px without upsampling (a few iterations per fit instead of tens; see
+tools/bench_snakes.py).  The sigmoid profile stays the default (the thesis's, and the FaceTracker's).
+
 Conventions: images are (H, W) planes (uint8 or float); points are float64 arrays shaped (M, 2)
 holding (x, y) in pixels of the *frame* (pixel centres at integer coordinates).  The field may be
 computed on an upsampled region of interest (the "grid"); :class:`PotentialField` converts between
@@ -20,6 +27,7 @@ PotentialField.sample(points) -> (forces (M, 2), potential (M,))
 PotentialField.bounds, .critical_gain
     Frame area covered; the image-force weight k that settles a point on an edge in one step.
 smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / sigmoid_q(d, ...)
+/ subpixel_edges(edges, gx, gy, magnitude)
     The individual steps, for tests, figures and experiments.
 
 Distance transform: Appendix C gives two-pass recursive chamfer operators (eq. C7-C8); with

@@ -16,7 +16,9 @@ potential field smoothed by ``force_sigma`` (see :func:`~codec.analysis.potentia
 the force grows linearly across an edge over about ``force_sigma`` pixels, so
 ``k_ext = 2 q_sigma force_sigma / I_max`` (the field's ``critical_gain``, the default) moves
 a point onto the edge in one step without overshoot, and ~``force_sigma`` pixels per step far from it:
-tens of steps instead of hundreds.  ``max_step`` optionally caps each point's explicit
+tens of steps instead of hundreds.  With a ``profile="squared"`` field (force = vector to the
+nearest sub-pixel edge point, ``critical_gain`` 1) a point lands on the edge in one step from
+anywhere: a handful of steps per fit.  ``max_step`` optionally caps each point's explicit
 displacement per step (in pixels), e.g. to tame a strong balloon.
 
 Termination: every ``check_every`` iterations, the fit stops when no point has moved more than
