@@ -91,7 +91,7 @@ def encode_parser() -> argparse.ArgumentParser:
         default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
         help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
-        "and contours; default %(default)s (8 mrad, 0.5 px, 1 px)",
+        "and contours; default %(default)s (12 mrad, 0.75 px, 1.5 px)",
     )
     p.add_argument(
         "--intra-period",

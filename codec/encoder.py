@@ -48,17 +48,18 @@ DEFAULT_HYSTERESIS = 0.5
 def quantiser_for_quality(quality: int) -> Quantiser:
     """Quantiser steps for ``--quality`` 0-100: each 25 points halve every step.
 
-    At the default 50: pose angles 8 mrad, translations 0.5 px, contour coefficients 1 px —
-    chosen by measurement: on the shared clips, face-region PSNR is within 0.05 dB of that at
-    steps eight times finer, for a third of the parameter rate (README, "Rate and quality").
+    At the default 50: pose angles 12 mrad, translations 0.75 px, contour coefficients 1.5 px —
+    chosen by measurement: on the shared clips face-region PSNR is within 0.1 dB of that at
+    steps twelve times finer, and the parameter stream stays under 1 kbit/s at 30 fps even on
+    foreman's camera shake (README).
     """
     if not 0 <= quality <= 100:
         raise ValueError(f"quality {quality} is outside 0-100")
     f = 2.0 ** (-(quality - 50) / 25.0)
     return Quantiser(
-        angle_step_urad=min(65535, max(1, round(8000 * f))),
-        translation_step_mpx=min(65535, max(1, round(500 * f))),
-        contour_step_mpx=min(65535, max(1, round(1000 * f))),
+        angle_step_urad=min(65535, max(1, round(12000 * f))),
+        translation_step_mpx=min(65535, max(1, round(750 * f))),
+        contour_step_mpx=min(65535, max(1, round(1500 * f))),
     )
 
 

@@ -93,9 +93,9 @@ def test_a_lost_packet_disturbs_only_until_the_next_intra():
 
 
 def test_quantiser_for_quality_halves_steps_every_25_points():
-    assert quantiser_for_quality(50) == Quantiser(8000, 500, 1000)
-    assert quantiser_for_quality(75) == Quantiser(4000, 250, 500)
-    assert quantiser_for_quality(0) == Quantiser(32000, 2000, 4000)
+    assert quantiser_for_quality(50) == Quantiser(12000, 750, 1500)
+    assert quantiser_for_quality(75) == Quantiser(6000, 375, 750)
+    assert quantiser_for_quality(0) == Quantiser(48000, 3000, 6000)
     with pytest.raises(ValueError):
         quantiser_for_quality(101)
     with pytest.raises(BitstreamError):
