@@ -1,9 +1,6 @@
 """Numerical guards (issue 8): the potential field, snakes and spring meshes never hand back NaN
 or infinity — adversarial images, extreme parameters and degenerate contours end in finite
 output or a clean AnalysisError / ValueError.
-
-Where they do not yet, the test is an xfail(strict=True) naming the gap, with the minimal
-repro in its body (codec/analysis and codec/synthesis belong to other engineers).
 """
 
 from __future__ import annotations
@@ -78,13 +75,10 @@ def test_field_with_extreme_parameters_is_finite_or_refused(options):
     finite_or_clean(lambda: field_arrays(potential_field(CIRCLE, **options)))
 
 
-@pytest.mark.xfail(strict=True, reason="potential_field(q_sigma=0) gives NaN in P (d / 0 in sigmoid_q) instead of a ValueError")
 def test_field_with_zero_q_sigma_is_refused():
     finite_or_clean(lambda: field_arrays(potential_field(CIRCLE, q_sigma=0)))
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason="PotentialField.critical_gain divides by i_max: potential_field(i_max=0) raises ZeroDivisionError")
 def test_field_with_zero_i_max_is_refused():
     finite_or_clean(lambda: field_arrays(potential_field(CIRCLE, i_max=0)))
 
@@ -120,8 +114,6 @@ def test_snake_with_extreme_parameters_stays_finite_and_inside(options):
         assert _inside(result)
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason="Snake.fit divides tau by gamma: SnakeParams(gamma=0) raises ZeroDivisionError, not ValueError")
 def test_snake_with_zero_damping_is_refused():
     finite_or_clean(lambda: Snake(SnakeParams(gamma=0.0, max_iter=10)).fit(FIELD, RING).points)
 

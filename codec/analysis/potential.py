@@ -349,6 +349,8 @@ def potential_field(
     img = np.asarray(image)
     if img.ndim != 2 or img.size == 0:
         raise AnalysisError(f"potential field needs a non-empty (H, W) plane, got shape {img.shape}")
+    if not (np.isfinite(q_sigma) and q_sigma > 0 and np.isfinite(i_max) and i_max > 0):
+        raise ValueError(f"q_sigma and i_max (eq. 2.14) must be finite and positive, got {q_sigma}, {i_max}")
     if upsample < 1 or int(upsample) != upsample:
         raise ValueError(f"upsample must be a positive integer, got {upsample}")
     upsample = int(upsample)

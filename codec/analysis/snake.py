@@ -191,6 +191,14 @@ class SnakeParams:
     adaptive: AdaptiveWeights | None = None
     record_energy: bool = True
 
+    def __post_init__(self) -> None:
+        for name in ("gamma", "tau"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"SnakeParams.{name} must be finite and positive, got {value}")
+        if self.max_iter < 0 or self.check_every < 1:
+            raise ValueError("SnakeParams.max_iter must be >= 0 and check_every >= 1")
+
 
 @dataclass
 class SnakeResult:
