@@ -337,35 +337,22 @@ def parse_stream(data):
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
     while pos < len(data):
         start = pos
+        truncation = False
         try:
             ptype, payload, ok, pos = read_packet(data, pos)
-            framed_end = pos
-        except Truncated:                   # runs past the end: resync or truncation
-            p = resync(data, start)
-            if p is None:
-                trace["truncated"] = True   # §6 step 8: the truncation, not damage
-                break
-            trace["damaged"].append(start)
-            pos = p
-            continue
-        except BadSyntax:                   # head cannot be framed (§6 step 2)
-            trace["damaged"].append(start)
-            p = resync(data, start)
-            if p is None:
-                trace["truncated"] = True
-                break
-            pos = p
-            continue
-        if not ok:                          # §6 step 6: damaged, then resynchronise
-            trace["damaged"].append(start)
-            if framed_end == len(data) or intact_size(data, framed_end) is not None:
-                pos = framed_end
+        except (Truncated, BadSyntax) as e:   # runs past the end, or cannot be framed (§6 step 2)
+            ok, pos, truncation = False, None, isinstance(e, Truncated)
+        if not ok:                            # §6 step 6: damaged, then resynchronise
+            if pos is not None and (pos == len(data) or intact_size(data, pos) is not None):
+                resume = pos
             else:
-                p = resync(data, start)
-                if p is None:
-                    trace["truncated"] = True
-                    break
-                pos = p
+                resume = resync(data, start)
+            if not (resume is None and truncation):   # a last packet cut short is the truncation
+                trace["damaged"].append(start)
+            if resume is None:
+                trace["truncated"] = True     # §6 step 8
+                break
+            pos = resume
             continue
         if ptype == T_KEYFRAME:
             try:
