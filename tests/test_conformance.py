@@ -82,3 +82,37 @@ def test_cleanroom_parser_refuses_non_streams(tmp_path):
     bad.write_bytes(b"RIFF not a stream")
     run = subprocess.run([sys.executable, str(CLEANROOM), str(bad)], capture_output=True, text=True)
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_cleanroom_parser_agrees_on_randomly_damaged_streams():
+    """Bit flips, deletions and insertions: both parsers give the same trace, or both refuse."""
+    import importlib.util
+    import io
+    import random
+
+    from codec.errors import CodecError
+
+    spec = importlib.util.spec_from_file_location("cleanroom_parse", CLEANROOM)
+    cleanroom = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cleanroom)
+    seeds = [(c / "stream.fcb").read_bytes() for c in CASES if c.name not in ("largest", "long")]
+    rng = random.Random(11)
+    for _ in range(300):
+        data = bytearray(rng.choice(seeds))
+        where = rng.randrange(45, len(data))
+        kind = rng.random()
+        if kind < 0.5:
+            data[where] ^= 1 << rng.randrange(8)
+        elif kind < 0.75:
+            del data[where : where + rng.randint(1, 6)]
+        else:
+            data[where:where] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 5)))
+        try:
+            ours = stream_trace(io.BytesIO(bytes(data)))
+        except CodecError:
+            ours = "refused"
+        try:
+            theirs = cleanroom.parse_stream(bytes(data))
+        except cleanroom.Reject:
+            theirs = "refused"
+        assert json.loads(json.dumps(ours)) == json.loads(json.dumps(theirs))
