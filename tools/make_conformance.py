@@ -28,7 +28,7 @@ import zstandard
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.params import Quantiser
-from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, quantiser_for_quality

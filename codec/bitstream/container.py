@@ -10,7 +10,6 @@ import zlib
 from dataclasses import dataclass
 from typing import BinaryIO, Iterator
 
-from construct import ConstructError, VarInt
 
 from codec.bitstream.syntax import MAX_PAYLOAD, SHORT_FRAME, SIGNATURE, PacketHead, PacketType
 from codec.errors import BitstreamError
