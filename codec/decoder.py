@@ -42,34 +42,6 @@ def stream_model(header: StreamHeader, name: str) -> FaceModel:
     return model
 
 
-def webp_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a WebP file's header (simple lossy, lossless or extended), else None."""
-    if len(data) < 30 or data[:4] != b"RIFF" or data[8:12] != b"WEBP":
-        return None
-    chunk = data[12:16]
-    if chunk == b"VP8 " and data[23:26] == b"\x9d\x01\x2a":
-        return int.from_bytes(data[26:28], "little") & 0x3FFF, int.from_bytes(data[28:30], "little") & 0x3FFF
-    if chunk == b"VP8L" and data[20] == 0x2F:
-        bits = int.from_bytes(data[21:25], "little")
-        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1
-    if chunk == b"VP8X":
-        return int.from_bytes(data[24:27], "little") + 1, int.from_bytes(data[27:30], "little") + 1
-    return None
-
-
-def check_keyframe_picture(data: bytes, width: int, height: int, name: str) -> None:
-    """Refuse a keyframe picture that is not WebP or not the W x 3H/2 mosaic, before decoding it
-    (a 466 kB WebP can declare 16383x16383 and take 1 GB to decode)."""
-    size = webp_size(data)
-    if size is None:
-        raise BitstreamError(f"{name}: the keyframe picture is not a WebP image")
-    if size != (width, height * 3 // 2):
-        raise BitstreamError(
-            f"{name}: the keyframe picture is {size[0]}x{size[1]}, "
-            f"expected {width}x{height * 3 // 2} for a {width}x{height} frame"
-        )
-
-
 class Decoder:
     """Decode a .fcb stream (a path, ``-`` or a binary stream) frame by frame.
 
@@ -107,7 +79,6 @@ class Decoder:
     def _start_keyframe(self, packet: RawPacket) -> int:
         """Decode a KEYFRAME packet; returns its frame number."""
         kf = Keyframe.from_payload(packet.payload, self.name)
-        check_keyframe_picture(kf.image, self.header.width, self.header.height, self.name)
         self._keyframe = decode_keyframe(kf.image, self.header.width, self.header.height, self.name)
         if self._model is not None:
             fit = decode_fit(kf.fit, self.name)
