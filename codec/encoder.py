@@ -40,7 +40,7 @@ MODES = ("model", "freeze")
 #: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`).
 DEFAULT_PARAM_QUALITY = 50
 #: Default distance between intra-coded FRAME packets, in frames.
-DEFAULT_INTRA_PERIOD = 30
+DEFAULT_INTRA_PERIOD = 20
 #: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.bitstream.params.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
 

@@ -3,7 +3,7 @@ face-region Y PSNR against the original clip.
 
     python tools/loss_sim.py                                   # the shared clips, real encodes
     python tools/loss_sim.py --clips suzie_qcif_120f --rates 0 10 --seeds 8 --json
-    python tools/loss_sim.py --intra-periods 10 30 --damage corrupt
+    python tools/loss_sim.py --intra-periods 10 20 --damage corrupt
 
 Streams: ``codec.encode(clip, mode="model", intra_period=P)`` of each shared clip (the tracker's
 real encode), or with ``--stream FILE.fcb --reference CLIP.y4m`` a given stream.
@@ -190,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", help="the original .y4m of --stream")
     ap.add_argument("--rates", nargs="+", type=float, default=[0, 1, 5, 10, 20], help="loss rates in %%")
     ap.add_argument("--seeds", type=int, default=5, help="seeds per non-zero rate (default %(default)s)")
-    ap.add_argument("--intra-periods", nargs="+", type=int, default=[30], help="encoder --intra-period values")
+    ap.add_argument("--intra-periods", nargs="+", type=int, default=[20], help="encoder --intra-period values (default: the encoder's 20)")
     ap.add_argument("--damage", choices=("drop", "corrupt"), default="drop")
     ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
     args = ap.parse_args(argv)
