@@ -19,6 +19,7 @@ from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, en
 from codec.errors import CodecError
 from codec.inspect import inspect_packets
 from codec.keyframe import DEFAULT_QUALITY
+from codec.refine import DEFAULT_ROUNDS
 from codec.compare import add_compare_arguments, print_compare, run_compare
 from codec.report import format_report, measure, plot_report
 
@@ -116,6 +117,16 @@ def encode_parser() -> argparse.ArgumentParser:
         metavar="Q",
         help="WebP quality of the keyframe picture, 1-100 (default %(default)s)",
     )
+    p.add_argument(
+        "--pose-search",
+        type=_int_in(0, None),
+        default=DEFAULT_ROUNDS,
+        metavar="N",
+        help="model mode: render candidate poses as the decoder will and code the best match, moving at "
+        "most N quantiser steps from the tracked or previous pose (0: only choose between those two); "
+        "default %(default)s",
+    )
+    p.add_argument("--no-pose-search", action="store_true", help="code the tracked pose as measured (faster)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary line")
     return p
 
@@ -137,6 +148,7 @@ def _encode(args: argparse.Namespace) -> int:
         fallback_freeze=args.fallback == "freeze",
         trace=args.trace,
         overlay=args.overlay,
+        search_rounds=None if args.no_pose_search else args.pose_search,
         quiet=args.quiet,
     )
     if not args.quiet:

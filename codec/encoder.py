@@ -4,8 +4,9 @@
 
 * ``model`` (default): the face is found in the first frame and the face model fitted to it
   (sent with the keyframe); every frame the tracker measures the five feature points, the pose
-  (θx, θy, θz, Tx, Ty) and the eye and lip contours, and the FRAME packet carries the quantised
-  pose and contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
+  (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
+  decoder will (:mod:`codec.refine`), and the FRAME packet carries the quantised pose and
+  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
   encoder re-initialises and sends a new keyframe.
 * ``freeze``: the keyframe and one empty FRAME packet per frame: the baseline every other mode
   is measured against.
@@ -32,8 +33,10 @@ from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
 from codec.fileio import atomic_output
-from codec.keyframe import DEFAULT_QUALITY, encode_keyframe
+from codec.keyframe import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
 from codec.progress import progress_bar
+from codec.refine import DEFAULT_ROUNDS, PoseRefiner
+from codec.synthesis.animator import FaceAnimator
 from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
 MODES = ("model", "freeze")
@@ -84,20 +87,38 @@ class ModelStreamEncoder:
 
     def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
                  keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
-                 hysteresis: float = 0.0):
+                 hysteresis: float = 0.0, search_rounds: int | None = None):
         self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
+        self.chroma, self.search_rounds = info.chroma, search_rounds
         self.params = ParamEncoder(quantiser, intra_period, hysteresis)
+        self.refiner: PoseRefiner | None = None
         writer.header(StreamHeader.for_stream(info, Mode.MODEL, **model_header_fields(model, quantiser)))
 
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
         fit = quantised_fit(fit)
-        self.writer.keyframe(Keyframe(number, encode_keyframe(frame, self.keyframe_quality), encode_fit(fit)))
+        picture = encode_keyframe(frame, self.keyframe_quality)
+        self.writer.keyframe(Keyframe(number, picture, encode_fit(fit)))
         self.params.force_intra()
+        if self.search_rounds is not None:  # the decoder's synthesis, from what the decoder receives
+            texture = decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0])
+            animator = FaceAnimator(texture, self.model, fit, self.chroma)
+            self.refiner = PoseRefiner(animator, self.params.quantiser.pose_steps, self.search_rounds)
         return fit
 
-    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use."""
-        data, pose_hat, coeffs_hat = self.params.encode(pose, coeffs)
+    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray,
+              source: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use.
+
+        With a pose search (``search_rounds``) and the ``source`` frame, the pose levels are
+        chosen by rendering (:class:`codec.refine.PoseRefiner`), starting from ``pose``.
+        """
+        q_coef = self.params.coeff_levels(coeffs)
+        q_pose = self.params.pose_levels(pose)
+        if self.refiner is not None and source is not None:
+            _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
+            skin = self.refiner.animator.deform(coeffs_hat)  # the decoder's mesh, one frame on
+            q_pose = self.refiner.choose(source, skin, q_pose, self.params.previous_levels[0])
+        data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         self.writer.frame(number, data)
         return pose_hat, coeffs_hat
 
@@ -192,7 +213,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
                 keyframes, is_key = keyframes + 1, True
                 analysis = tracker.track(frame)
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
-        pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs)
+        pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
         if trace is not None:
             trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key)) + "\n")
         if overlay is not None:
@@ -215,6 +236,7 @@ def encode(
     fallback_freeze: bool = False,
     trace: str | os.PathLike | None = None,
     overlay: str | os.PathLike | None = None,
+    search_rounds: int | None = DEFAULT_ROUNDS,
     quiet: bool = True,
 ) -> EncodeSummary:
     """Encode Y4M input (a path, ``-``, a binary stream, or frames with ``info``) to ``out``.
@@ -224,7 +246,9 @@ def encode(
     :func:`codec.analysis.face_tracker.load_init`); when no face is found the encoder raises
     :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
     ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
-    input with the tracked features drawn on it (model mode).
+    input with the tracked features drawn on it (model mode).  ``search_rounds`` is the pose
+    search by synthesis (:mod:`codec.refine`): at most that many quantiser-step moves per frame,
+    or ``None`` to code the tracked pose as measured.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}")
@@ -261,7 +285,7 @@ def encode(
             keyframes = 1
         else:
             coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
-                                       DEFAULT_HYSTERESIS)
+                                       DEFAULT_HYSTERESIS, search_rounds)
             keyframes = _encode_model(coder, tracker, fit, first, frames, bar, trace_file, overlay_writer)
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),

@@ -85,8 +85,14 @@ def parse_params(data: bytes, name: str) -> tuple[bool, np.ndarray, np.ndarray]:
 
 def se_bits(k: int) -> int:
     """Length in bits of the se(v) code of ``k``."""
-    n = 2 * k - 1 if k > 0 else -2 * k
-    return 2 * (n + 1).bit_length() - 1
+    return int(se_lengths(np.asarray(k)))
+
+
+def se_lengths(k: np.ndarray) -> np.ndarray:
+    """Lengths in bits of the se(v) codes of an integer array (elementwise :func:`se_bits`)."""
+    k = np.asarray(k, dtype=np.int64)
+    code_num = np.where(k > 0, 2 * k - 1, -2 * k)
+    return 2 * np.frexp(code_num + 1.0)[1] - 1  # frexp's exponent is the bit length
 
 
 def params_bits(data: bytes, name: str) -> dict[str, int]:
@@ -128,11 +134,26 @@ class ParamEncoder:
         """Make the next packet intra (after a new keyframe)."""
         self._since_intra = None
 
+    @property
+    def previous_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The levels of the last coded frame (zero at the start): the inter prediction."""
+        return self._prev
+
+    def pose_levels(self, pose) -> np.ndarray:
+        """Quantised levels of a pose, with the encoder's hysteresis."""
+        return hold_levels(pose, self.quantiser.pose_steps, self._prev[0], self.hysteresis)
+
+    def coeff_levels(self, coeffs) -> np.ndarray:
+        """Quantised levels of the contour coefficients, with the encoder's hysteresis."""
+        shaped = np.reshape(coeffs, self._prev[1].shape)
+        return hold_levels(shaped, self.quantiser.contour_step, self._prev[1], self.hysteresis)
+
     def encode(self, pose, coeffs) -> tuple[bytes, np.ndarray, np.ndarray]:
         """Coded params and the reconstructed (dequantised) pose and coefficients."""
-        q = self.quantiser
-        q_pose = hold_levels(pose, q.pose_steps, self._prev[0], self.hysteresis)
-        q_coef = hold_levels(np.reshape(coeffs, self._prev[1].shape), q.contour_step, self._prev[1], self.hysteresis)
+        return self.encode_levels(self.pose_levels(pose), self.coeff_levels(coeffs))
+
+    def encode_levels(self, q_pose: np.ndarray, q_coef: np.ndarray) -> tuple[bytes, np.ndarray, np.ndarray]:
+        """Code chosen levels; returns the params and the dequantised pose and coefficients."""
         intra = self._since_intra is None or self._since_intra + 1 >= self.intra_period
         if intra:
             data = build_params(True, q_pose, q_coef)

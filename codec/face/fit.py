@@ -100,10 +100,11 @@ def keyframe_points(model: FaceModel, fit: KeyframeFit) -> np.ndarray:
 
 
 def pose_points(mesh: np.ndarray, pose, origin: np.ndarray) -> np.ndarray:
-    """Image positions (N, 2) of keyframe-mesh points under ``pose`` (eq. 3.3, orthographic)."""
+    """Image positions (..., N, 2) of keyframe-mesh points (N, 3) under ``pose`` (..., 5)
+    (eq. 3.3, orthographic); leading axes of ``pose`` are batch axes."""
     pose = np.asarray(pose, dtype=np.float64)
-    R = rotation_matrix(pose[:3])
-    return mesh @ R[:2, :].T + origin + pose[3:5]
+    R = rotation_matrix(pose[..., :3])
+    return mesh @ np.swapaxes(R[..., :2, :], -1, -2) + origin + pose[..., None, 3:5]
 
 
 def contour_basis(model: FaceModel, group: str) -> np.ndarray:

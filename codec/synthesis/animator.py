@@ -82,15 +82,24 @@ class FaceAnimator:
         self.src = self.ringed[:, :2] + fit.origin
         self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, self.src, triangles, siting=siting)
 
-    def vertices(self, pose: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-        """Image positions of the mesh for one frame: the model's N vertices, then the head
-        rings (advances the spring mesh one frame)."""
+    def deform(self, coeffs: np.ndarray) -> np.ndarray:
+        """The skin layer (N, 3) in model coordinates after one frame of contour motion: the
+        coefficients drive the virtual layer and the two-layer mesh relaxes (§4.6.1).
+        Advances the spring mesh one frame."""
         targets = self.rest + contour_displacements(self.model, self.fit, coeffs)
-        skin = self.mesh.relax(targets, self.driven)
-        n = len(skin)
-        moving = self.ringed[n:self.static_from]
+        return self.mesh.relax(targets, self.driven)
+
+    def place(self, skin: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """Image positions (..., M, 2) of the deformed mesh under ``pose`` (..., 5) (eq. 3.3):
+        the model's N vertices, then the head rings; leading axes of ``pose`` are batch axes."""
+        moving = self.ringed[len(skin):self.static_from]
         points = pose_points(np.concatenate([skin, moving]), pose, self.fit.origin)
-        return np.concatenate([points, self.src[self.static_from:]])
+        static = np.broadcast_to(self.src[self.static_from:], points.shape[:-2] + self.src[self.static_from:].shape)
+        return np.concatenate([points, static], axis=-2)
+
+    def vertices(self, pose: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+        """Image positions of the mesh for one frame (advances the spring mesh one frame)."""
+        return self.place(self.deform(coeffs), pose)
 
     def render(self, pose: np.ndarray, coeffs: np.ndarray) -> Frame:
         """The next frame's picture."""

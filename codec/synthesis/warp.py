@@ -55,36 +55,37 @@ def inverse_affines(src, dst, triangles):
 
     Parameters
     ----------
-    src, dst : ndarray, shape (N, 2)
-        Source (keyframe) and destination (current) vertex positions.
+    src, dst : ndarray, shape (..., N, 2)
+        Source (keyframe) and destination (current) vertex positions; leading axes are batch
+        axes and broadcast (one keyframe mesh against several candidate meshes).
     triangles : ndarray, shape (T, 3), int
         Vertex indices of the triangles.
 
     Returns
     -------
-    coeffs : ndarray, shape (T, 2, 3), float64
+    coeffs : ndarray, shape (..., T, 2, 3), float64
         ``[sx, sy] = coeffs[t] @ [dx, dy, 1]``; zero for invalid triangles.
-    valid : ndarray, shape (T,), bool
+    valid : ndarray, shape (..., T), bool
         Triangles to draw.  False where the destination triangle is degenerate
         (|area| < 5e-4 px^2), has a non-finite vertex, or is turned over (its winding differs
         from the source's): turned over, it faces away from the camera or lies in a fold, and
         the triangles in front of it cover its pixels (inside a mesh's outline, the
         triangles that kept their winding cover every point at least once).
     """
-    s = np.asarray(src, dtype=np.float64)[triangles]  # (T, 3, 2)
-    d = np.asarray(dst, dtype=np.float64)[triangles]
-    e1, e2 = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
-    f1, f2 = s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]
-    area2, src_area2 = signed_areas(dst, triangles), signed_areas(src, triangles)
+    s = np.asarray(src, dtype=np.float64)[..., triangles, :]  # (..., T, 3, 2)
+    d = np.asarray(dst, dtype=np.float64)[..., triangles, :]
+    e, f = d[..., 1:, :] - d[..., :1, :], s[..., 1:, :] - s[..., :1, :]  # edges from vertex 0
+    dx1, dy1, dx2, dy2 = e[..., 0, 0], e[..., 0, 1], e[..., 1, 0], e[..., 1, 1]
+    sx1, sy1, sx2, sy2 = f[..., 0, 0], f[..., 0, 1], f[..., 1, 0], f[..., 1, 1]
+    area2, src_area2 = dx1 * dy2 - dy1 * dx2, sx1 * sy2 - sy1 * sx2
     valid = np.isfinite(area2) & (np.abs(area2) > _MIN_AREA2) & np.isfinite(src_area2)
     valid &= np.sign(area2) * np.sign(src_area2) >= 0  # keeps a source triangle of zero area
-    safe = np.where(valid, area2, 1.0)
-    adjugate = np.stack([np.stack([e2[:, 1], -e2[:, 0]], 1), np.stack([-e1[:, 1], e1[:, 0]], 1)], 1)
-    inv_e = adjugate / safe[:, None, None]  # inverse of the destination edge matrix
-    f = np.stack([f1, f2], 2)  # source edges as columns
-    linear = np.einsum("tij,tjk->tik", f, inv_e)
-    offset = s[:, 0] - np.einsum("tij,tj->ti", linear, d[:, 0])
-    coeffs = np.concatenate([linear, offset[:, :, None]], axis=2)
+    inv = 1.0 / np.where(valid, area2, 1.0)
+    # (source edges as columns) @ (inverse of the destination edge matrix), written out
+    a, b = (sx1 * dy2 - sx2 * dy1) * inv, (sx2 * dx1 - sx1 * dx2) * inv
+    c, g = (sy1 * dy2 - sy2 * dy1) * inv, (sy2 * dx1 - sy1 * dx2) * inv
+    ox, oy, px, py = s[..., 0, 0], s[..., 0, 1], d[..., 0, 0], d[..., 0, 1]
+    coeffs = np.stack([np.stack([a, b, ox - a * px - b * py], -1), np.stack([c, g, oy - c * px - g * py], -1)], -2)
     coeffs[~valid] = 0.0
     return coeffs, valid
 
@@ -161,12 +162,37 @@ def warp_triangles(plane, src, dst, triangles):
     if x1 <= x0 or y1 <= y0:
         return warped, coverage
     index = rasterise(dst, triangles, valid, (x0, y0, x1, y1))
-    inside = index >= 0
+    warped[y0:y1, x0:x1] = sample_affine(plane, coeffs, index, (x0, y0))
+    coverage[y0:y1, x0:x1] = index >= 0
+    return warped, coverage
+
+
+def sample_affine(plane, coeffs, index, corner):
+    """Sample a plane bilinearly through per-triangle affine maps over a triangle-index map.
+
+    Parameters
+    ----------
+    plane : ndarray, shape (H, W) or (H, W, C), uint8
+        The source texture.
+    coeffs : ndarray, shape (T, 2, 3)
+        Destination-to-source affine map of each triangle (:func:`inverse_affines`).
+    index : ndarray, shape (h, w), int32
+        Triangle of each destination pixel, -1 for none (:func:`rasterise`).
+    corner : tuple of int
+        (x0, y0), the destination pixel of ``index[0, 0]``.
+
+    Returns
+    -------
+    ndarray, shape (h, w) or (h, w, C), uint8
+        The sampled pixels; zero where ``index`` is -1.
+    """
+    x0, y0 = corner
+    h, w = index.shape
     # (6, T + 1): index -1 picks the last, zero, column, so uncovered pixels sample (0, 0), unused
     table = np.concatenate([coeffs.reshape(-1, 6), np.zeros((1, 6))]).T.astype(np.float32, order="C")
     a = np.take(table, index, axis=1)  # (6, h, w): each coefficient contiguous per pixel
-    xs = np.arange(x0, x1, dtype=np.float32)[None, :]
-    ys = np.arange(y0, y1, dtype=np.float32)[:, None]
+    xs = np.arange(x0, x0 + w, dtype=np.float32)[None, :]
+    ys = np.arange(y0, y0 + h, dtype=np.float32)[:, None]
     map_x = a[0] * xs
     map_x += a[1] * ys
     map_x += a[2]
@@ -174,10 +200,8 @@ def warp_triangles(plane, src, dst, triangles):
     map_y += a[4] * ys
     map_y += a[5]
     crop = cv2.remap(plane, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    crop[~inside] = 0
-    warped[y0:y1, x0:x1] = crop
-    coverage[y0:y1, x0:x1] = inside
-    return warped, coverage
+    crop[index < 0] = 0
+    return crop
 
 
 def feather_alpha(coverage, radius: float) -> np.ndarray:
@@ -279,16 +303,18 @@ class FaceRenderer:
             Y (H, W), U and V (ceil(H/2), ceil(W/2)), uint8.
         """
         dst = np.asarray(dst_vertices, dtype=np.float64)
-        y = self._plane(self.y, self.src, dst, self.feather)
-        uv = self._plane(self.uv, self.src_chroma, luma_to_chroma(dst, self.siting), self.feather / 2.0)
+        y = render_plane(self.y, self.src, dst, self.triangles, self.feather)
+        uv = render_plane(self.uv, self.src_chroma, luma_to_chroma(dst, self.siting), self.triangles, self.feather / 2.0)
         return y, np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
 
-    def _plane(self, plane, src, dst, feather):
-        """Warp one plane and blend it over the keyframe, inside the face's bounding box."""
-        warped, coverage = warp_triangles(plane, src, dst, self.triangles)
-        alpha = feather_alpha(coverage, feather)  # zero outside the coverage
-        x, y, w, h = cv2.boundingRect(coverage.view(np.uint8))
-        out = plane.copy()
-        box = np.s_[y : y + h, x : x + w]
-        out[box] = composite(warped[box], plane[box], alpha[box])
-        return out
+
+def render_plane(plane, src, dst, triangles, feather: float) -> np.ndarray:
+    """Warp one plane through the mesh and blend it over itself (the keyframe background),
+    with a seam ``feather`` pixels wide, inside the face's bounding box."""
+    warped, coverage = warp_triangles(plane, src, dst, triangles)
+    alpha = feather_alpha(coverage, feather)  # zero outside the coverage
+    x, y, w, h = cv2.boundingRect(coverage.view(np.uint8))
+    out = plane.copy()
+    box = np.s_[y : y + h, x : x + w]
+    out[box] = composite(warped[box], plane[box], alpha[box])
+    return out

@@ -1,0 +1,161 @@
+"""Analysis by synthesis: the encoder renders candidate poses as the decoder will, and codes
+the one whose face matches the source frame best.
+
+The pose network (eq. 3.5) turns five tracked points into a pose; on a face that barely turns,
+its rotation estimate is mostly noise, and a wrong θx or θy warps the face visibly (on akiyo the
+tracked pose alone is worse than showing the keyframe in 9 of 60 frames).  The encoder holds the
+decoder's own synthesis — the same keyframe picture, fit, spring mesh and warp — so it can
+measure each candidate's picture against the frame it is coding.  This is the feedback loop of
+model-based coders since Forchheimer's group (Li, Roivainen and Forchheimer, IEEE Trans. PAMI
+15(6), 1993), here in its simplest form: a coordinate search on the quantiser's own lattice.
+
+Per frame: the candidates are the tracked pose's levels and the previous frame's levels; from
+the better one, the search moves to the best of the ten neighbours one quantiser step away (each
+of the five parameters up or down) while that lowers the error, for at most ``rounds`` moves.
+The error is the sum of squared luma differences between the source frame and the decoder's
+picture inside the face's bounding box.  Inside that box the decoder's picture is the warped
+keyframe alone (the feathered seam lies beyond the head rings), so the search samples the warp
+without compositing; the box's triangle map is drawn once per frame, for the better start, and
+serves every neighbour (the piecewise-affine warp is continuous across triangle edges, so a
+pixel near one barely changes when the mesh moves by a step).  The ten neighbours are
+evaluated in one batch: one call for their affine maps and one ``cv2.remap``.  Pictures are
+reduced by an integer factor so that the search frame is at most :data:`SEARCH_WIDTH` pixels wide.  The
+bitstream does not change: the decoder never knows a pose was searched.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from codec.bitstream.params import se_lengths
+from codec.synthesis.animator import FaceAnimator
+from codec.synthesis.warp import inverse_affines, rasterise
+from codec.y4m import Frame
+
+#: Widest picture (pixels) the search works on; wider frames are reduced by an integer factor.
+#: Measured on the shared clips: 88 gives the face-region PSNR of 176 within 0.1 dB.
+SEARCH_WIDTH = 88
+#: Steps (in quantiser levels) a move may take on one parameter.
+MOVES = (1, -1)
+#: Lagrange multiplier of the search's rate term, in squared grey levels per pixel of the box
+#: per bit of the coded pose: a move must buy that much error to spend a bit.  Measured: at
+#: 0.05 a still clip's pose drifts by a step (suzie's first frame, repeated), at 0.5 it stays
+#: zero, and the shared clips lose under 0.05 dB to 0.05.
+LAMBDA = 0.5
+#: Most moves to a neighbouring pose per frame.
+DEFAULT_ROUNDS = 4
+
+
+def reduce(plane: np.ndarray, factor: int) -> np.ndarray:
+    """A plane reduced by an integer factor (area average); the plane itself for factor 1."""
+    if factor == 1:
+        return plane
+    h, w = plane.shape
+    return cv2.resize(plane, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+
+
+def to_reduced(points: np.ndarray, factor: int) -> np.ndarray:
+    """Pixel coordinates (pixel centres at integers) in a picture reduced by ``factor``."""
+    return (points + 0.5) / factor - 0.5
+
+
+class PoseRefiner:
+    """Chooses each frame's pose levels by synthesis, for one keyframe's animator.
+
+    Parameters
+    ----------
+    animator : FaceAnimator
+        The encoder's copy of the decoder's synthesis for the current keyframe.
+    pose_steps : ndarray, shape (5,)
+        Quantiser steps of (θx, θy, θz) in radians and (Tx, Ty) in pixels.
+    rounds : int
+        Most moves to a neighbouring pose per frame (0: only pick the better start).
+    """
+
+    def __init__(self, animator: FaceAnimator, pose_steps: np.ndarray, rounds: int = DEFAULT_ROUNDS):
+        if rounds < 0:
+            raise ValueError("rounds must be at least 0")
+        self.animator, self.steps, self.rounds = animator, np.asarray(pose_steps, np.float64), rounds
+        renderer = animator.renderer
+        self.factor = max(1, -(-renderer.y.shape[1] // SEARCH_WIDTH))
+        self.texture = reduce(renderer.y, self.factor)
+        self.src = to_reduced(renderer.src, self.factor)
+        self.triangles = renderer.triangles
+        self.n_face = len(animator.rest)
+        self.evaluated = 0  # candidate poses evaluated so far (for benchmarks)
+
+    def _vertices(self, skin: np.ndarray, levels: np.ndarray) -> np.ndarray:
+        """The mesh (..., M, 2) in search-picture pixels for pose levels (..., 5)."""
+        return to_reduced(self.animator.place(skin, levels * self.steps), self.factor)
+
+    def _box(self, vertices: np.ndarray) -> tuple[int, int, int, int]:
+        """The face's bounding box (x0, y0, x1, y1) in the search picture, clipped to it."""
+        h, w = self.texture.shape
+        face = vertices[: self.n_face]
+        x0, y0 = np.clip(np.floor(face.min(axis=0)).astype(int), 0, (w, h))
+        x1, y1 = np.clip(np.ceil(face.max(axis=0)).astype(int) + 1, 0, (w, h))
+        return int(x0), int(y0), int(x1), int(y1)
+
+    def _triangle_map(self, vertices: np.ndarray, box) -> tuple[np.ndarray, np.ndarray]:
+        """The triangles seen in ``box`` and the box's map of them (-1: none)."""
+        _, valid = inverse_affines(self.src, vertices, self.triangles)
+        index = rasterise(vertices, self.triangles, valid, box)
+        seen, local = np.unique(index, return_inverse=True)
+        local = local.reshape(index.shape).astype(np.int32)
+        if seen[0] < 0:
+            seen, local = seen[1:], local - 1
+        return self.triangles[seen], local
+
+    def errors(self, target, skin, levels, box, triangle_map) -> np.ndarray:
+        """Squared luma error (B,) in ``box`` of B candidate pose levels (B, 5)."""
+        x0, y0, x1, y1 = box
+        triangles, local = triangle_map
+        b = len(levels)
+        maps, _ = inverse_affines(self.src, self._vertices(skin, levels), triangles)  # (B, T, 2, 3)
+        # (B, 6, h, w): each candidate's map coefficients at every pixel of the box
+        table = maps.reshape(b, len(triangles), 6).transpose(0, 2, 1).astype(np.float32)
+        a = np.take(table, np.maximum(local, 0), axis=2)
+        xs = np.arange(x0, x1, dtype=np.float32)[None, :]
+        ys = np.arange(y0, y1, dtype=np.float32)[:, None]
+        map_x = (a[:, 0] * xs + a[:, 1] * ys + a[:, 2]).reshape(-1, x1 - x0)
+        map_y = (a[:, 3] * xs + a[:, 4] * ys + a[:, 5]).reshape(-1, x1 - x0)
+        warped = cv2.remap(self.texture, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        picture = np.where(local >= 0, warped.reshape(b, y1 - y0, x1 - x0), self.texture[y0:y1, x0:x1])
+        diff = (picture.astype(np.float32) - target[y0:y1, x0:x1]).reshape(b, -1)
+        self.evaluated += b
+        return np.einsum("bp,bp->b", diff, diff)
+
+    def choose(self, frame: Frame, skin: np.ndarray, tracked: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """Pose levels (5,) for one frame.
+
+        Parameters
+        ----------
+        frame : Frame
+            The source frame being coded.
+        skin : ndarray, shape (N, 3)
+            This frame's deformed mesh (:meth:`FaceAnimator.deform` with the coded coefficients).
+        tracked, previous : ndarray, shape (5,), int
+            Levels of the tracked pose and of the previous coded frame.
+        """
+        target = reduce(frame.y, self.factor).astype(np.float32)
+        start = self._vertices(skin, tracked)
+        box = self._box(start)
+        triangle_map = self._triangle_map(start, box)
+        lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
+
+        def costs(levels: np.ndarray) -> np.ndarray:  # eq. J = D + λR of rate-distortion optimisation
+            bits = se_lengths(levels - previous).sum(axis=1)
+            return self.errors(target, skin, levels, box, triangle_map) + lam * bits
+
+        starts = np.stack([tracked, previous]).astype(np.int64)
+        cost = costs(starts)
+        best, best_cost = starts[int(np.argmin(cost))], float(cost.min())
+        moves = np.concatenate([k * np.eye(5, dtype=np.int64) for k in MOVES])
+        for _ in range(self.rounds):
+            neighbours = best + moves
+            cost = costs(neighbours)
+            if cost.min() >= best_cost:
+                break
+            best, best_cost = neighbours[int(np.argmin(cost))], float(cost.min())
+        return best

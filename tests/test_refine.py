@@ -1,0 +1,126 @@
+"""The encoder's pose search by synthesis (codec.refine).
+
+The search must (1) find a pose the decoder's own renderer produced, from a wrong start;
+(2) leave the encoder's copy of the synthesis in step with the decoder's, frame for frame; and
+(3) raise the face-region PSNR of a real clip over coding the tracked pose as measured.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+
+import numpy as np
+import pytest
+
+from codec.bitstream.writer import FcbWriter
+from codec.compare import face_box_from_landmarks
+from codec.decoder import Decoder
+from codec.encoder import ModelStreamEncoder, encode, quantiser_for_quality
+from codec.face.model import default_model
+from codec.metrics import psnr
+from codec.refine import PoseRefiner, reduce, to_reduced
+from codec.synthesis.animator import FaceAnimator
+from codec.y4m import Frame, Y4MReader
+from conftest import clip_path
+from test_model_stream import reference_fit
+
+MODEL = default_model()
+STEPS = quantiser_for_quality(50).pose_steps
+
+
+def suzie_animator() -> tuple[FaceAnimator, Frame]:
+    reader, fit = reference_fit("suzie_qcif_120f")
+    first = reader.read_frame()
+    return FaceAnimator(first, MODEL, fit), first
+
+
+def test_reduced_coordinates_keep_pixel_centres():
+    assert np.allclose(to_reduced(np.array([[0.5, 1.5], [3.5, 7.5]]), 2), [[0.0, 0.5], [1.5, 3.5]])
+    plane = np.arange(16, dtype=np.uint8).reshape(4, 4)
+    assert reduce(plane, 1) is plane and reduce(plane, 2).shape == (2, 2)
+
+
+def test_search_recovers_a_pose_the_renderer_drew():
+    animator, _ = suzie_animator()
+    skin = animator.deform(np.zeros((4, 4)))
+    truth = np.array([2, -1, 1, 3, -2])  # levels: 24, -12, 12 mrad and 2.25, -1.5 px
+    frame = Frame(*animator.renderer.render(animator.place(skin, truth * STEPS)))
+    refiner = PoseRefiner(animator, STEPS, rounds=6)
+    start = truth + np.array([0, 0, -1, -2, 1])
+    found = refiner.choose(frame, skin, start, np.zeros(5, np.int64))
+    # Translations exactly; a 12 mrad tilt moves this 30-px face by a fifth of a search pixel,
+    # so rotations may end a step away.
+    assert np.array_equal(found[3:], truth[3:]) and np.abs(found[:3] - truth[:3]).max() <= 1
+    drawn = [Frame(*animator.renderer.render(animator.place(skin, lv * STEPS))) for lv in (found, start)]
+    assert psnr(drawn[0].y, frame.y) > psnr(drawn[1].y, frame.y) + 3
+
+
+def test_search_keeps_a_still_face_still():
+    animator, first = suzie_animator()
+    skin = animator.deform(np.zeros((4, 4)))
+    refiner = PoseRefiner(animator, STEPS)
+    zero = np.zeros(5, np.int64)
+    assert np.array_equal(refiner.choose(first, skin, zero, zero), zero)
+
+
+def test_search_rounds_must_not_be_negative():
+    animator, _ = suzie_animator()
+    with pytest.raises(ValueError):
+        PoseRefiner(animator, STEPS, rounds=-1)
+
+
+def test_encoder_synthesis_stays_in_step_with_the_decoder():
+    """After every frame the encoder's spring mesh equals the decoder's, and the decoder's
+    picture is the one the search scored best among its starts."""
+    reader, fit = reference_fit("suzie_qcif_120f")
+    frames = [reader.read_frame() for _ in range(12)]
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    coder = ModelStreamEncoder(writer, reader.info, MODEL, quantiser_for_quality(50), search_rounds=3)
+    coder.keyframe(0, frames[0], fit)
+    meshes = []
+    rng = np.random.default_rng(5)
+    for i, frame in enumerate(frames):
+        coeffs = rng.normal(0, 0.8, (4, 4))
+        coder.frame(i, np.array([0.0, 0.0, 0.0, 0.3 * i, 0.0]), coeffs, frame)
+        meshes.append(coder.refiner.animator.mesh.positions.copy())
+    writer.end()
+    decoder = Decoder(io.BytesIO(buf.getvalue()))
+    original = FaceAnimator.deform
+    seen = []
+
+    def spy(self, coeffs):
+        skin = original(self, coeffs)
+        seen.append(self.mesh.positions.copy())
+        return skin
+
+    FaceAnimator.deform = spy
+    try:
+        decoded = list(decoder)
+    finally:
+        FaceAnimator.deform = original
+    assert len(decoded) == len(frames) and len(seen) == len(meshes)
+    for ours, theirs in zip(meshes, seen):
+        assert np.array_equal(ours, theirs)
+
+
+def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
+    """Suzie, 40 frames: the searched stream's face region is closer to the source than the
+    stream that codes the tracked pose as measured, at about the same parameter rate."""
+    clip = "suzie_qcif_120f"
+    reader = Y4MReader(clip_path(clip))
+    frames = [f for _, f in zip(range(40), reader)]
+    box = face_box_from_landmarks(clip_path(clip).with_suffix(".landmarks.npz"), 176, 144, 40)
+    x0, y0, x1, y1 = box
+    results = {}
+    for rounds in (None, 4):
+        out = tmp_path / f"{rounds}.fcb"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            summary = encode(frames, out, info=reader.info, search_rounds=rounds)
+            decoded = list(Decoder(out))
+        face = np.mean([psnr(d.y[y0:y1, x0:x1], s.y[y0:y1, x0:x1]) for d, s in zip(decoded, frames)])
+        results[rounds] = (face, summary.total_bytes)
+    assert results[4][0] >= results[None][0] + 0.2
+    assert results[4][1] <= results[None][1] * 1.1
