@@ -3,20 +3,21 @@ the one whose face matches the source frame best.
 
 The pose network (eq. 3.5) turns five tracked points into a pose; on a face that barely turns,
 its rotation estimate is mostly noise, and a wrong θx or θy warps the face visibly (on akiyo the
-tracked pose alone is worse than showing the keyframe in 9 of 60 frames).  The encoder holds the
+tracked pose alone is worse than showing the keyframe in 23 of 60 frames).  The encoder holds the
 decoder's own synthesis — the same keyframe picture, fit, spring mesh and warp — so it can
 measure each candidate's picture against the frame it is coding.  This is the feedback loop of
 model-based coders since Forchheimer's group (Li, Roivainen and Forchheimer, IEEE Trans. PAMI
-15(6), 1993), here in its simplest form: a coordinate search on the quantiser's own lattice.
+15(6), 1993), here in a simple form: a descent on the quantiser's own lattice.
 
 Per frame: the candidates are the tracked pose's levels and the previous frame's levels; from
 the better one, the search moves to the best of the ten neighbours one quantiser step away (each
-of the five parameters up or down) while that lowers the error, for at most ``rounds`` moves.
-The error is the sum of squared luma differences between the source frame and the decoder's
-picture inside the face's bounding box.  Inside that box the decoder's picture is the warped
+of the five parameters up or down) while that lowers the cost, for at most ``rounds`` moves.
+The cost is the sum of squared luma differences between the source frame and the decoder's
+picture inside the face's bounding box, plus :data:`LAMBDA` times the box's area times the bits
+of the pose's inter code (J = D + λR, as in the rate-distortion optimisation of block coders).  Inside that box the decoder's picture is the warped
 keyframe alone (the feathered seam lies beyond the head rings), so the search samples the warp
-without compositing; the box's triangle map is drawn once per frame, for the better start, and
-serves every neighbour (the piecewise-affine warp is continuous across triangle edges, so a
+without compositing; the box's triangle map is drawn once per frame, for the tracked pose, and
+serves every candidate (the piecewise-affine warp is continuous across triangle edges, so a
 pixel near one barely changes when the mesh moves by a step).  The ten neighbours are
 evaluated in one batch: one call for their affine maps and one ``cv2.remap``.  Pictures are
 reduced by an integer factor so that the search frame is at most :data:`SEARCH_WIDTH` pixels wide.  The
@@ -34,7 +35,7 @@ from codec.synthesis.warp import inverse_affines, rasterise
 from codec.y4m import Frame
 
 #: Widest picture (pixels) the search works on; wider frames are reduced by an integer factor.
-#: Measured on the shared clips: 88 gives the face-region PSNR of 176 within 0.1 dB.
+#: Measured on the shared clips: 88 and 176 give face-region PSNRs within 0.05 dB.
 SEARCH_WIDTH = 88
 #: Steps (in quantiser levels) a move may take on one parameter.
 MOVES = (1, -1)
@@ -83,7 +84,6 @@ class PoseRefiner:
         self.src = to_reduced(renderer.src, self.factor)
         self.triangles = renderer.triangles
         self.n_face = len(animator.rest)
-        self.evaluated = 0  # candidate poses evaluated so far (for benchmarks)
 
     def _vertices(self, skin: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """The mesh (..., M, 2) in search-picture pixels for pose levels (..., 5)."""
@@ -123,7 +123,6 @@ class PoseRefiner:
         warped = cv2.remap(self.texture, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         picture = np.where(local >= 0, warped.reshape(b, y1 - y0, x1 - x0), self.texture[y0:y1, x0:x1])
         diff = (picture.astype(np.float32) - target[y0:y1, x0:x1]).reshape(b, -1)
-        self.evaluated += b
         return np.einsum("bp,bp->b", diff, diff)
 
     def choose(self, frame: Frame, skin: np.ndarray, tracked: np.ndarray, previous: np.ndarray) -> np.ndarray:
@@ -141,10 +140,12 @@ class PoseRefiner:
         target = reduce(frame.y, self.factor).astype(np.float32)
         start = self._vertices(skin, tracked)
         box = self._box(start)
+        if box[2] - box[0] < 2 or box[3] - box[1] < 2:  # the face has left the picture
+            return np.asarray(tracked, np.int64)
         triangle_map = self._triangle_map(start, box)
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
 
-        def costs(levels: np.ndarray) -> np.ndarray:  # eq. J = D + λR of rate-distortion optimisation
+        def costs(levels: np.ndarray) -> np.ndarray:  # J = D + λR
             bits = se_lengths(levels - previous).sum(axis=1)
             return self.errors(target, skin, levels, box, triangle_map) + lam * bits
 

@@ -64,6 +64,13 @@ def test_search_keeps_a_still_face_still():
     assert np.array_equal(refiner.choose(first, skin, zero, zero), zero)
 
 
+def test_a_face_outside_the_picture_keeps_the_tracked_pose():
+    animator, first = suzie_animator()
+    skin = animator.deform(np.zeros((4, 4)))
+    away = np.array([0, 0, 0, 400, 0])  # 300 px to the right of a 176-px frame
+    assert np.array_equal(PoseRefiner(animator, STEPS).choose(first, skin, away, np.zeros(5, np.int64)), away)
+
+
 def test_search_rounds_must_not_be_negative():
     animator, _ = suzie_animator()
     with pytest.raises(ValueError):
