@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from codec.analysis.potential import (distance_to_edges, edge_map, potential_field, sigmoid_q,
-                                      smooth)
+from codec.analysis.potential import (NearestEdgeField, distance_to_edges, edge_map, potential_field,
+                                      sigmoid_q, smooth)
 from codec.errors import AnalysisError
 
 
@@ -122,6 +122,36 @@ def test_squared_profile_force_is_the_vector_to_the_sub_pixel_edge():
         potential_field(img, profile="cubic")
     with pytest.raises(AnalysisError):
         potential_field(np.zeros((10, 10), np.uint8), profile="squared")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_nearest_edge_distance_equals_the_exact_distance_transform(seed):
+    rng = np.random.default_rng(seed)
+    edges = np.where(rng.random((17, 23)) < 0.03, 255, 0).astype(np.uint8)
+    edges[rng.integers(17), rng.integers(23)] = 255                       # at least one
+    ys, xs = np.nonzero(edges)
+    field = NearestEdgeField(np.stack([xs, ys], axis=1), edges.shape, (0.0, 0.0), 1)
+    d = np.sqrt(2.0 * field.potential)                                    # P = d² / 2
+    np.testing.assert_allclose(d, distance_to_edges(edges, "exact"), atol=1e-3)
+    yy, xx = np.mgrid[0:17, 0:23]
+    landing = np.rint(np.stack([xx, yy], axis=-1) + field.fields[..., :2]).astype(int)
+    assert edges[landing[..., 1], landing[..., 0]].all()                  # -∇P points at an edge pixel
+
+
+def test_nearest_edge_field_sampling_in_frame_and_grid_coordinates():
+    field = NearestEdgeField(np.array([[3.0, 4.0], [10.5, 2.0]]), (8, 16), (20.0, 30.0), 2)
+    assert field.critical_gain == 1.0 and field.profile == "squared"
+    assert field.bounds == (20.0 - 0.25, 30.0 - 0.25, 20.0 - 0.5 + 15.5 / 2, 30.0 - 0.5 + 7.5 / 2)
+    forces, p = field.sample(field.bounds[:2])          # grid (0, 0): nearest edge point (3, 4)
+    np.testing.assert_allclose(forces, [[1.5, 2.0]])     # frame pixels: half the grid vector
+    np.testing.assert_allclose(p, [0.5 * (1.5 ** 2 + 2.0 ** 2)])
+    grid = np.array([[10.0, 0.0], [0.0, 7.0]], np.float32)
+    forces, none = field.sample_grid(grid, potential=False)
+    assert none is None
+    np.testing.assert_allclose(forces, [[0.25, 1.0], [1.5, -1.5]])
+    np.testing.assert_allclose(field.fields[7, 0], [1.5, -1.5, 0.5 * 4.5])
+    with pytest.raises(AnalysisError, match="no edge"):
+        NearestEdgeField(np.zeros((0, 2)), (8, 16), (0.0, 0.0), 1)
 
 
 def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():

@@ -5,12 +5,13 @@ additive Gaussian noise of variance 10; both implementations get the same uint8 
 initial contour (15 px outside the disk and square, >= 4 px outside the ellipse).  Accuracy is the
 distance from the converged contour (its polygon, 8 samples per segment) to the true boundary.
 
-``ms`` is the best wall time of ``--repeat`` runs of one whole fit from the uint8 image:
+``ms`` is the best wall time of ``--repeat`` runs of one whole fit from the uint8 image, the two
+implementations taking turns in blocks of 5 runs so that both see the same machine load:
 
 * facecodec: the region of interest (the initial contour's bounding box grown by the case's
   margin, as the FaceTracker does), the potential field on that region (``profile="squared"``:
   upsampling where set, Gaussian smoothing, Sobel, non-maximum suppression, sub-pixel edge
-  points, nearest-edge labels, force and potential) and the snake iterations;
+  points) and the snake iterations (each looks up every point's nearest edge point);
 * scikit-image: Gaussian smoothing of the full image and ``active_contour`` on it (its own
   Sobel edge image, spline set-up and iterations), with the most accurate settings of a
   parameter sweep per case (printed), unchanged.
@@ -31,6 +32,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -60,13 +62,13 @@ class Case:
 BIG_FIELD = dict(edge="sobel", upsample=1, profile="squared")
 CASES = [
     Case("disk", Shape.disk(50.3, 49.6, 25.0), (100, 100), circle(50.3, 49.6, 40.0, 64),
-         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.1, check_every=2), (1.0, 2.0, 3.0), 3.0),
+         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.1, check_every=1), (1.0, 2.0, 3.0), 3.0),
     Case("ellipse", Shape.ellipse(16.2, 11.8, 5.0, 2.5), (32, 24), ellipse_points(16.2, 11.8, 9.5, 7.0, 32),
-         dict(edge="sobel", upsample=2, profile="squared"), (0.6, 0.6),
-         dict(alpha=0.01, beta=5.0, tol=0.05, check_every=2),
+         dict(edge="sobel", upsample=2, profile="squared"), (0.5, 0.5),
+         dict(alpha=0.01, beta=5.0, tol=0.05, check_every=1),
          (0.5, 1.0, 2.0), 2.0),
     Case("square", Shape.square(50.4, 49.7, 20.0), (100, 100), circle(50.4, 49.7, 45.0, 64),
-         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.2, check_every=2), (1.0, 2.0, 3.0), 3.0),
+         BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.2, check_every=1), (1.0, 2.0, 3.0), 3.0),
 ]
 SK_ALPHA = (0.005, 0.015, 0.05)
 SK_BETA = (0.1, 1.0, 10.0)
@@ -81,24 +83,32 @@ def contour_error(shape: Shape, points: np.ndarray) -> tuple[float, float]:
     return float(d.mean()), float(d.max())
 
 
-def best_ms(fn, repeat: int) -> float:
-    """Fastest of ``repeat`` runs, in ms (the machine is shared: the minimum is the least noisy)."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * min(times)
+def best_ms(fns, repeat: int, block: int = 5) -> list[float]:
+    """Fastest of ``repeat`` runs of each function, in ms.
+
+    The machine is shared: the minimum is the least noisy, and the functions take turns, ``block``
+    consecutive runs at a time (warm caches, as in a loop of fits), so that each sees the same load
+    (timed one after the other, a quiet spell during one side's runs alone skews the ratio).
+    """
+    best = [np.inf] * len(fns)
+    for start in range(0, repeat, block):
+        for i, fn in enumerate(fns):
+            for _ in range(min(block, repeat - start)):
+                t0 = time.perf_counter()
+                fn()
+                best[i] = min(best[i], time.perf_counter() - t0)
+    return [1e3 * t for t in best]
 
 
 def roi_around(points: np.ndarray, margin: float) -> tuple[int, int, int, int]:
     """(x, y, w, h) of the box around ``points`` grown by ``margin`` px (as the FaceTracker does)."""
-    x0, y0 = np.floor(points.min(axis=0) - margin)
-    x1, y1 = np.ceil(points.max(axis=0) + margin)
-    return int(x0), int(y0), int(x1 - x0) + 1, int(y1 - y0) + 1
+    (x0, y0), (x1, y1) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
+    x0, y0 = math.floor(x0 - margin), math.floor(y0 - margin)
+    return x0, y0, math.ceil(x1 + margin) - x0 + 1, math.ceil(y1 + margin) - y0 + 1
 
 
-def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> dict:
+def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int):
+    """(row without ``ms``, the timed whole fit)."""
     snake = Snake(SnakeParams(record_energy=False, **case.snake))
     smooth_sigma = case.smooth[noisy]
 
@@ -109,9 +119,9 @@ def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> dict:
     result = fit()
     mean_px, max_px = contour_error(case.shape, result.points)
     field = potential_field(image, smooth_sigma=smooth_sigma, roi=roi_around(case.init, case.margin), **case.field)
-    return dict(case=case.name, noisy=noisy, impl="fc", mean_px=mean_px, max_px=max_px,
-                iterations=result.iterations, ms=best_ms(fit, repeat),
-                fit_ms=best_ms(lambda: snake.fit(field, case.init), repeat))
+    row = dict(case=case.name, noisy=noisy, impl="fc", mean_px=mean_px, max_px=max_px,
+               iterations=result.iterations, fit_ms=best_ms([lambda: snake.fit(field, case.init)], repeat)[0])
+    return row, fit
 
 
 class _CountingSpline:
@@ -139,7 +149,8 @@ class _CountingSpline:
         self.module.RectBivariateSpline = self.original
 
 
-def run_skimage(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> tuple[dict, dict]:
+def run_skimage(case: Case, image: np.ndarray, noisy: bool):
+    """(row without ``ms``, best setting of the sweep, the timed fit at that setting)."""
     import skimage.segmentation.active_contour_model as acm
     from skimage.filters import gaussian
     from skimage.segmentation import active_contour
@@ -162,8 +173,8 @@ def run_skimage(case: Case, image: np.ndarray, noisy: bool, repeat: int) -> tupl
     with _CountingSpline(acm) as counter:
         fit(*setting)
     row = dict(case=case.name, noisy=noisy, impl="skimage", mean_px=mean_px, max_px=max_px,
-               iterations=counter.calls // 2, ms=best_ms(lambda: fit(*setting), repeat))
-    return row, dict(zip(("sigma", "alpha", "beta", "gamma"), setting))
+               iterations=counter.calls // 2)
+    return row, dict(zip(("sigma", "alpha", "beta", "gamma"), setting)), lambda: fit(*setting)
 
 
 def iteration_us(points: int = 64, repeat: int = 100) -> dict:
@@ -196,9 +207,10 @@ def main(argv=None) -> int:
     for case in CASES:
         for noisy in (False, True):
             image = case.shape.render(*case.size, noise_var=NOISE_VAR if noisy else 0.0, seed=7)
-            rows.append(run_fc(case, image, noisy, args.repeat))
-            sk_row, setting = run_skimage(case, image, noisy, args.repeat)
-            rows.append(sk_row)
+            fc_row, fc_fit = run_fc(case, image, noisy, args.repeat)
+            sk_row, setting, sk_fit = run_skimage(case, image, noisy)
+            fc_row["ms"], sk_row["ms"] = best_ms([fc_fit, sk_fit], args.repeat)
+            rows += [fc_row, sk_row]
             sweep[f"{case.name}{'-noisy' if noisy else ''}"] = setting
     it = iteration_us()
     report = {"cases": rows, "iteration_us": it, "skimage_best_settings": sweep,

@@ -5,12 +5,14 @@ Pipeline, one function per step, composed by :func:`potential_field`::
     region of interest ─► upsample ─► Gaussian smoothing ─► edge operator + threshold
         ─► Euclidean distance transform ─► sigmoid Q (eq. 2.13-2.14) ─► P and its gradient
 
-``profile="squared"`` replaces the last two steps for speed: the thin edge pixels are moved to the
-magnitude's peak across the edge (sub-pixel, :func:`subpixel_edges`), the distance transform only
-labels every pixel with its nearest edge pixel, and P = d²/2 so that -∇P is exactly the vector to
-the nearest sub-pixel edge point: a snake with k = 1 lands on the edge in one step, and edges are
-located to ~0.1 px without upsampling (a few iterations per fit instead of tens; see
-tools/bench_snakes.py).  The sigmoid profile stays the default (the thesis's, and the FaceTracker's).
+``profile="squared"`` replaces the last three steps for speed: the thin edge pixels are moved to
+the magnitude's peak across the edge (sub-pixel, :func:`subpixel_edges`) and P = d²/2, d the
+Euclidean distance to the nearest of these points, so that -∇P is exactly the vector to it: a
+snake with k = 1 lands on the edge in one step, and edges are located to ~0.1 px without
+upsampling (a few iterations per fit instead of tens; see tools/bench_snakes.py).  No distance
+transform is computed: :class:`NearestEdgeField` finds the nearest edge point only where the snake
+samples the field (the exact Euclidean distance of Appendix C, at those points only).  The sigmoid
+profile stays the default (the thesis's, and the FaceTracker's).
 
 Conventions: images are (H, W) planes (uint8 or float); points are float64 arrays shaped (M, 2)
 holding (x, y) in pixels of the *frame* (pixel centres at integer coordinates).  The field may be
@@ -20,12 +22,16 @@ pixels, so snake parameters do not change with the upsampling factor.
 
 Public API
 ----------
-potential_field(image, edge="sobel", ...) -> PotentialField
-    The whole pipeline; the encoder's entry point.
+potential_field(image, edge="sobel", ...) -> PotentialField | NearestEdgeField
+    The whole pipeline; the encoder's entry point (the second type for ``profile="squared"``).
 PotentialField.sample(points) -> (forces (M, 2), potential (M,))
     Bilinear sampling of -∇P and P at sub-pixel points (one cv2.remap call).
+.sample_grid(grid_points, potential=True)
+    The same in grid coordinates and float32, for the snake's loop.
 PotentialField.bounds, .critical_gain
     Frame area covered; the image-force weight k that settles a point on an edge in one step.
+NearestEdgeField(edge_points, grid_shape, origin, scale)
+    The squared profile: the same interface (``potential`` and ``fields`` evaluated on demand).
 smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / sigmoid_q(d, ...)
 / subpixel_edges(edges, gx, gy, magnitude)
     The individual steps, for tests, figures and experiments.
@@ -41,8 +47,10 @@ same edge pixels; only the slope differs, by under 5 %).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -54,6 +62,7 @@ EDGE_OPERATORS = ("sobel", "horizontal", "canny")
 __all__ = [
     "EDGE_OPERATORS",
     "PROFILES",
+    "NearestEdgeField",
     "PotentialField",
     "distance_to_edges",
     "edge_map",
@@ -162,8 +171,34 @@ def sigmoid_q(d: np.ndarray, sigma: float = 4.0, i_max: float = 1.0) -> np.ndarr
     return np.float32(i_max) * np.tanh(d * np.float32(0.5 / sigma))
 
 
+class _GridFrame:
+    """Frame <-> grid coordinates of a field on a (possibly upsampled) region of interest.
+
+    Needs ``origin``, ``scale``, ``grid_shape`` and ``sample_grid`` from the class using it.
+    """
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the frame area the field covers."""
+        h, w = self.grid_shape
+        x0, y0 = self.origin
+        return (x0 - 0.5 + 0.5 / self.scale, y0 - 0.5 + 0.5 / self.scale,
+                x0 - 0.5 + (w - 0.5) / self.scale, y0 - 0.5 + (h - 0.5) / self.scale)
+
+    def to_grid(self, points: np.ndarray) -> np.ndarray:
+        """Frame (x, y) -> grid (x, y); cv2.resize's pixel-centre convention."""
+        x0, y0 = self.origin
+        s = self.scale
+        return (np.asarray(points, dtype=np.float64) - (x0 - 0.5, y0 - 0.5)) * s - 0.5
+
+    def sample(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force -∇P (M, 2) and potential P (M,) at frame points (M, 2), float64."""
+        forces, p = self.sample_grid(self.to_grid(points).astype(np.float32).reshape(-1, 2), True)
+        return forces.astype(np.float64), p.astype(np.float64)
+
+
 @dataclass(frozen=True)
-class PotentialField:
+class PotentialField(_GridFrame):
     """Potential P (eq. 2.13) and force -∇P of a frame region, sampled at frame coordinates.
 
     Attributes
@@ -193,51 +228,96 @@ class PotentialField:
     def critical_gain(self) -> float:
         """Image-force weight k (eq. 2.20) for which k x (slope of the force across an edge) ≈ 1.
 
-        Sigmoid profile: the force rises from 0 to Q'(0) = I_max / (2 q_sigma) (eq. 2.14) over
-        about ``max(force_sigma, 1 / scale)`` pixels; with this k (and τ/γ = 1) a point near an
-        edge lands on it in one step without overshoot.  Squared profile: the force is the vector
-        to the nearest edge point, so k = 1 lands on it from anywhere.
+        The force rises from 0 to Q'(0) = I_max / (2 q_sigma) (eq. 2.14) over about
+        ``max(force_sigma, 1 / scale)`` pixels; with this k (and τ/γ = 1) a point near an edge
+        lands on it in one step without overshoot.
         """
-        if self.profile == "squared":
-            return 1.0
         return 2.0 * self.q_sigma * max(self.force_sigma, 1.0 / self.scale) / self.i_max
 
     @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        """(x_min, y_min, x_max, y_max) of the frame area the field covers."""
-        h, w = self.potential.shape
-        x0, y0 = self.origin
-        return (x0 - 0.5 + 0.5 / self.scale, y0 - 0.5 + 0.5 / self.scale,
-                x0 - 0.5 + (w - 0.5) / self.scale, y0 - 0.5 + (h - 0.5) / self.scale)
+    def grid_shape(self) -> tuple[int, int]:
+        """(h, w) of the grid."""
+        return self.potential.shape
 
-    def to_grid(self, points: np.ndarray) -> np.ndarray:
-        """Frame (x, y) -> grid (x, y); cv2.resize's pixel-centre convention."""
-        x0, y0 = self.origin
-        s = self.scale
-        return (np.asarray(points, dtype=np.float64) - (x0 - 0.5, y0 - 0.5)) * s - 0.5
+    def sample_grid(self, grid: np.ndarray, potential: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Bilinearly sampled force (M, 2) and P (M,), float32, at grid points (M, 2) float32.
 
-    def sample(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bilinearly sampled force -∇P (M, 2) and potential P (M,) at frame points (M, 2).
-
-        Points outside the field are clamped to its border.
+        One cv2.remap call (P comes with it whatever ``potential``); points outside the grid are
+        clamped to its border.
         """
-        grid = self.to_grid(points).astype(np.float32).reshape(1, -1, 2)
-        out = cv2.remap(self.fields, grid, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        out = out.reshape(-1, 3).astype(np.float64)
+        out = cv2.remap(self.fields, grid.reshape(1, -1, 2), None, cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE)[0]
         return out[:, :2], out[:, 2]
+
+
+@dataclass(frozen=True)
+class NearestEdgeField(_GridFrame):
+    """``profile="squared"``: P = d²/2, d the distance to the nearest sub-pixel edge point.
+
+    The force -∇P is the vector from a point to its nearest edge point, so ``critical_gain`` is 1:
+    a snake point with k = 1 lands on an edge in one step from anywhere.  Instead of a labelled
+    distance transform over the grid (App. C), the nearest edge point is looked up only where the
+    snake samples the field, exactly (up to float32 rounding): argmin_j |g - e_j|² =
+    argmin_j (|e_j|² - 2 g·e_j), one small matrix product per step.  ``potential`` and ``fields`` evaluate the same on every grid pixel.
+
+    Attributes
+    ----------
+    edge_points : (N, 2) float32
+        Sub-pixel edge points (x, y), grid coordinates; at least one.
+    grid_shape : (h, w)
+        Size of the grid they were found on.
+    origin, scale
+        As :class:`PotentialField`'s.
+    """
+
+    edge_points: np.ndarray
+    grid_shape: tuple[int, int]
+    origin: tuple[float, float]
+    scale: int
+    profile: ClassVar[str] = "squared"
+    critical_gain: ClassVar[float] = 1.0
+
+    def __post_init__(self) -> None:
+        e = np.ascontiguousarray(self.edge_points, dtype=np.float32).reshape(-1, 2)
+        if len(e) == 0:
+            raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
+        object.__setattr__(self, "edge_points", e)
+        object.__setattr__(self, "_minus_2e", np.multiply(e.T, np.float32(-2.0), order="C"))   # (2, N)
+        object.__setattr__(self, "_e2", (e * e).sum(axis=1))                                 # |e|², (N,)
+
+    def sample_grid(self, grid: np.ndarray, potential: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Force (M, 2) in frame pixels, the vector to the nearest edge point, and P (M,) (None
+        unless ``potential``), float32, at grid points (M, 2) float32."""
+        d = grid.dot(self._minus_2e)
+        d += self._e2                                               # |g - e|² - |g|²
+        forces = self.edge_points.take(d.argmin(axis=1), axis=0)
+        forces -= grid
+        forces *= np.float32(1.0 / self.scale)
+        return forces, np.float32(0.5) * (forces * forces).sum(axis=1) if potential else None
+
+    @cached_property
+    def fields(self) -> np.ndarray:
+        """(h, w, 3) float32 channels (-∂P/∂x, -∂P/∂y, P) on every grid pixel."""
+        grid = _pixel_centres(*self.grid_shape)
+        parts = np.array_split(grid, -(-len(grid) // 4096))               # bounded (M, N) products
+        out = np.concatenate([np.column_stack(self.sample_grid(part)) for part in parts])
+        return out.reshape(*self.grid_shape, 3)
+
+    @cached_property
+    def potential(self) -> np.ndarray:
+        """(h, w) float32 P on every grid pixel."""
+        return np.ascontiguousarray(self.fields[..., 2])
 
 
 PROFILES = ("sigmoid", "squared")
 
 
 @lru_cache(maxsize=32)
-def _pixel_grid(h: int, w: int, upsample: int) -> tuple[np.ndarray, np.ndarray]:
-    """(x, y) of every grid pixel centre in frame pixels (relative to the grid's first), float32 (h, w) each."""
-    xs = np.arange(w, dtype=np.float32) / np.float32(upsample)
-    ys = np.arange(h, dtype=np.float32) / np.float32(upsample)
-    gx, gy = np.broadcast_to(xs[None, :], (h, w)).copy(), np.broadcast_to(ys[:, None], (h, w)).copy()
-    gx.flags.writeable = gy.flags.writeable = False
-    return gx, gy
+def _pixel_centres(h: int, w: int) -> np.ndarray:
+    """(h w, 2) float32 (x, y) of every pixel of an (h, w) grid in row-major order (read-only)."""
+    xy = np.indices((h, w), dtype=np.float32)[::-1].reshape(2, -1).T.copy()
+    xy.flags.writeable = False
+    return xy
 
 
 def subpixel_edges(edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray) -> np.ndarray:
@@ -246,48 +326,27 @@ def subpixel_edges(edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.nd
     Each thin edge pixel p is moved along its unit gradient direction n to the vertex of the
     parabola through the magnitude at p - n, p, p + n (bilinear samples), by at most half a pixel.
     """
-    xy = cv2.findNonZero(edges)                                         # (N, 1, 2) int32 (x, y), row-major
-    if xy is None:
+    idx = np.flatnonzero(edges != 0)                                    # row-major
+    if len(idx) == 0:
         return np.zeros((0, 2), np.float32)
-    xy = xy.reshape(-1, 2)
-    idx = xy[:, 1] * edges.shape[1] + xy[:, 0]
-    m0 = mag.take(idx)
-    inv = np.float32(1.0) / np.maximum(m0, np.float32(1e-12))           # mag = |(gx, gy)|
-    p = xy.astype(np.float32)
-    n = np.empty_like(p)
-    np.multiply(gx.take(idx), inv, out=n[:, 0])
-    np.multiply(gy.take(idx), inv, out=n[:, 1])
-    m_minus, m_plus = cv2.remap(mag, n * _MINUS_PLUS + p, None, cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_REPLICATE)
-    den = m_minus + m_plus - 2.0 * m0
-    off = (0.5 * (m_minus - m_plus)) / np.minimum(den, np.float32(-1e-12))
-    off[den >= 0] = 0.0                    # vertex only where the magnitude peaks across the edge
+    p = _pixel_centres(*edges.shape).take(idx, axis=0)
+    n = np.array((gx.take(idx), gy.take(idx)))
+    n *= np.float32(1.0) / np.maximum(mag.take(idx), np.float32(1e-12))   # unit normal: mag = |(gx, gy)|
+    n = n.T
+    m = cv2.remap(mag, n * _PROBES + p, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    half_slope, curvature = _PARABOLA.dot(m)                            # of m(p - n), m(p), m(p + n)
+    off = half_slope / np.minimum(curvature, np.float32(-1e-12))
+    off[curvature >= 0] = 0.0              # vertex only where the magnitude peaks across the edge
     np.minimum(off, np.float32(0.5), out=off)
     np.maximum(off, np.float32(-0.5), out=off)
     p += off[:, None] * n
     return p
 
 
-_MINUS_PLUS = np.array([-1.0, 1.0], np.float32).reshape(2, 1, 1)
-
-
-def _squared_fields(edges, gx, gy, mag, upsample: int) -> tuple[np.ndarray, np.ndarray]:
-    """(P, fields) of the squared profile: P = d²/2, -∇P = (nearest sub-pixel edge point) - x."""
-    pts = subpixel_edges(edges, gx, gy, mag) * np.float32(1.0 / upsample)   # frame pixels
-    if len(pts) == 0:
-        raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
-    background = cv2.compare(edges, 0, cv2.CMP_EQ)
-    # DIST_LABEL_PIXEL numbers the edge pixels 1..N in scan (row-major) order, as np.nonzero.
-    _, labels = cv2.distanceTransformWithLabels(background, cv2.DIST_L2, cv2.DIST_MASK_3,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    grid_x, grid_y = _pixel_grid(*edges.shape, upsample)
-    fx = np.take(np.concatenate([pts[:1, 0], pts[:, 0]]), labels)
-    fy = np.take(np.concatenate([pts[:1, 1], pts[:, 1]]), labels)
-    fx -= grid_x
-    fy -= grid_y
-    d = cv2.magnitude(fx, fy)
-    p = cv2.multiply(d, d, scale=0.5)
-    return p, cv2.merge([fx, fy, p])
+_PROBES = np.array([-1.0, 0.0, 1.0], np.float32).reshape(3, 1, 1)
+#: Rows: half the slope (m_- - m_+) / 2 and the curvature m_- - 2 m_0 + m_+ of three samples; the
+#: parabola through them peaks at offset half_slope / curvature.
+_PARABOLA = np.array([[0.5, 0.0, -0.5], [1.0, -2.0, 1.0]], np.float32)
 
 
 def potential_field(
@@ -305,7 +364,7 @@ def potential_field(
     roi: tuple[int, int, int, int] | None = None,
     upsample: int = 1,
     profile: str = "sigmoid",
-) -> PotentialField:
+) -> PotentialField | NearestEdgeField:
     """Build the potential field P = Q(distance to edges) of a frame or a region of it.
 
     Parameters
@@ -339,17 +398,17 @@ def potential_field(
         -∇P is exactly the vector to that point and the field's ``critical_gain`` is 1: a snake
         point lands on the edge in one step from anywhere (a few iterations per fit instead of
         tens), and edges are located to a fraction of a pixel without upsampling.  ``q_sigma``,
-        ``i_max``, ``force_sigma`` and ``distance`` are ignored (the nearest edge pixel is found by
-        the 3x3 chamfer propagation, the vector to it is exact).
+        ``i_max``, ``force_sigma`` and ``distance`` are ignored (the nearest edge point is found
+        exactly, where the field is sampled: :class:`NearestEdgeField`).
 
     Returns
     -------
-    PotentialField
+    PotentialField, or NearestEdgeField for ``profile="squared"``
     """
     img = np.asarray(image)
     if img.ndim != 2 or img.size == 0:
         raise AnalysisError(f"potential field needs a non-empty (H, W) plane, got shape {img.shape}")
-    if not (np.isfinite(q_sigma) and q_sigma > 0 and np.isfinite(i_max) and i_max > 0):
+    if not (math.isfinite(q_sigma) and q_sigma > 0 and math.isfinite(i_max) and i_max > 0):
         raise ValueError(f"q_sigma and i_max (eq. 2.14) must be finite and positive, got {q_sigma}, {i_max}")
     if upsample < 1 or int(upsample) != upsample:
         raise ValueError(f"upsample must be a positive integer, got {upsample}")
@@ -367,9 +426,8 @@ def potential_field(
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
     if profile == "squared":
-        p, fields = _squared_fields(*_edges(smoothed, edge, threshold, low_threshold, thin), upsample)
-        return PotentialField(potential=p, fields=fields, origin=(float(x), float(y)), scale=upsample,
-                              q_sigma=float(q_sigma), i_max=float(i_max), force_sigma=0.0, profile=profile)
+        points = subpixel_edges(*_edges(smoothed, edge, threshold, low_threshold, thin))
+        return NearestEdgeField(points, smoothed.shape, (float(x), float(y)), upsample)
     edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
     dist = distance_to_edges(edges, distance) / upsample                        # frame pixels
     p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13

@@ -1,7 +1,8 @@
 """Active contour ("snake") dynamics of thesis §2.4.1-2.6 (eq. 2.4-2.22).
 
 Points are float64 arrays shaped (M, 2) holding (x, y) in frame pixels; a closed contour joins its
-last point to its first.  The snake moves in a :class:`~codec.analysis.potential.PotentialField`.
+last point to its first.  The snake moves in a :class:`~codec.analysis.potential.PotentialField`
+(or a :class:`~codec.analysis.potential.NearestEdgeField`), sampled through its ``sample_grid``.
 
 Dynamics.  With mass m = 0 (§2.4.1), damping γ and time step τ, eq. 2.11-2.12 become
 ``γ (v_{t+1} - v_t) / τ = -A v_{t+1} + k f(v_t) + k1 n(v_t)``, where A is the pentadiagonal
@@ -44,10 +45,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field as dataclass_field
 
-import cv2
 import numpy as np
 
-from codec.analysis.potential import PotentialField
+from codec.analysis.potential import NearestEdgeField, PotentialField
 from codec.analysis.snake_geometry import (check_points, normal_motion, resample, segment_lengths,
                                            turning_angles, unit_normals)
 from codec.errors import AnalysisError
@@ -254,7 +254,7 @@ class Snake:
             self._cache[key] = ((i + 1) % m, (i - 1) % m)
         return self._cache[key]
 
-    def fit(self, field: PotentialField, points, history_every: int = 0) -> SnakeResult:
+    def fit(self, field: PotentialField | NearestEdgeField, points, history_every: int = 0) -> SnakeResult:
         """Move the contour ``points`` (M, 2) in ``field`` until it settles.
 
         Raises AnalysisError for an empty contour, NaN/inf, or points outside the field.
@@ -272,23 +272,25 @@ class Snake:
         step = p.tau / p.gamma
         kf = step * (field.critical_gain if p.k_ext is None else p.k_ext)
         kb = step * p.balloon
-        # Iterate in grid coordinates g = s v + off, in float32 (what cv2.remap samples with):
+        # Iterate in grid coordinates g = s v + off, in float32 (what the field samples with):
         # the rows of (I + τ/γ A)^{-1} sum to 1, so the affine map commutes with the update, and
         # A annihilates constants, so vᵀAv = gᵀAg / s².  Saves conversions in the hot loop.
         s = float(field.scale)
-        off = (0.5 - np.array(field.origin)) * s - 0.5
+        x0, y0 = field.origin
+        ox, oy = (0.5 - x0) * s - 0.5, (0.5 - y0) * s - 0.5
+        off = np.array((ox, oy))
 
         def to_frame(grid_points):
             return (grid_points.astype(np.float64) - off) / s
 
         g = (v * s + off).astype(np.float32)
-        lo = (np.array(bounds[:2]) * s + off).astype(np.float32)
-        hi = (np.array(bounds[2:]) * s + off).astype(np.float32)
+        bx0, by0, bx1, by1 = bounds
+        box = np.array(((bx0 * s + ox, by0 * s + oy), (bx1 * s + ox, by1 * s + oy)), np.float32)
+        lo, hi = np.repeat(box[:, None], m, axis=1)                  # (M, 2) each: no broadcasting per clamp
         inv32 = self._constant_inv32(m) if p.adaptive is None else inv.astype(np.float32)
         kf32, kb32 = np.float32(kf * s), np.float32(kb * s)
         cap = p.max_step * s if p.max_step else 0.0
-        fields = field.fields
-        remap, interp, border = cv2.remap, cv2.INTER_LINEAR, cv2.BORDER_REPLICATE
+        sample = field.sample_grid
         record = p.record_energy
         e_scale = 1.0 / (m * s * s)
         e_int, e_ext = [], []
@@ -303,27 +305,28 @@ class Snake:
             def settled(old, new):
                 if tol <= 0:
                     return False
-                t = new[nxt] - new[prv]
-                d = new - old
-                cross = d[:, 0] * t[:, 1] - d[:, 1] * t[:, 0]
-                return bool((cross * cross < tol2 * np.maximum((t * t).sum(axis=1), 1e-24)).all())
+                t = new.take(nxt, axis=0) - new.take(prv, axis=0)
+                c = (new - old) * t[:, ::-1]                          # (d_x t_y, d_y t_x)
+                cross = c[:, 0] - c[:, 1]
+                t2 = t * t
+                return np.count_nonzero(cross * cross < tol2 * np.maximum(t2[:, 0] + t2[:, 1], 1e-24)) == m
         else:
             def settled(old, new):
                 return normal_motion(old, new, False).max() < tol
         converged = False
         it = 0
         while it < p.max_iter:
-            sampled = remap(fields, g.reshape(1, m, 2), None, interp, borderMode=border)[0]
+            forces, potential = sample(g, record)
             if record:
                 e_int.append(float((g * (a @ g)).sum()) * e_scale)    # eq. 2.22 = vᵀAv / M
-                e_ext.append(float(sampled[:, 2].mean()))             # eq. 2.21
-            disp = sampled[:, :2] * kf32
+                e_ext.append(float(potential.mean()))                 # eq. 2.21
+            disp = forces * kf32
             if kb:
                 disp += kb32 * unit_normals(g, p.closed)              # eq. 2.20 balloon
             if cap:
                 norm = np.sqrt((disp * disp).sum(axis=1))
                 disp *= np.minimum(1.0, cap / np.maximum(norm, 1e-12))[:, None]
-            g = inv32 @ (g + disp)
+            g = inv32.dot(g + disp)
             it += 1
             if p.resample_every and it % p.resample_every == 0:
                 g = resample(g, p.closed).astype(np.float32)
@@ -340,14 +343,18 @@ class Snake:
                     converged = True
                     break
                 last = g.copy()
-        np.maximum(g, lo, out=g)
-        np.minimum(g, hi, out=g)
+        if not converged:                                             # else clamped at the last check
+            np.maximum(g, lo, out=g)
+            np.minimum(g, hi, out=g)
         v = to_frame(g)
-        if record:
-            e_int.append(float((g * (a @ g)).sum()) * e_scale)
-            e_ext.append(float(remap(fields, g.reshape(1, m, 2), None, interp, borderMode=border)[0, :, 2].mean()))
         if history_every and it % history_every:
             history.append(v.copy())
+        if not record:
+            none = np.zeros(0)
+            return SnakeResult(points=v, iterations=it, converged=converged, energy_internal=none,
+                               energy_external=none, energy_total=none, history=history)
+        e_int.append(float((g * (a @ g)).sum()) * e_scale)
+        e_ext.append(float(sample(g, True)[1].mean()))
         ei, ee = np.array(e_int), np.array(e_ext)
         return SnakeResult(points=v, iterations=it, converged=converged, energy_internal=ei,
                            energy_external=ee, energy_total=ei + ee, history=history)

@@ -30,18 +30,24 @@ def check_points(points, bounds: tuple[float, float, float, float] | None = None
         raise AnalysisError(f"contour must be shaped (M, 2) as (x, y), got {pts.shape}")
     if len(pts) < min_points:
         raise AnalysisError(f"contour needs at least {min_points} points, got {len(pts)}")
+    # One pass for the common case (NaN fails every comparison); the diagnosis only on failure.
+    ok = np.isfinite(pts) if bounds is None else (pts >= bounds[:2]) & (pts <= bounds[2:])
+    if np.count_nonzero(ok) < ok.size:
+        _raise_bad_point(pts, bounds)
+    return pts
+
+
+def _raise_bad_point(pts: np.ndarray, bounds) -> None:
+    """Raise AnalysisError naming the first non-finite point, else the first one outside ``bounds``."""
     if not np.isfinite(pts).all():
         bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
         raise AnalysisError(f"contour point {bad} is not finite: {pts[bad].tolist()}")
-    if bounds is not None:
-        x0, y0, x1, y1 = bounds
-        out = (pts[:, 0] < x0) | (pts[:, 0] > x1) | (pts[:, 1] < y0) | (pts[:, 1] > y1)
-        if out.any():
-            i = int(np.flatnonzero(out)[0])
-            raise AnalysisError(
-                f"contour point {i} at (x, y) = ({pts[i, 0]:.2f}, {pts[i, 1]:.2f}) lies outside the "
-                f"image area x in [{x0:.2f}, {x1:.2f}], y in [{y0:.2f}, {y1:.2f}]")
-    return pts
+    x0, y0, x1, y1 = bounds
+    out = (pts[:, 0] < x0) | (pts[:, 0] > x1) | (pts[:, 1] < y0) | (pts[:, 1] > y1)
+    i = int(np.flatnonzero(out)[0])
+    raise AnalysisError(
+        f"contour point {i} at (x, y) = ({pts[i, 0]:.2f}, {pts[i, 1]:.2f}) lies outside the "
+        f"image area x in [{x0:.2f}, {x1:.2f}], y in [{y0:.2f}, {y1:.2f}]")
 
 
 def segment_lengths(points: np.ndarray, closed: bool) -> np.ndarray:
