@@ -9,8 +9,9 @@ measure each candidate's picture against the frame it is coding.  This is the fe
 model-based coders since Forchheimer's group (Li, Roivainen and Forchheimer, IEEE Trans. PAMI
 15(6), 1993), here in a simple form: a descent on the quantiser's own lattice.
 
-Per frame: the candidates are the tracked pose's levels and the previous frame's levels; from
-the better one, the search moves to the best of the ten neighbours one quantiser step away (each
+Per frame, three starts: the tracked pose's levels, the previous frame's coded levels, and those
+carried forward by the tracker's motion since the previous frame (previous + tracked - the
+previous frame's tracked levels).  From the best one, the search moves to the best of the ten neighbours one quantiser step away (each
 of the five parameters up or down) while that lowers the cost, for at most ``rounds`` moves.
 The cost is the sum of squared luma differences between the source frame and the decoder's
 picture inside the face's bounding box, plus :data:`LAMBDA` times the box's area times the bits
@@ -45,7 +46,7 @@ MOVES = (1, -1)
 #: zero, and the shared clips lose under 0.05 dB to 0.05.
 LAMBDA = 0.5
 #: Most moves to a neighbouring pose per frame.
-DEFAULT_ROUNDS = 4
+DEFAULT_ROUNDS = 2
 
 
 def reduce(plane: np.ndarray, factor: int) -> np.ndarray:
@@ -71,7 +72,7 @@ class PoseRefiner:
     pose_steps : ndarray, shape (5,)
         Quantiser steps of (θx, θy, θz) in radians and (Tx, Ty) in pixels.
     rounds : int
-        Most moves to a neighbouring pose per frame (0: only pick the better start).
+        Most moves to a neighbouring pose per frame (0: only pick the best start).
     """
 
     def __init__(self, animator: FaceAnimator, pose_steps: np.ndarray, rounds: int = DEFAULT_ROUNDS):
@@ -84,6 +85,7 @@ class PoseRefiner:
         self.src = to_reduced(renderer.src, self.factor)
         self.triangles = renderer.triangles
         self.n_face = len(animator.rest)
+        self._last_tracked: np.ndarray | None = None
 
     def _vertices(self, skin: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """The mesh (..., M, 2) in search-picture pixels for pose levels (..., 5)."""
@@ -135,13 +137,17 @@ class PoseRefiner:
         skin : ndarray, shape (N, 3)
             This frame's deformed mesh (:meth:`FaceAnimator.deform` with the coded coefficients).
         tracked, previous : ndarray, shape (5,), int
-            Levels of the tracked pose and of the previous coded frame.
+            Levels of the tracked pose and of the previous coded frame.  Call once per frame,
+            in order: the refiner remembers the tracked levels to carry the previous pose.
         """
+        tracked, previous = np.asarray(tracked, np.int64), np.asarray(previous, np.int64)
+        motion = tracked - (tracked if self._last_tracked is None else self._last_tracked)
+        self._last_tracked = tracked.copy()
         target = reduce(frame.y, self.factor).astype(np.float32)
         start = self._vertices(skin, tracked)
         box = self._box(start)
         if box[2] - box[0] < 2 or box[3] - box[1] < 2:  # the face has left the picture
-            return np.asarray(tracked, np.int64)
+            return tracked
         triangle_map = self._triangle_map(start, box)
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
 
@@ -149,7 +155,7 @@ class PoseRefiner:
             bits = se_lengths(levels - previous).sum(axis=1)
             return self.errors(target, skin, levels, box, triangle_map) + lam * bits
 
-        starts = np.stack([tracked, previous]).astype(np.int64)
+        starts = np.stack([tracked, previous, previous + motion])
         cost = costs(starts)
         best, best_cost = starts[int(np.argmin(cost))], float(cost.min())
         moves = np.concatenate([k * np.eye(5, dtype=np.int64) for k in MOVES])

@@ -19,7 +19,7 @@ from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, encode, quantiser_for_quality
 from codec.face.model import default_model
 from codec.metrics import psnr
-from codec.refine import PoseRefiner, reduce, to_reduced
+from codec.refine import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
 from codec.synthesis.animator import FaceAnimator
 from codec.y4m import Frame, Y4MReader
 from conftest import clip_path
@@ -121,7 +121,7 @@ def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
     box = face_box_from_landmarks(clip_path(clip).with_suffix(".landmarks.npz"), 176, 144, 40)
     x0, y0, x1, y1 = box
     results = {}
-    for rounds in (None, 4):
+    for rounds in (None, DEFAULT_ROUNDS):
         out = tmp_path / f"{rounds}.fcb"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -129,5 +129,5 @@ def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
             decoded = list(Decoder(out))
         face = np.mean([psnr(d.y[y0:y1, x0:x1], s.y[y0:y1, x0:x1]) for d, s in zip(decoded, frames)])
         results[rounds] = (face, summary.total_bytes)
-    assert results[4][0] >= results[None][0] + 0.2
-    assert results[4][1] <= results[None][1] * 1.1
+    assert results[DEFAULT_ROUNDS][0] >= results[None][0] + 0.2
+    assert results[DEFAULT_ROUNDS][1] <= results[None][1] * 1.1
