@@ -162,3 +162,22 @@ def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
     pts = subpixel_edges(*_edges(smooth(img, 1.0), "sobel", 0.25, None, True))
     err = np.abs(np.hypot(pts[:, 0] - 30.3, pts[:, 1] - 29.6) - 18.0)
     assert len(pts) > 80 and err.mean() < 0.1 and err.max() < 0.3
+
+
+@pytest.mark.parametrize("shape, upsample, sigma", [((20, 25), 2, 1.0), ((13, 17), 3, 2.0), ((90, 90), 1, 1.5)])
+def test_smoothed_gradient_equals_opencv_upsampling_smoothing_and_sobel(shape, upsample, sigma):
+    import cv2
+    from codec.analysis.potential import _smoothed_gradient, _sobel
+    region = (np.random.default_rng(1).random(shape) * 255).astype(np.float32)
+    big = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC) if upsample > 1 else region
+    expected = _sobel(smooth(big, sigma))[:2]                            # (90, 90): this very path
+    np.testing.assert_allclose(_smoothed_gradient(region, upsample, sigma)[:2], expected, atol=2e-3)
+
+
+def test_suppressed_sub_pixel_edges_are_one_point_per_crossing():
+    img = _step(True, n=40, at=20)                                        # edge at x = 20.5
+    from codec.analysis.potential import _edges, subpixel_edges
+    edges, grad = _edges(smooth(img, 1.0), "sobel", 0.25, None, False)   # thick
+    pts = subpixel_edges(edges, grad, suppress=True)
+    assert (edges != 0).sum(axis=1).max() > 1 and len(pts) == 40
+    np.testing.assert_allclose(pts[:, 0], 20.5, atol=0.05)

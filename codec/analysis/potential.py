@@ -33,7 +33,7 @@ PotentialField.bounds, .critical_gain
 NearestEdgeField(edge_points, grid_shape, origin, scale)
     The squared profile: the same interface (``potential`` and ``fields`` evaluated on demand).
 smooth(image, sigma) / edge_map(image, edge, ...) / distance_to_edges(edges) / sigmoid_q(d, ...)
-/ subpixel_edges(edges, gx, gy, magnitude)
+/ subpixel_edges(edges, gradient)
     The individual steps, for tests, figures and experiments.
 
 Distance transform: Appendix C gives two-pass recursive chamfer operators (eq. C7-C8); with
@@ -116,28 +116,45 @@ def edge_map(
 
 
 def _edges(image, edge, threshold, low_threshold, thin):
-    """(edge map, gx, gy, magnitude) of :func:`edge_map`; the edge map is None without any gradient."""
+    """(edge map, gradient) of :func:`edge_map`; the gradient as :func:`_sobel`'s, magnitude filled."""
+    grad = _sobel(image)
+    return _edge_pixels(grad, edge, threshold, low_threshold, thin), grad
+
+
+def _sobel(image: np.ndarray) -> np.ndarray:
+    """(3, H, W) float32: 3x3 Sobel gx, gy of ``image`` (replicated border); the third plane is
+    left for the magnitude."""
+    img = np.asarray(image, dtype=np.float32)
+    grad = np.empty((3, *img.shape), np.float32)
+    cv2.Sobel(img, cv2.CV_32F, 1, 0, grad[0], ksize=3, borderType=cv2.BORDER_REPLICATE)
+    cv2.Sobel(img, cv2.CV_32F, 0, 1, grad[1], ksize=3, borderType=cv2.BORDER_REPLICATE)
+    return grad
+
+
+def _edge_pixels(grad, edge, threshold, low_threshold, thin):
+    """Edge map (uint8, 255 on edges) of a gradient; see :func:`edge_map` for the parameters.
+
+    ``grad`` is (3, H, W) float32 with the Sobel derivatives gx, gy in its first two planes; the
+    third receives the magnitude |(gx, gy)| (and gx is zeroed for ``edge="horizontal"``).
+    """
     if edge not in EDGE_OPERATORS:
         raise ValueError(f"edge must be one of {EDGE_OPERATORS}, got {edge!r}")
-    img = np.asarray(image, dtype=np.float32)
-    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    gx, gy, mag = grad
     if edge == "horizontal":
         gx[:] = 0.0
-    mag = cv2.magnitude(gx, gy)
+    cv2.magnitude(gx, gy, mag)
     peak = float(mag.max())
     if peak <= 0.0:
-        return np.zeros(img.shape, np.uint8), gx, gy, mag
+        return np.zeros(mag.shape, np.uint8)
     hi = threshold * peak
     lo = hi if edge != "canny" else (low_threshold if low_threshold is not None else threshold / 2) * peak
     if not thin and edge != "canny":
-        return np.where(mag >= hi, 255, 0).astype(np.uint8), gx, gy, mag
+        return np.where(mag >= hi, 255, 0).astype(np.uint8)
     # cv2.Canny on given derivatives performs non-maximum suppression and hysteresis; with
     # lo == hi the hysteresis is a plain threshold.  Derivatives are rescaled to int16.
     scale = 16000.0 / peak
-    dx = np.round(gx * scale).astype(np.int16)
-    dy = np.round(gy * scale).astype(np.int16)
-    return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True), gx, gy, mag
+    dx, dy = np.round(grad[:2] * scale).astype(np.int16)
+    return cv2.Canny(dx, dy, lo * scale, hi * scale, L2gradient=True)
 
 
 DISTANCES = {"chamfer": cv2.DIST_MASK_3, "exact": cv2.DIST_MASK_PRECISE}
@@ -283,7 +300,7 @@ class NearestEdgeField(_GridFrame):
             raise AnalysisError("no edge pixels: the potential field is flat (lower the threshold)")
         object.__setattr__(self, "edge_points", e)
         object.__setattr__(self, "_minus_2e", np.multiply(e.T, np.float32(-2.0), order="C"))   # (2, N)
-        object.__setattr__(self, "_e2", (e * e).sum(axis=1))                                 # |e|², (N,)
+        object.__setattr__(self, "_e2", (e * e).dot(np.ones(2, np.float32)))                 # |e|², (N,)
 
     def sample_grid(self, grid: np.ndarray, potential: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Force (M, 2) in frame pixels, the vector to the nearest edge point, and P (M,) (None
@@ -320,23 +337,32 @@ def _pixel_centres(h: int, w: int) -> np.ndarray:
     return xy
 
 
-def subpixel_edges(edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray) -> np.ndarray:
+def subpixel_edges(edges: np.ndarray, grad: np.ndarray, suppress: bool = False) -> np.ndarray:
     """(N, 2) float32 sub-pixel (x, y) of the N edge pixels, in ``np.nonzero`` (row-major) order.
 
-    Each thin edge pixel p is moved along its unit gradient direction n to the vertex of the
-    parabola through the magnitude at p - n, p, p + n (bilinear samples), by at most half a pixel.
+    ``grad`` is the (3, H, W) gradient (gx, gy, magnitude) the edges were found on.  Each edge
+    pixel p is moved along its unit gradient direction n to the vertex of the parabola through the
+    magnitude at p - n, p, p + n (bilinear samples), by at most half a pixel.  ``suppress``: the
+    edges are thick (thresholded only) and only the pixels where the magnitude peaks across the
+    edge, m(p) >= m(p ± n), are kept: non-maximum suppression along the exact gradient direction
+    (Canny's, which ``cv2.Canny`` approximates with four directions), the vertex then lying within
+    half a pixel by construction.
     """
     idx = np.flatnonzero(edges != 0)                                    # row-major
     if len(idx) == 0:
         return np.zeros((0, 2), np.float32)
+    g = grad.reshape(3, -1).take(idx, axis=1)                           # gx, gy, |(gx, gy)|
+    n = (g[:2] * (np.float32(1.0) / np.maximum(g[2], np.float32(1e-12)))).T   # unit normal (N, 2)
     p = _pixel_centres(*edges.shape).take(idx, axis=0)
-    n = np.array((gx.take(idx), gy.take(idx)))
-    n *= np.float32(1.0) / np.maximum(mag.take(idx), np.float32(1e-12))   # unit normal: mag = |(gx, gy)|
-    n = n.T
-    m = cv2.remap(mag, n * _PROBES + p, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    m = cv2.remap(grad[2], n * _PROBES + p, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     half_slope, curvature = _PARABOLA.dot(m)                            # of m(p - n), m(p), m(p + n)
     off = half_slope / np.minimum(curvature, np.float32(-1e-12))
-    off[curvature >= 0] = 0.0              # vertex only where the magnitude peaks across the edge
+    if suppress:
+        peak = np.abs(half_slope) <= np.float32(-0.5) * curvature       # m(p) >= m(p ± n)
+        peak &= curvature < 0                                          # not a plateau
+        p += off[:, None] * n
+        return p[peak]
+    off *= curvature < 0                   # vertex only where the magnitude peaks across the edge
     np.minimum(off, np.float32(0.5), out=off)
     np.maximum(off, np.float32(-0.5), out=off)
     p += off[:, None] * n
@@ -347,6 +373,51 @@ _PROBES = np.array([-1.0, 0.0, 1.0], np.float32).reshape(3, 1, 1)
 #: Rows: half the slope (m_- - m_+) / 2 and the curvature m_- - 2 m_0 + m_+ of three samples; the
 #: parabola through them peaks at offset half_slope / curvature.
 _PARABOLA = np.array([[0.5, 0.0, -0.5], [1.0, -2.0, 1.0]], np.float32)
+
+#: Regions with h + w / upsample above this get their gradient from OpenCV's filters instead of
+#: :func:`_axis_operators`' matrix products (these cost ~2 (h + w / upsample) multiply-adds per
+#: grid pixel; measured crossover on the bench's machine: h = w = 60, upsample 1).
+_MATRIX_GRADIENT_MAX = 96
+
+
+@lru_cache(maxsize=64)
+def _axis_operators(n: int, upsample: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Along one axis of n pixels: bicubic upsampling, Gaussian smoothing (σ in grid pixels) and
+    the Sobel kernel's smoothing [1 2 1] and derivative [-1 0 1] parts, as (upsample n, n) matrices.
+
+    They are built by running those same OpenCV operations (replicated borders) on the columns of
+    the identity, so ``S R Dᵀ`` is the Sobel x-derivative of the upsampled, smoothed region R (up to
+    float32 rounding).  Returns ((S, D), (Dᵀ, Sᵀ)) stacked, float32, for :func:`_smoothed_gradient`.
+    """
+    up = cv2.resize(np.eye(n, dtype=np.float32), (n, upsample * n), interpolation=cv2.INTER_CUBIC) \
+        if upsample > 1 else np.eye(n, dtype=np.float32)
+    columns = np.column_stack([smooth(up[:, j:j + 1], sigma)[:, 0] for j in range(n)])   # (N, 1) images
+    smoothing, derivative = cv2.getDerivKernels(0, 1, 3, ktype=cv2.CV_32F)
+    one = np.ones((1, 1), np.float32)
+    s, d = (cv2.sepFilter2D(columns, cv2.CV_32F, one, k, borderType=cv2.BORDER_REPLICATE)
+            for k in (smoothing, derivative))
+    ops = np.stack([s, d]), np.stack([d.T, s.T])
+    for op in ops:
+        op.flags.writeable = False
+    return ops
+
+
+def _smoothed_gradient(region: np.ndarray, upsample: int, sigma: float) -> np.ndarray:
+    """(3, H, W) float32: 3x3 Sobel gx, gy of the region upsampled (bicubic) and smoothed (σ in
+    grid pixels); the third plane is left for the magnitude.
+
+    Small regions: two matrix products with :func:`_axis_operators` (gx = S_y R D_xᵀ,
+    gy = D_y R S_xᵀ), instead of OpenCV passes over the upsampled image.
+    """
+    h, w = region.shape
+    if h + w / upsample > _MATRIX_GRADIENT_MAX:                     # OpenCV's passes are cheaper
+        if upsample > 1:
+            region = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
+        return _sobel(smooth(region, sigma))
+    rows, cols = _axis_operators(h, upsample, sigma)[0], _axis_operators(w, upsample, sigma)[1]
+    grad = np.empty((3, upsample * h, upsample * w), np.float32)
+    np.matmul(rows, np.matmul(region, cols), out=grad[:2])
+    return grad
 
 
 def potential_field(
@@ -419,15 +490,19 @@ def potential_field(
     x, y = max(0, x), max(0, y)
     if x1 - x < 2 or y1 - y < 2:
         raise AnalysisError(f"region of interest {roi} leaves less than 2x2 pixels of a {W}x{H} frame")
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
     region = img[y:y1, x:x1].astype(np.float32)
+    if profile == "squared":
+        grad = _smoothed_gradient(region, upsample, smooth_sigma * upsample)
+        # Thresholded only (Canny's own hysteresis thins): thinned in subpixel_edges instead.
+        edges = _edge_pixels(grad, edge, threshold, low_threshold, thin=False)
+        suppress = thin and edge != "canny"
+        points = subpixel_edges(edges, grad, suppress)
+        return NearestEdgeField(points, grad.shape[1:], (float(x), float(y)), upsample)
     if upsample > 1:
         region = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC)
     smoothed = smooth(region, smooth_sigma * upsample)
-    if profile not in PROFILES:
-        raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
-    if profile == "squared":
-        points = subpixel_edges(*_edges(smoothed, edge, threshold, low_threshold, thin))
-        return NearestEdgeField(points, smoothed.shape, (float(x), float(y)), upsample)
     edges = edge_map(smoothed, edge, threshold, low_threshold, thin)
     dist = distance_to_edges(edges, distance) / upsample                        # frame pixels
     p = sigmoid_q(dist, q_sigma, i_max)                                 # eq. 2.13

@@ -246,12 +246,15 @@ class Snake:
             self._cache[key] = self._constant_system(m)[1].astype(np.float32)
         return self._cache[key]
 
-    def _neighbours(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """Indices of each point's next and previous point on a closed contour (cached)."""
-        key = ("ring", m)
+    def _tangent_operator(self, m: int) -> np.ndarray:
+        """(M, M) complex64 D with (D z)_i = z_{i+1} - z_{i-1} on a closed contour (cached)."""
+        key = ("tangent", m)
         if key not in self._cache:
             i = np.arange(m)
-            self._cache[key] = ((i + 1) % m, (i - 1) % m)
+            d = np.zeros((m, m), np.complex64)
+            d[i, (i + 1) % m] = 1.0
+            d[i, (i - 1) % m] = -1.0
+            self._cache[key] = d
         return self._cache[key]
 
     def fit(self, field: PotentialField | NearestEdgeField, points, history_every: int = 0) -> SnakeResult:
@@ -298,18 +301,18 @@ class Snake:
         last = g.copy()
         tol = p.tol * s
         if p.closed:
-            # normal_motion(last, g).max() < tol, without square roots (the hot check of closed fits)
-            nxt, prv = self._neighbours(m)
-            tol2 = np.float32(tol * tol)
+            # normal_motion(last, g).max() <= tol on points as complex x + iy: the tangent t is D z
+            # and the normal motion |Im((z - z_old) conj(t))| / |t| (the hot check of closed fits)
+            tangent = self._tangent_operator(m)
+            tol32 = np.float32(tol)
 
             def settled(old, new):
                 if tol <= 0:
                     return False
-                t = new.take(nxt, axis=0) - new.take(prv, axis=0)
-                c = (new - old) * t[:, ::-1]                          # (d_x t_y, d_y t_x)
-                cross = c[:, 0] - c[:, 1]
-                t2 = t * t
-                return np.count_nonzero(cross * cross < tol2 * np.maximum(t2[:, 0] + t2[:, 1], 1e-24)) == m
+                z = new.view(np.complex64)[:, 0]
+                t = tangent.dot(z)
+                cross = ((z - old.view(np.complex64)[:, 0]) * t.conjugate()).imag
+                return np.count_nonzero(np.abs(cross) <= tol32 * np.abs(t)) == m
         else:
             def settled(old, new):
                 return normal_motion(old, new, False).max() < tol
