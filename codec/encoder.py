@@ -99,7 +99,7 @@ class ModelStreamEncoder:
         picture = encode_keyframe(frame, self.keyframe_quality)
         self.writer.keyframe(Keyframe(number, picture, encode_fit(fit)))
         self.params.force_intra()
-        if self.search_rounds is not None:  # the decoder's synthesis, from what the decoder receives
+        if self.search_rounds is not None:  # the decoder's texture and mesh, from what it receives
             texture = decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0])
             animator = FaceAnimator(texture, self.model, fit, self.chroma)
             self.refiner = PoseRefiner(animator, self.params.quantiser.pose_steps, self.search_rounds)
@@ -116,8 +116,8 @@ class ModelStreamEncoder:
         q_pose = self.params.pose_levels(pose)
         if self.refiner is not None and source is not None:
             _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
-            skin = self.refiner.animator.deform(coeffs_hat)  # the decoder's mesh, one frame on
-            q_pose = self.refiner.choose(source, skin, q_pose, self.params.previous_levels[0])
+            face = self.refiner.animator.targets(coeffs_hat)
+            q_pose = self.refiner.choose(source, face, q_pose, self.params.previous_levels[0])
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         self.writer.frame(number, data)
         return pose_hat, coeffs_hat

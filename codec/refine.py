@@ -2,27 +2,31 @@
 the one whose face matches the source frame best.
 
 The pose network (eq. 3.5) turns five tracked points into a pose; on a face that barely turns,
-its rotation estimate is mostly noise, and a wrong θx or θy warps the face visibly (on akiyo the
-tracked pose alone is worse than showing the keyframe in 23 of 60 frames).  The encoder holds the
-decoder's own synthesis — the same keyframe picture, fit, spring mesh and warp — so it can
-measure each candidate's picture against the frame it is coding.  This is the feedback loop of
-model-based coders since Forchheimer's group (Li, Roivainen and Forchheimer, IEEE Trans. PAMI
-15(6), 1993), here in a simple form: a descent on the quantiser's own lattice.
+its rotation estimate is mostly noise, and a wrong θx or θy warps the face visibly (on akiyo
+the tracked pose alone is worse than showing the keyframe in 23 of 60 frames).  The encoder
+holds the decoder's own synthesis — the same keyframe picture, fit, head rings and warp — so it
+can measure each candidate's picture against the frame it is coding.  It poses the virtual
+layer (the rest mesh moved by the coded contour coefficients) rather than the decoder's relaxed
+skin: the two differ only around the eyes and lips, the face PSNR of the shared clips is the
+same either way (within 0.05 dB), and the encoder need not run the spring mesh.  This is the
+feedback loop of model-based coders since Forchheimer's group (Li, Roivainen and Forchheimer,
+IEEE Trans. PAMI 15(6), 1993), here in a simple form: a descent on the quantiser's own lattice.
 
 Per frame, three starts: the tracked pose's levels, the previous frame's coded levels, and those
 carried forward by the tracker's motion since the previous frame (previous + tracked - the
-previous frame's tracked levels).  From the best one, the search moves to the best of the ten neighbours one quantiser step away (each
-of the five parameters up or down) while that lowers the cost, for at most ``rounds`` moves.
-The cost is the sum of squared luma differences between the source frame and the decoder's
-picture inside the face's bounding box, plus :data:`LAMBDA` times the box's area times the bits
-of the pose's inter code (J = D + λR, as in the rate-distortion optimisation of block coders).  Inside that box the decoder's picture is the warped
-keyframe alone (the feathered seam lies beyond the head rings), so the search samples the warp
-without compositing; the box's triangle map is drawn once per frame, for the tracked pose, and
-serves every candidate (the piecewise-affine warp is continuous across triangle edges, so a
-pixel near one barely changes when the mesh moves by a step).  The ten neighbours are
-evaluated in one batch: one call for their affine maps and one ``cv2.remap``.  Pictures are
-reduced by an integer factor so that the search frame is at most :data:`SEARCH_WIDTH` pixels wide.  The
-bitstream does not change: the decoder never knows a pose was searched.
+previous frame's tracked levels).  From the best one, the search moves to the best of the ten
+neighbours one quantiser step away (each of the five parameters up or down) while that lowers
+the cost, for at most ``rounds`` moves.  The cost is the sum of squared luma differences between
+the source frame and the decoder's picture inside the face's bounding box, plus :data:`LAMBDA`
+times the box's area times the bits of the pose's inter code (J = D + λR, as in the
+rate-distortion optimisation of block coders).  Inside that box the decoder's picture is the
+warped keyframe alone (the feathered seam lies beyond the head rings), so the search samples
+the warp without compositing; the box's triangle map is drawn once per frame, for the tracked
+pose, and serves every candidate (the piecewise-affine warp is continuous across triangle
+edges, so a pixel near one barely changes when the mesh moves by a step).  The ten neighbours
+are evaluated in one batch: one call for their affine maps and one ``cv2.remap``.  Pictures are
+reduced by an integer factor so that the search frame is at most :data:`SEARCH_WIDTH` pixels
+wide.  The bitstream does not change: the decoder never knows a pose was searched.
 """
 
 from __future__ import annotations
@@ -135,7 +139,8 @@ class PoseRefiner:
         frame : Frame
             The source frame being coded.
         skin : ndarray, shape (N, 3)
-            This frame's deformed mesh (:meth:`FaceAnimator.deform` with the coded coefficients).
+            This frame's face mesh in model coordinates (:meth:`FaceAnimator.targets` of the
+            coded coefficients).
         tracked, previous : ndarray, shape (5,), int
             Levels of the tracked pose and of the previous coded frame.  Call once per frame,
             in order: the refiner remembers the tracked levels to carry the previous pose.

@@ -82,12 +82,15 @@ class FaceAnimator:
         self.src = self.ringed[:, :2] + fit.origin
         self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, self.src, triangles, siting=siting)
 
+    def targets(self, coeffs: np.ndarray) -> np.ndarray:
+        """The virtual layer (N, 3) in model coordinates: the rest mesh with the eye and lip
+        vertices moved by the contour coefficients (§4.6.1)."""
+        return self.rest + contour_displacements(self.model, self.fit, coeffs)
+
     def deform(self, coeffs: np.ndarray) -> np.ndarray:
-        """The skin layer (N, 3) in model coordinates after one frame of contour motion: the
-        coefficients drive the virtual layer and the two-layer mesh relaxes (§4.6.1).
-        Advances the spring mesh one frame."""
-        targets = self.rest + contour_displacements(self.model, self.fit, coeffs)
-        return self.mesh.relax(targets, self.driven)
+        """The skin layer (N, 3) after one frame of contour motion: the virtual layer pulls and
+        the two-layer mesh relaxes (§4.6.1).  Advances the spring mesh one frame."""
+        return self.mesh.relax(self.targets(coeffs), self.driven)
 
     def place(self, skin: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """Image positions (..., M, 2) of the deformed mesh under ``pose`` (..., 5) (eq. 3.3):
