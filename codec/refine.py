@@ -14,9 +14,10 @@ IEEE Trans. PAMI 15(6), 1993), here in a simple form: a descent on the quantiser
 
 Per frame, three starts: the tracked pose's levels, the previous frame's coded levels, and those
 carried forward by the tracker's motion since the previous frame (previous + tracked - the
-previous frame's tracked levels).  From the best one, the search moves to the best of the ten
-neighbours one quantiser step away (each of the five parameters up or down) while that lowers
-the cost, for at most ``rounds`` moves.  The cost is the sum of squared luma differences between
+previous frame's tracked levels), scored in one batch with the ten neighbours of the carried
+start one quantiser step away (each of the five parameters up or down): the first move.  Each
+further move, up to ``rounds`` in all, goes from the best so far to the best of its ten
+neighbours while that lowers the cost.  The cost is the sum of squared luma differences between
 the source frame and the decoder's picture inside the face's bounding box, plus :data:`LAMBDA`
 times the box's area times the bits of the pose's inter code (J = D + λR, as in the
 rate-distortion optimisation of block coders).  Inside that box the decoder's picture is the
@@ -160,11 +161,14 @@ class PoseRefiner:
             bits = se_lengths(levels - previous).sum(axis=1)
             return self.errors(target, skin, levels, box, triangle_map) + lam * bits
 
-        starts = np.stack([tracked, previous, previous + motion])
-        cost = costs(starts)
-        best, best_cost = starts[int(np.argmin(cost))], float(cost.min())
         moves = np.concatenate([k * np.eye(5, dtype=np.int64) for k in MOVES])
-        for _ in range(self.rounds):
+        carried = previous + motion
+        # One batch for the starts and the first move's neighbours of the carried pose
+        # (usually the best start), then a batch per further move.
+        first = np.concatenate([np.stack([tracked, previous, carried]), carried + moves[: len(moves) * min(self.rounds, 1)]])
+        cost = costs(first)
+        best, best_cost = first[int(np.argmin(cost))], float(cost.min())
+        for _ in range(self.rounds - 1):
             neighbours = best + moves
             cost = costs(neighbours)
             if cost.min() >= best_cost:
