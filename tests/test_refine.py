@@ -7,11 +7,14 @@ measured.
 
 from __future__ import annotations
 
+import json
 import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
+from codec import synth
 from codec.compare import face_box_from_landmarks
 from codec.decoder import Decoder
 from codec.encoder import encode, quantiser_for_quality
@@ -19,9 +22,10 @@ from codec.face.model import default_model
 from codec.metrics import psnr
 from codec.refine import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
 from codec.synthesis.animator import FaceAnimator
-from codec.y4m import Frame, Y4MReader
+from codec.y4m import Frame, StreamInfo, Y4MReader
 from conftest import clip_path
 from test_model_stream import reference_fit
+from test_synth_pose import TRAJECTORIES
 
 MODEL = default_model()
 STEPS = quantiser_for_quality(50).pose_steps
@@ -94,3 +98,24 @@ def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
         results[rounds] = (face, summary.total_bytes)
     assert results[DEFAULT_ROUNDS][0] >= results[None][0] + 0.2
     assert results[DEFAULT_ROUNDS][1] <= results[None][1] * 1.1
+
+
+def test_search_brings_the_coded_pose_closer_to_the_truth_on_a_synthetic_clip(tmp_path):
+    """fc-synth renders a known head motion; the search, which sees only pixels, codes a pose
+    nearer the truth than the tracked pose it starts from (on every rotation axis taken
+    together, and never worse by more than a quantiser step on one)."""
+    clip, trajectory = TRAJECTORIES["foreman"]
+    texture = synth.load_texture(clip_path(clip), 0)
+    _, poses, coeffs = synth.parse_trajectory(trajectory)
+    frames = [f for f, _ in synth.synthesise(texture, synth.fit_texture(texture), poses, coeffs)]
+    info = StreamInfo(frames[0].y.shape[1], frames[0].y.shape[0], Fraction(25))
+    errors = {}
+    for rounds in (None, DEFAULT_ROUNDS):
+        trace = tmp_path / f"{rounds}.jsonl"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            encode(frames, tmp_path / "s.fcb", info=info, trace=trace, search_rounds=rounds)
+        coded = np.array([json.loads(line)["pose_coded"] for line in trace.read_text().splitlines()])
+        errors[rounds] = np.abs(coded - poses).mean(axis=0)[:3]
+    assert errors[DEFAULT_ROUNDS].sum() < errors[None].sum()
+    assert np.all(errors[DEFAULT_ROUNDS] <= errors[None] + STEPS[:3])
