@@ -143,13 +143,13 @@ def _edge_pixels(grad, edge, threshold, low_threshold, thin):
     if edge == "horizontal":
         gx[:] = 0.0
     cv2.magnitude(gx, gy, mag)
-    peak = float(mag.max())
+    peak = cv2.minMaxLoc(mag)[1]
     if peak <= 0.0:
         return np.zeros(mag.shape, np.uint8)
     hi = threshold * peak
     lo = hi if edge != "canny" else (low_threshold if low_threshold is not None else threshold / 2) * peak
     if not thin and edge != "canny":
-        return np.where(mag >= hi, 255, 0).astype(np.uint8)
+        return cv2.compare(mag, float(np.float32(hi)), cv2.CMP_GE)             # 255 where mag >= hi
     # cv2.Canny on given derivatives performs non-maximum suppression and hysteresis; with
     # lo == hi the hysteresis is a plain threshold.  Derivatives are rescaled to int16.
     scale = 16000.0 / peak
@@ -315,7 +315,7 @@ class NearestEdgeField(_GridFrame):
     @cached_property
     def fields(self) -> np.ndarray:
         """(h, w, 3) float32 channels (-∂P/∂x, -∂P/∂y, P) on every grid pixel."""
-        grid = _pixel_centres(*self.grid_shape)
+        grid = _pixel_centres(*self.grid_shape).T.copy()
         parts = np.array_split(grid, -(-len(grid) // 4096))               # bounded (M, N) products
         out = np.concatenate([np.column_stack(self.sample_grid(part)) for part in parts])
         return out.reshape(*self.grid_shape, 3)
@@ -331,8 +331,8 @@ PROFILES = ("sigmoid", "squared")
 
 @lru_cache(maxsize=32)
 def _pixel_centres(h: int, w: int) -> np.ndarray:
-    """(h w, 2) float32 (x, y) of every pixel of an (h, w) grid in row-major order (read-only)."""
-    xy = np.indices((h, w), dtype=np.float32)[::-1].reshape(2, -1).T.copy()
+    """(2, h w) float32 x and y of every pixel of an (h, w) grid in row-major order (read-only)."""
+    xy = np.indices((h, w), dtype=np.float32)[::-1].reshape(2, -1)
     xy.flags.writeable = False
     return xy
 
@@ -348,28 +348,31 @@ def subpixel_edges(edges: np.ndarray, grad: np.ndarray, suppress: bool = False) 
     (Canny's, which ``cv2.Canny`` approximates with four directions), the vertex then lying within
     half a pixel by construction.
     """
-    idx = np.flatnonzero(edges != 0)                                    # row-major
+    idx = edges.ravel().nonzero()[0]                                    # row-major
     if len(idx) == 0:
         return np.zeros((0, 2), np.float32)
     g = grad.reshape(3, -1).take(idx, axis=1)                           # gx, gy, |(gx, gy)|
-    n = (g[:2] * (np.float32(1.0) / np.maximum(g[2], np.float32(1e-12)))).T   # unit normal (N, 2)
-    p = _pixel_centres(*edges.shape).take(idx, axis=0)
-    m = cv2.remap(grad[2], n * _PROBES + p, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    n = g[:2] * (np.float32(1.0) / np.maximum(g[2], np.float32(1e-12)))  # unit normal (2, N)
+    p = _pixel_centres(*edges.shape).take(idx, axis=1)                  # (2, N)
+    probes = n[:, None] * _PROBES                                       # (2, 3, N): -n, 0, +n
+    probes += p[:, None]
+    m = cv2.remap(grad[2], probes[0], probes[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     half_slope, curvature = _PARABOLA.dot(m)                            # of m(p - n), m(p), m(p + n)
     off = half_slope / np.minimum(curvature, np.float32(-1e-12))
+    if not suppress:
+        off *= curvature < 0               # vertex only where the magnitude peaks across the edge
+        np.minimum(off, np.float32(0.5), out=off)
+        np.maximum(off, np.float32(-0.5), out=off)
+    n *= off
+    p += n
     if suppress:
-        peak = np.abs(half_slope) <= np.float32(-0.5) * curvature       # m(p) >= m(p ± n)
-        peak &= curvature < 0                                          # not a plateau
-        p += off[:, None] * n
-        return p[peak]
-    off *= curvature < 0                   # vertex only where the magnitude peaks across the edge
-    np.minimum(off, np.float32(0.5), out=off)
-    np.maximum(off, np.float32(-0.5), out=off)
-    p += off[:, None] * n
-    return p
+        keep = np.abs(half_slope) <= np.float32(-0.5) * curvature       # m(p) >= m(p ± n)
+        keep &= curvature < 0                                          # not a plateau
+        p = p.compress(keep, axis=1)
+    return p.T
 
 
-_PROBES = np.array([-1.0, 0.0, 1.0], np.float32).reshape(3, 1, 1)
+_PROBES = np.array([-1.0, 0.0, 1.0], np.float32).reshape(3, 1)
 #: Rows: half the slope (m_- - m_+) / 2 and the curvature m_- - 2 m_0 + m_+ of three samples; the
 #: parabola through them peaks at offset half_slope / curvature.
 _PARABOLA = np.array([[0.5, 0.0, -0.5], [1.0, -2.0, 1.0]], np.float32)
