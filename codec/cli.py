@@ -17,11 +17,11 @@ from typing import Callable, Sequence
 from codec.decoder import decode_to_file
 from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
 from codec.errors import CodecError
-from codec.inspect import inspect_packets
-from codec.keyframe import DEFAULT_QUALITY
-from codec.refine import DEFAULT_ROUNDS
-from codec.compare import add_compare_arguments, print_compare, run_compare
-from codec.report import format_report, measure, plot_report
+from codec.eval.packet_listing import inspect_packets
+from codec.bitstream.picture import DEFAULT_QUALITY
+from codec.encoding.pose_search import DEFAULT_ROUNDS
+from codec.eval.compare import add_compare_arguments, print_compare, run_compare
+from codec.eval.report import format_report, measure, plot_report
 
 
 def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.ArgumentParser, argv) -> int:
@@ -228,7 +228,7 @@ def synth_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fc-synth",
         description="Render a talking head with a known pose trajectory from a real face picture, "
-        "and write its ground truth beside it (formats: codec/synth.py and the README).",
+        "and write its ground truth beside it (formats: codec/eval/synth.py and the README).",
     )
     p.add_argument("texture", help="a face picture: PNG/JPEG, or a .y4m (see --frame)")
     p.add_argument("output", help="output .y4m (the ground truth goes to OUTPUT with .truth.json)")
@@ -242,7 +242,7 @@ def synth_parser() -> argparse.ArgumentParser:
 
 
 def _synth(args: argparse.Namespace) -> int:
-    from codec.synth import encode_truth, fit_texture, load_texture, write_synthetic
+    from codec.eval.synth import encode_truth, fit_texture, load_texture, write_synthetic
 
     try:
         trajectory = json.loads(open(args.trajectory, encoding="utf-8").read())

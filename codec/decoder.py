@@ -24,11 +24,11 @@ from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
 from codec.errors import BitstreamError, DecodeWarning
 from codec.face.model import FaceModel, default_model
-from codec.fileio import atomic_output
-from codec.keyframe import decode_keyframe
-from codec.progress import progress_bar
+from codec.files.atomic import atomic_output
+from codec.bitstream.picture import decode_keyframe
+from codec.files.progress import progress_bar
 from codec.synthesis.animator import FaceAnimator
-from codec.y4m import Frame, StreamInfo, Y4MWriter
+from codec.files.y4m import Frame, StreamInfo, Y4MWriter
 
 
 def stream_model(header: StreamHeader, name: str) -> FaceModel:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from codec.decoder import decode_to_file
 from codec.encoder import encode
-from codec.report import format_report, measure
+from codec.eval.report import format_report, measure
 
 
 #: Face region of the sample clip: the bounding box of the reference face landmarks over its

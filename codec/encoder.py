@@ -5,7 +5,7 @@
 * ``model`` (default): the face is found in the first frame and the face model fitted to it
   (sent with the keyframe); every frame the tracker measures the five feature points, the pose
   (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
-  decoder will (:mod:`codec.refine`), and the FRAME packet carries the quantised pose and
+  decoder will (:mod:`codec.encoding.pose_search`), and the FRAME packet carries the quantised pose and
   contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
   encoder re-initialises and sends a new keyframe.
 * ``freeze``: the keyframe and one empty FRAME packet per frame: the baseline every other mode
@@ -32,12 +32,12 @@ from codec.bitstream.writer import FcbWriter
 from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
-from codec.fileio import atomic_output
-from codec.keyframe import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
-from codec.progress import progress_bar
-from codec.refine import DEFAULT_ROUNDS, PoseRefiner
+from codec.files.atomic import atomic_output
+from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
+from codec.files.progress import progress_bar
+from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
 from codec.synthesis.animator import FaceAnimator
-from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
+from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
 MODES = ("model", "freeze")
 #: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`).
@@ -110,7 +110,7 @@ class ModelStreamEncoder:
         """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use.
 
         With a pose search (``search_rounds``) and the ``source`` frame, the pose levels are
-        chosen by rendering (:class:`codec.refine.PoseRefiner`), starting from ``pose``.
+        chosen by rendering (:class:`codec.encoding.pose_search.PoseRefiner`), starting from ``pose``.
         """
         q_coef = self.params.coeff_levels(coeffs)
         q_pose = self.params.pose_levels(pose)
@@ -247,7 +247,7 @@ def encode(
     :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
     ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
     input with the tracked features drawn on it (model mode).  ``search_rounds`` is the pose
-    search by synthesis (:mod:`codec.refine`): at most that many quantiser-step moves per frame,
+    search by synthesis (:mod:`codec.encoding.pose_search`): at most that many quantiser-step moves per frame,
     or ``None`` to code the tracked pose as measured.
     """
     if mode not in MODES:

@@ -33,7 +33,7 @@ def landmarks(name: str):
 
 def y4m_bytes(width: int, height: int, frames: int, header_extra: str = "C420jpeg", seed: int = 0,
               plane_sizes: list[int] | None = None) -> bytes:
-    """A Y4M stream of random frames, written by hand (independent of codec.y4m)."""
+    """A Y4M stream of random frames, written by hand (independent of codec.files.y4m)."""
     rng = np.random.default_rng(seed)
     sizes = plane_sizes or [width * height, (width // 2) * (height // 2), (width // 2) * (height // 2)]
     out = f"YUV4MPEG2 W{width} H{height} F25:1 Ip A1:1 {header_extra}\n".encode()

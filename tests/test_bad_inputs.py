@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from codec.cli import decode_main, encode_main
-from codec.trace import stream_trace
-from codec.y4m import Frame, Y4MReader, Y4MWriter
+from codec.bitstream.param_trace import stream_trace
+from codec.files.y4m import Frame, Y4MReader, Y4MWriter
 from conftest import clip_path, y4m_bytes
 
 HAS_TRACKER = importlib.util.find_spec("codec.analysis.face_tracker") is not None

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from codec.compare import (
+from codec.eval.compare import (
     PEERS,
     access_unit_sizes,
     add_compare_arguments,
@@ -126,7 +126,7 @@ def test_x264_on_a_short_cut(tmp_path):
         compare_dir=str(tmp_path / "streams"), plot=str(tmp_path / "rd.png"), markdown=str(tmp_path / "rd.md"),
         quiet=True, fc_sweep=[{"mode": "freeze"}],
     )
-    import codec.compare as cmp
+    import codec.eval.compare as cmp
 
     saved = cmp.PEERS["x264"]
     cmp.PEERS["x264"] = cmp.Peer(**{**saved.__dict__, "crfs": (45, 51)})

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from codec.trace import stream_trace
+from codec.bitstream.param_trace import stream_trace
 from conftest import REPO
 
 CASES = sorted(p for p in (REPO / "conformance" / "cases").iterdir() if p.is_dir())
@@ -36,7 +36,7 @@ def test_runner_fails_a_wrong_decoder(tmp_path):
     fake = tmp_path / "freeze_decoder.py"
     fake.write_text(
         "import sys, warnings\n"
-        "from codec.decoder import Decoder\nfrom codec.y4m import Y4MWriter\n"
+        "from codec.decoder import Decoder\nfrom codec.files.y4m import Y4MWriter\n"
         "warnings.simplefilter('ignore')\n"
         "d = Decoder(sys.argv[1]); frames = list(d)\n"
         "with open(sys.argv[2], 'wb') as f:\n"
@@ -52,7 +52,7 @@ def test_runner_fails_a_wrong_decoder(tmp_path):
 
 def test_runner_fails_a_wrong_parser(tmp_path):
     fake = tmp_path / "parser.py"
-    fake.write_text("import json, sys\nfrom codec.trace import stream_trace\n"
+    fake.write_text("import json, sys\nfrom codec.bitstream.param_trace import stream_trace\n"
                     "t = stream_trace(sys.argv[1]); t['frames'] = t['frames'][:-1]; print(json.dumps(t))\n")
     run = subprocess.run(RUN + ["--parser", f"{sys.executable} {fake} {{stream}}", "--case", "smallest"],
                          capture_output=True, text=True)

@@ -19,7 +19,7 @@ from codec.analysis.overlay import draw_overlay
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
 from codec.face.model import default_model
-from codec.y4m import Frame, Y4MReader
+from codec.files.y4m import Frame, Y4MReader
 
 from conftest import SHARED_DATA, clip_path
 

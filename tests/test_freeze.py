@@ -13,7 +13,7 @@ from conftest import CLIPS, clip_path
 
 
 def read_y4m_independently(path: Path) -> tuple[bytes, list[np.ndarray]]:
-    """Header line and the luma planes of a 4:2:0 Y4M file, parsed without codec.y4m."""
+    """Header line and the luma planes of a 4:2:0 Y4M file, parsed without codec.files.y4m."""
     data = path.read_bytes()
     end = data.index(b"\n")
     header = data[:end]

@@ -30,8 +30,8 @@ from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_e
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
 from codec.errors import BitstreamError, CodecError, DecodeWarning
-from codec.trace import stream_trace
-from codec.y4m import StreamInfo
+from codec.bitstream.param_trace import stream_trace
+from codec.files.y4m import StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("fuzz_decoder", REPO / "tools" / "fuzz_decoder.py")

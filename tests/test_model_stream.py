@@ -31,10 +31,10 @@ from codec.errors import BitstreamError, DecodeWarning
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients, contour_displacements, keyframe_mesh, keyframe_points, pose_points
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
-from codec.inspect import inspect_packets
-from codec.metrics import psnr
-from codec.report import stream_breakdown
-from codec.y4m import Y4MReader
+from codec.eval.packet_listing import inspect_packets
+from codec.eval.metrics import psnr
+from codec.eval.report import stream_breakdown
+from codec.files.y4m import Y4MReader
 from conftest import clip_path, landmarks
 
 MODEL = default_model()
@@ -216,7 +216,7 @@ def test_stream_for_another_face_model_is_refused():
 
 
 def test_report_uses_the_streams_own_face_box(tmp_path):
-    from codec.report import measure, stream_face_box
+    from codec.eval.report import measure, stream_face_box
 
     data, reader = model_stream("suzie_qcif_120f", [np.zeros(5)] * 3)
     path = tmp_path / "s.fcb"

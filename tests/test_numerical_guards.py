@@ -10,8 +10,8 @@ import warnings
 import numpy as np
 import pytest
 
-from codec.analysis.potential import potential_field
-from codec.analysis.snake import AdaptiveWeights, Snake, SnakeParams
+from codec.snakes.potential import potential_field
+from codec.snakes.snake import AdaptiveWeights, Snake, SnakeParams
 from codec.errors import AnalysisError
 from codec.synthesis.springs import SpringMesh, SpringParams, TwoLayerMesh, edges_from_triangles
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from codec.analysis.potential import (NearestEdgeField, distance_to_edges, edge_map, potential_field,
+from codec.snakes.potential import (NearestEdgeField, distance_to_edges, edge_map, potential_field,
                                       sigmoid_q, smooth)
 from codec.errors import AnalysisError
 
@@ -155,7 +155,7 @@ def test_nearest_edge_field_sampling_in_frame_and_grid_coordinates():
 
 
 def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
-    from codec.analysis.potential import _edges, subpixel_edges
+    from codec.snakes.potential import _edges, subpixel_edges
     yy, xx = np.mgrid[0:60, 0:60]
     r = np.hypot(xx - 30.3, yy - 29.6)
     img = (60 + 120 * np.clip(18.0 - r + 0.5, 0, 1)).astype(np.float32)    # anti-aliased disk, r = 18
@@ -167,7 +167,7 @@ def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
 @pytest.mark.parametrize("shape, upsample, sigma", [((20, 25), 2, 1.0), ((13, 17), 3, 2.0), ((90, 90), 1, 1.5)])
 def test_smoothed_gradient_equals_opencv_upsampling_smoothing_and_sobel(shape, upsample, sigma):
     import cv2
-    from codec.analysis.potential import _smoothed_gradient, _sobel
+    from codec.snakes.potential import _smoothed_gradient, _sobel
     region = (np.random.default_rng(1).random(shape) * 255).astype(np.float32)
     big = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC) if upsample > 1 else region
     expected = _sobel(smooth(big, sigma))[:2]                            # (90, 90): this very path
@@ -176,7 +176,7 @@ def test_smoothed_gradient_equals_opencv_upsampling_smoothing_and_sobel(shape, u
 
 def test_suppressed_sub_pixel_edges_are_one_point_per_crossing():
     img = _step(True, n=40, at=20)                                        # edge at x = 20.5
-    from codec.analysis.potential import _edges, subpixel_edges
+    from codec.snakes.potential import _edges, subpixel_edges
     edges, grad = _edges(smooth(img, 1.0), "sobel", 0.25, None, False)   # thick
     pts = subpixel_edges(edges, grad, suppress=True)
     assert (edges != 0).sum(axis=1).max() > 1 and len(pts) == 40

@@ -1,4 +1,4 @@
-"""The encoder's pose search by synthesis (codec.refine).
+"""The encoder's pose search by synthesis (codec.encoding.pose_search).
 
 The search must find a pose the decoder's own renderer produced, from a wrong start; keep a
 still face still; and raise the face-region PSNR of a real clip over coding the tracked pose as
@@ -14,15 +14,15 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from codec import synth
-from codec.compare import face_box_from_landmarks
+from codec.eval import synth
+from codec.eval.compare import face_box_from_landmarks
 from codec.decoder import Decoder
 from codec.encoder import encode, quantiser_for_quality
 from codec.face.model import default_model
-from codec.metrics import psnr
-from codec.refine import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
+from codec.eval.metrics import psnr
+from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
 from codec.synthesis.animator import FaceAnimator
-from codec.y4m import Frame, StreamInfo, Y4MReader
+from codec.files.y4m import Frame, StreamInfo, Y4MReader
 from conftest import clip_path
 from test_model_stream import reference_fit
 from test_synth_pose import TRAJECTORIES

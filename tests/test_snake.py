@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from codec.analysis.potential import potential_field
-from codec.analysis.snake import (AdaptiveWeights, Snake, SnakeParams, internal_energy,
+from codec.snakes.potential import potential_field
+from codec.snakes.snake import (AdaptiveWeights, Snake, SnakeParams, internal_energy,
                                   stiffness_matrix)
-from codec.analysis.snake_geometry import resample, segment_lengths, unit_normals
-from codec.analysis.snake_shapes import Shape, circle
-from codec.analysis.tracking import SnakeTracker, centre_of_gravity, predict_centre
+from codec.snakes.geometry import resample, segment_lengths, unit_normals
+from codec.snakes.shapes import Shape, circle
+from codec.snakes.tracking import SnakeTracker, centre_of_gravity, predict_centre
 from codec.errors import AnalysisError
 
 
@@ -188,7 +188,7 @@ def test_bad_weights_raise_analysis_error(disk):
 
 
 def test_termination_ignores_sliding_along_the_contour():
-    from codec.analysis.snake_geometry import normal_motion
+    from codec.snakes.geometry import normal_motion
     pts = circle(0, 0, 10, 64)
     slid = circle(0, 0, 10, 64) @ np.array([[np.cos(0.02), np.sin(0.02)], [-np.sin(0.02), np.cos(0.02)]])
     assert normal_motion(pts, slid, closed=True).max() < 0.01      # moved 0.2 px along the circle

@@ -25,7 +25,7 @@ from construct import (
 
 from codec.bitstream import syntax
 from codec.bitstream.bits import SeBits
-from codec.inspect import inspect_packets
+from codec.eval.packet_listing import inspect_packets
 from conftest import REPO
 
 SPEC = (REPO / "spec" / "bitstream.md").read_text()

@@ -9,8 +9,8 @@ import pytest
 
 from codec.cli import report_main, synth_main
 from codec.errors import CodecError
-from codec.synth import parse_trajectory
-from codec.y4m import Y4MReader
+from codec.eval.synth import parse_trajectory
+from codec.files.y4m import Y4MReader
 from conftest import clip_path
 
 TRAJECTORY = {

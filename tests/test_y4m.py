@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from codec.errors import Y4MError
-from codec.y4m import MAX_SIDE, Frame, StreamInfo, Y4MReader, Y4MWarning, Y4MWriter
+from codec.files.y4m import MAX_SIDE, Frame, StreamInfo, Y4MReader, Y4MWarning, Y4MWriter
 from conftest import CLIPS, clip_path, y4m_bytes
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from codec.decoder import Decoder
 from codec.encoder import encode
-from codec.y4m import Y4MReader, Y4MWriter
+from codec.files.y4m import Y4MReader, Y4MWriter
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")

@@ -39,9 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codec.analysis.potential import potential_field
-from codec.analysis.snake import Snake, SnakeParams
-from codec.analysis.snake_shapes import Shape, circle, ellipse_points
+from codec.snakes.potential import potential_field
+from codec.snakes.snake import Snake, SnakeParams
+from codec.snakes.shapes import Shape, circle, ellipse_points
 
 NOISE_VAR = 10.0
 

@@ -34,7 +34,7 @@ Map of the code onto the specification:
 * §7      payload bytes beyond the known fields are ignored.
 
 Where the specification is silent, this parser does what the reference
-trace (``python -m codec.trace``) was seen to do as a black box:
+trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
 
 * Exit 2 only for: bad signature; a first packet that is not an undamaged,
   complete HEADER; a HEADER failing §3 (version_major, size, frame rate,

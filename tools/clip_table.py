@@ -21,9 +21,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.compare import face_box_from_landmarks  # noqa: E402
+from codec.eval.compare import face_box_from_landmarks  # noqa: E402
 from codec.encoder import encode  # noqa: E402
-from codec.report import measure  # noqa: E402
+from codec.eval.report import measure  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 MODES = (("freeze", {"mode": "freeze"}), ("model `--no-pose-search`", {"search_rounds": None}), ("model", {}))

@@ -16,7 +16,7 @@ frame numbers, huge keyframe frame numbers and END counts, random parameter bits
 
 Two layers are fuzzed:
 
-* ``trace``: the parameter layer (:func:`codec.trace.stream_trace`: framing, header, keyframe
+* ``trace``: the parameter layer (:func:`codec.bitstream.param_trace.stream_trace`: framing, header, keyframe
   fit, Exp-Golomb parameters and prediction) — fast, every case;
 * ``decode``: the full :class:`codec.Decoder` (WebP keyframe, face animation, concealment),
   consuming at most ``--max-frames`` frames of a stream (a stream may legitimately claim up to
@@ -60,9 +60,9 @@ from codec.encoder import ModelStreamEncoder, quantiser_for_quality  # noqa: E40
 from codec.errors import CodecError  # noqa: E402
 from codec.face.fit import KeyframeFit  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
-from codec.keyframe import encode_keyframe  # noqa: E402
-from codec.trace import stream_trace  # noqa: E402
-from codec.y4m import Frame, StreamInfo  # noqa: E402
+from codec.bitstream.picture import encode_keyframe  # noqa: E402
+from codec.bitstream.param_trace import stream_trace  # noqa: E402
+from codec.files.y4m import Frame, StreamInfo  # noqa: E402
 
 CONFORMANCE = REPO / "conformance" / "cases"
 

@@ -35,10 +35,10 @@ from codec.encoder import ModelStreamEncoder, quantiser_for_quality
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
-from codec.inspect import inspect_packets
-from codec.keyframe import encode_keyframe
-from codec.trace import stream_trace
-from codec.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
+from codec.eval.packet_listing import inspect_packets
+from codec.bitstream.picture import encode_keyframe
+from codec.bitstream.param_trace import stream_trace
+from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"

@@ -1,9 +1,9 @@
-"""Regenerate conformance/report.md: fc against x264, x265 and AV1 on the shared clips.
+"""Regenerate results/report.md: fc against x264, x265 and AV1 on the shared clips.
 
-    .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out conformance] [--frames N]
+    .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out results] [--frames N]
 
-For each clip in the data folder (foreman, suzie, akiyo) it runs :func:`codec.compare.compare`
-(fc's quality sweep and each peer's CRF sweep, see codec/compare.py), draws
+For each clip in the data folder (foreman, suzie, akiyo) it runs :func:`codec.eval.compare.compare`
+(fc's quality sweep and each peer's CRF sweep, see codec/eval/compare.py), draws
 ``rd_<clip>.png`` beside the report, and writes ``report.md`` (Markdown tables, relative links
 to the PNGs) and ``report.json`` (every point). Progress goes to stderr. It takes a few minutes.
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.compare import PEERS, compare, format_markdown, parse_peers, plot_rd  # noqa: E402
+from codec.eval.compare import PEERS, compare, format_markdown, parse_peers, plot_rd  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 COMMAND = ".venv/bin/python tools/rd_report.py"
@@ -78,7 +78,7 @@ def summary_table(results: list[dict]) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"), help="folder of the clips")
-    ap.add_argument("--out", default=str(REPO / "conformance"), help="folder for report.md and the PNGs")
+    ap.add_argument("--out", default=str(REPO / "results"), help="folder for report.md and the PNGs")
     ap.add_argument("--peers", type=parse_peers, default=list(PEERS), help="peers (default: all)")
     ap.add_argument("--frames", type=int, help="first N frames of each clip only (a quick look)")
     ap.add_argument("--from-json", metavar="FILE", help="redraw report.md and the PNGs from a saved report.json, "
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from {revision} with {ffmpeg_version()}, "
         f"Python {platform.python_version()}.",
         "",
-        "How it is measured (codec/compare.py): fc is swept over `codec.compare.FC_SWEEP`: one curve per mode "
+        "How it is measured (codec/eval/compare.py): fc is swept over `codec.eval.compare.FC_SWEEP`: one curve per mode "
         "(fc-freeze: keyframe only, over keyframe WebP quality Q; fc-model: the model-based mode, over Q at the "
         "default parameter quality q), plus each mode's point at `codec.encode`'s defaults "
         f"({', '.join(f'{k}={v}' for k, v in defaults.items())}), marked (default) and ★. Each peer encodes the clip with one "
@@ -139,7 +139,7 @@ def main(argv=None) -> int:
         "Steady state = total minus the first access unit (parsed from the stream; it includes the parameter "
         "sets), over the duration; for fc, everything after the keyframe packet. Quality: mean per-frame PSNR of "
         "Y over the frame and inside the face box (bounding box of all 468 mesh points of `CLIP.landmarks.npz` "
-        "over all frames), mean SSIM of Y; peers decoded with ffmpeg, everything measured with codec.metrics.",
+        "over all frames), mean SSIM of Y; peers decoded with ffmpeg, everything measured with codec.eval.metrics.",
         "",
         "Peer commands (CRF swept over the listed values):",
         "",

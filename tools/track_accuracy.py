@@ -33,7 +33,7 @@ from codec.analysis.face_tracker import FaceTracker  # noqa: E402
 from codec.errors import AnalysisError  # noqa: E402
 from codec.face.fit import TRACKED_GROUPS  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
-from codec.y4m import Y4MReader  # noqa: E402
+from codec.files.y4m import Y4MReader  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 DATA = REPO.parent / "shared" / "data"

@@ -77,7 +77,7 @@ from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_mesh, keyframe_points
 from codec.face.geometry import rotation_matrix
 from codec.face.model import FaceModel, default_model
-from codec.y4m import Frame
+from codec.files.y4m import Frame
 
 __all__ = ["FaceTracker", "FrameAnalysis", "load_init"]
 

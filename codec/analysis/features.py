@@ -3,7 +3,7 @@
 §2.7 found the Sobel operator best for the eye boundaries and the horizontal-edge operator best
 for the lips; each tracked contour gets its own potential field (eq. 2.13-2.14) computed on an
 upsampled region of interest around it, so that a 10 px QCIF eye is located to a fraction of a
-pixel, and its own :class:`~codec.analysis.snake.Snake`.
+pixel, and its own :class:`~codec.snakes.snake.Snake`.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels.  Contours are those of the face model's
 groups (:data:`codec.face.fit.TRACKED_GROUPS`), vertex for vertex, closed.
@@ -21,15 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codec.analysis.potential import PotentialField, potential_field
-from codec.analysis.snake import Snake, SnakeParams
-from codec.analysis.snake_geometry import unit_normals
+from codec.snakes.potential import PotentialField, potential_field
+from codec.snakes.snake import Snake, SnakeParams
+from codec.snakes.geometry import unit_normals
 from codec.errors import AnalysisError
 
 __all__ = ["EDGE_OPERATOR", "FeatureSnakes", "SnakeFit"]
 
 #: Edge operator of each tracked group's potential field (§2.7).
-#: Snake steps per frame and distance transform of the fields (see codec.analysis.potential).
+#: Snake steps per frame and distance transform of the fields (see codec.snakes.potential).
 SNAKE_STEPS = 8
 DISTANCE = "chamfer"
 #: Grid pixels between the eyes the fields are computed at (upsampling = round(GRID_IOD / iod)).

@@ -1,6 +1,6 @@
 """Draw what the tracker measured onto the input frame (thesis Figs 2.18-2.19).
 
-:func:`draw_overlay` returns a new :class:`~codec.y4m.Frame`: the posed wireframe (thin, grey),
+:func:`draw_overlay` returns a new :class:`~codec.files.y4m.Frame`: the posed wireframe (thin, grey),
 the snakes of the eyes and lips (white), and the five feature points (black-ringed white
 crosses), drawn in luma; chroma is tinted so the snakes read as green and the feature points as
 red in a colour player.  A lost frame is drawn with the snakes dashed.  Points are (x, y) frame
@@ -14,7 +14,7 @@ import numpy as np
 
 from codec.face.fit import KeyframeFit, keyframe_mesh, pose_points
 from codec.face.model import FaceModel
-from codec.y4m import Frame
+from codec.files.y4m import Frame
 
 __all__ = ["draw_overlay"]
 

@@ -9,7 +9,7 @@ from codec.bitstream.container import RawPacket, read_packets, read_signature
 from codec.bitstream.packets import StreamHeader
 from codec.bitstream.syntax import SIGNATURE, PacketType
 from codec.errors import BitstreamError
-from codec.fileio import open_input
+from codec.files.atomic import open_input
 
 
 class FcbReader:

@@ -15,7 +15,7 @@ from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_displacements, k
 from codec.face.model import FaceModel
 from codec.synthesis.springs import SpringParams, TwoLayerMesh
 from codec.synthesis.warp import FaceRenderer, signed_areas
-from codec.y4m import Frame
+from codec.files.y4m import Frame
 
 #: Rings of extra vertices around the face outline, as multiples of the outline's distance from
 #: the model centre: the inner ring moves with the head (hair, ears, jaw), the outer one stays

@@ -17,7 +17,7 @@ bytes) over the duration, the same definition as fc-report's (everything after t
 packet, over frames / fps). The first access unit holds the parameter sets / sequence header.
 
 Peers are decoded back to Y4M with ffmpeg (``-fps_mode passthrough``, so no frame is dropped or
-repeated) and measured with :mod:`codec.metrics` as fc-report measures fc: mean per-frame PSNR
+repeated) and measured with :mod:`codec.eval.metrics` as fc-report measures fc: mean per-frame PSNR
 of Y, U, V, mean Y PSNR inside the face box, mean SSIM of Y.
 
 fc is swept over :data:`FC_SWEEP`, a list of keyword dicts for :func:`codec.encode` (one RD
@@ -27,7 +27,7 @@ that point (``"default": true``) is where the issue-7 targets are checked. The f
 bounding box of the 468 mesh points over all compared frames of ``REF.landmarks.npz`` beside
 the clip (see ``../shared/data/README.md``), unless a box is given.
 
-BD-rate and BD-PSNR (:mod:`codec.bdrate`) of every curve against x264 are computed both on
+BD-rate and BD-PSNR (:mod:`codec.eval.bdrate`) of every curve against x264 are computed both on
 face-region PSNR and on full-frame PSNR; where the curves share no interval the result says so
 instead of giving a number.
 """
@@ -51,11 +51,11 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from codec.bdrate import bd_all
+from codec.eval.bdrate import bd_all
 from codec.errors import CodecError, CodecWarning
-from codec.fileio import atomic_output
-from codec.metrics import mse, psnr_from_mse, ssim
-from codec.y4m import Y4MReader, Y4MWriter
+from codec.files.atomic import atomic_output
+from codec.eval.metrics import mse, psnr_from_mse, ssim
+from codec.files.y4m import Y4MReader, Y4MWriter
 
 #: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Model mode is swept
 #: over the keyframe's WebP quality (the keyframe is most of its rate) at the default --quality;
@@ -376,7 +376,7 @@ def fc_curve(kwargs: dict) -> str:
 def fc_point(reference: Path, kwargs: dict, workdir: Path, box) -> dict:
     """Encode with ``codec.encode(reference, ..., **kwargs)`` and measure with fc-report."""
     from codec.encoder import encode
-    from codec.report import measure, stream_breakdown
+    from codec.eval.report import measure, stream_breakdown
 
     name = fc_label(kwargs).replace(" ", "_").replace("=", "")
     stream = workdir / f"{reference.stem}.fc.{name}.fcb"

@@ -1,4 +1,4 @@
-"""The parameter trace of a .fcb stream (spec/conformance.md): ``python -m codec.trace STREAM``.
+"""The parameter trace of a .fcb stream (spec/conformance.md): ``python -m codec.bitstream.param_trace STREAM``.
 
 What a decoder parses — header, keyframes with their fit levels, each frame's parameter levels
 after prediction, damaged packets, the frame count — as one JSON object.  Conformance streams
@@ -102,12 +102,12 @@ def stream_trace(path: str | os.PathLike) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1 or argv[0] in ("-h", "--help"):
-        print("usage: python -m codec.trace STREAM.fcb   (prints the parameter trace as JSON)", file=sys.stderr)
+        print("usage: python -m codec.bitstream.param_trace STREAM.fcb   (prints the parameter trace as JSON)", file=sys.stderr)
         return 2
     try:
         print(json.dumps(stream_trace(argv[0])))
     except CodecError as exc:
-        print(f"codec.trace: {exc}", file=sys.stderr)
+        print(f"codec.bitstream.param_trace: {exc}", file=sys.stderr)
         return 2
     return 0
 

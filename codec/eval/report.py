@@ -35,8 +35,8 @@ from codec.bitstream.syntax import Mode, PacketType
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
 from codec.face.fit import keyframe_points
-from codec.metrics import mse, psnr_from_mse, ssim
-from codec.y4m import Frame, Y4MReader
+from codec.eval.metrics import mse, psnr_from_mse, ssim
+from codec.files.y4m import Frame, Y4MReader
 
 COMPONENTS = ("header", "keyframe", "pose", "contours", "overhead")
 

@@ -13,12 +13,12 @@ import cv2
 import numpy as np
 
 from codec.errors import BitstreamError
-from codec.y4m import Frame
+from codec.files.y4m import Frame
 
 #: Default WebP quality (1-100) of the keyframe.  Low, by measurement: in model mode the
 #: face-region PSNR is bounded by the animation, not the keyframe — on the shared QCIF clips it
 #: moves by under 0.2 dB between qualities 5 and 80, while the keyframe's bytes triple
-#: (conformance/report.md).
+#: (results/report.md).
 DEFAULT_QUALITY = 5
 
 

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from codec.errors import CodecWarning, Y4MError
-from codec.fileio import open_input
+from codec.files.atomic import open_input
 
 MAGIC = b"YUV4MPEG2"
 #: Largest accepted frame side, in pixels (checked before allocating a frame buffer).
@@ -300,7 +300,7 @@ def format_stream_header(info: StreamInfo) -> bytes:
 class Y4MWriter:
     """Write 4:2:0 frames as Y4M to a binary stream (``-`` is standard output).
 
-    The writer writes straight to the stream it is given; use :func:`codec.fileio.atomic_output`
+    The writer writes straight to the stream it is given; use :func:`codec.files.atomic.atomic_output`
     to get a file that appears only when complete.
     """
 

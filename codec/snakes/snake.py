@@ -1,8 +1,8 @@
 """Active contour ("snake") dynamics of thesis §2.4.1-2.6 (eq. 2.4-2.22).
 
 Points are float64 arrays shaped (M, 2) holding (x, y) in frame pixels; a closed contour joins its
-last point to its first.  The snake moves in a :class:`~codec.analysis.potential.PotentialField`
-(or a :class:`~codec.analysis.potential.NearestEdgeField`), sampled through its ``sample_grid``.
+last point to its first.  The snake moves in a :class:`~codec.snakes.potential.PotentialField`
+(or a :class:`~codec.snakes.potential.NearestEdgeField`), sampled through its ``sample_grid``.
 
 Dynamics.  With mass m = 0 (§2.4.1), damping γ and time step τ, eq. 2.11-2.12 become
 ``γ (v_{t+1} - v_t) / τ = -A v_{t+1} + k f(v_t) + k1 n(v_t)``, where A is the pentadiagonal
@@ -13,7 +13,7 @@ balloon forces explicit, so each step is ``v_{t+1} = (I + τ/γ A)^{-1} (v_t + �
 term is unconditionally stable in α and β, and its inverse is computed once per parameter set.)
 
 Speed: the thesis takes k "smaller than a pixel" and needs ~600 steps (Fig. 2.11).  With a
-potential field smoothed by ``force_sigma`` (see :func:`~codec.analysis.potential.potential_field`)
+potential field smoothed by ``force_sigma`` (see :func:`~codec.snakes.potential.potential_field`)
 the force grows linearly across an edge over about ``force_sigma`` pixels, so
 ``k_ext = 2 q_sigma force_sigma / I_max`` (the field's ``critical_gain``, the default) moves
 a point onto the edge in one step without overshoot, and ~``force_sigma`` pixels per step far from it:
@@ -47,8 +47,8 @@ from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
 
-from codec.analysis.potential import NearestEdgeField, PotentialField
-from codec.analysis.snake_geometry import (check_points, normal_motion, resample, segment_lengths,
+from codec.snakes.potential import NearestEdgeField, PotentialField
+from codec.snakes.geometry import (check_points, normal_motion, resample, segment_lengths,
                                            turning_angles, unit_normals)
 from codec.errors import AnalysisError
 

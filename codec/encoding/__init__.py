@@ -1,0 +1,1 @@
+"""Encoder policy: how measured parameters become coded ones (parameter coding, pose search)."""
