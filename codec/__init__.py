@@ -14,7 +14,8 @@ __version__ = "0.1.0"
 from codec.decoder import Decoder, decode  # noqa: E402
 from codec.encoder import encode  # noqa: E402
 from codec.errors import BitstreamError, CodecError, Y4MError  # noqa: E402
-from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter  # noqa: E402
+from codec.files.y4m import Y4MReader, Y4MWriter  # noqa: E402
+from codec.frame import Frame, StreamInfo  # noqa: E402
 
 __all__ = [
     "encode",

@@ -14,13 +14,13 @@ import sys
 import warnings
 from typing import Callable, Sequence
 
+from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.decoder import decode_to_file
 from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
-from codec.errors import CodecError
-from codec.eval.packet_listing import inspect_packets
-from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.encoding.pose_search import DEFAULT_ROUNDS
+from codec.errors import CodecError
 from codec.eval.compare import add_compare_arguments, print_compare, run_compare
+from codec.eval.packet_listing import inspect_packets
 from codec.eval.report import format_report, measure, plot_report
 
 
@@ -242,7 +242,12 @@ def synth_parser() -> argparse.ArgumentParser:
 
 
 def _synth(args: argparse.Namespace) -> int:
-    from codec.eval.synth import encode_truth, fit_texture, load_texture, write_synthetic
+    from codec.eval.synth import (
+        encode_truth,
+        fit_texture,
+        load_texture,
+        write_synthetic,
+    )
 
     try:
         trajectory = json.loads(open(args.trajectory, encoding="utf-8").read())

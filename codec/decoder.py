@@ -18,17 +18,24 @@ import warnings
 from typing import BinaryIO, Iterator
 
 from codec.bitstream.container import RawPacket
-from codec.bitstream.packets import FrameParams, Keyframe, StreamHeader, next_frame_number, parse_end
+from codec.bitstream.packets import (
+    FrameParams,
+    Keyframe,
+    StreamHeader,
+    next_frame_number,
+    parse_end,
+)
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
+from codec.bitstream.picture import decode_keyframe
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
 from codec.errors import BitstreamError, DecodeWarning
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import atomic_output
-from codec.bitstream.picture import decode_keyframe
 from codec.files.progress import progress_bar
+from codec.files.y4m import Y4MWriter
+from codec.frame import Frame, StreamInfo
 from codec.synthesis.animator import FaceAnimator
-from codec.files.y4m import Frame, StreamInfo, Y4MWriter
 
 
 def stream_model(header: StreamHeader, name: str) -> FaceModel:

@@ -16,7 +16,6 @@ from codec.decoder import decode_to_file
 from codec.encoder import encode
 from codec.eval.report import format_report, measure
 
-
 #: Face region of the sample clip: the bounding box of the reference face landmarks over its
 #: 50 frames (../shared/data/foreman_qcif_100f.landmarks.npz), end-exclusive.
 SAMPLE_FACE_BOX = (48, 27, 127, 130)

@@ -27,17 +27,18 @@ import numpy as np
 
 from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.params import ParamEncoder, Quantiser, encode_fit, quantised_fit
+from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
+from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
 from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import atomic_output
-from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
 from codec.files.progress import progress_bar
-from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
+from codec.files.y4m import Y4MReader, Y4MWriter
+from codec.frame import Frame, StreamInfo, kbit_per_s
 from codec.synthesis.animator import FaceAnimator
-from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
 MODES = ("model", "freeze")
 #: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`).
@@ -139,7 +140,7 @@ class EncodeSummary:
 
     @property
     def kbps(self) -> float:
-        return self.total_bytes * 8 / (self.frames / self.fps) / 1000 if self.frames else 0.0
+        return kbit_per_s(self.total_bytes, self.frames, self.fps)
 
     def line(self) -> str:
         speed = self.frames / self.seconds if self.seconds > 0 else float("inf")

@@ -14,11 +14,12 @@ import importlib.util
 
 import numpy as np
 import pytest
-
-from codec.cli import decode_main, encode_main
-from codec.bitstream.param_trace import stream_trace
-from codec.files.y4m import Frame, Y4MReader, Y4MWriter
 from conftest import clip_path, y4m_bytes
+
+from codec.bitstream.param_trace import stream_trace
+from codec.cli import decode_main, encode_main
+from codec.files.y4m import Y4MReader, Y4MWriter
+from codec.frame import Frame
 
 HAS_TRACKER = importlib.util.find_spec("codec.analysis.face_tracker") is not None
 needs_tracker = pytest.mark.skipif(not HAS_TRACKER, reason="model mode needs codec.analysis.face_tracker")

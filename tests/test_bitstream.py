@@ -9,7 +9,12 @@ from fractions import Fraction
 import pytest
 
 from codec.bitstream.container import build_packet, crc8, read_packets, read_signature
-from codec.bitstream.packets import FrameParams, Keyframe, StreamHeader, next_frame_number
+from codec.bitstream.packets import (
+    FrameParams,
+    Keyframe,
+    StreamHeader,
+    next_frame_number,
+)
 from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, Mode, PacketType
 from codec.errors import BitstreamError
 

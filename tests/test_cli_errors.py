@@ -7,11 +7,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import y4m_bytes
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.syntax import PacketType
 from codec.cli import decode_main, encode_main, inspect_main
-from conftest import y4m_bytes
 
 BIN = Path(sys.executable).parent
 

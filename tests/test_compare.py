@@ -9,6 +9,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import clip_path
 
 from codec.eval.compare import (
     PEERS,
@@ -16,16 +17,15 @@ from codec.eval.compare import (
     add_compare_arguments,
     compare,
     encode_defaults,
-    fc_label,
-    is_default,
-    resolve,
     face_box_from_landmarks,
+    fc_label,
     format_markdown,
+    is_default,
     parse_peers,
     plot_rd,
+    resolve,
     run_compare,
 )
-from conftest import clip_path
 
 needs_ffmpeg = pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
 

@@ -7,9 +7,9 @@ import subprocess
 import sys
 
 import pytest
+from conftest import REPO
 
 from codec.bitstream.param_trace import stream_trace
-from conftest import REPO
 
 CASES = sorted(p for p in (REPO / "conformance" / "cases").iterdir() if p.is_dir())
 RUN = [sys.executable, str(REPO / "conformance" / "run")]

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA, clip_path
 
 from codec.analysis.face_init import initial_points, load_init
 from codec.analysis.face_tracker import FaceTracker, FrameAnalysis
@@ -19,9 +20,8 @@ from codec.analysis.overlay import draw_overlay
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
 from codec.face.model import default_model
-from codec.files.y4m import Frame, Y4MReader
-
-from conftest import SHARED_DATA, clip_path
+from codec.files.y4m import Y4MReader
+from codec.frame import Frame
 
 FIXTURES = Path(__file__).parent / "fixtures"
 QCIF = (144, 176)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CLIPS, clip_path
 
 from codec.cli import decode_main, encode_main, inspect_main, report_main
-from conftest import CLIPS, clip_path
 
 
 def read_y4m_independently(path: Path) -> tuple[bytes, list[np.ndarray]]:

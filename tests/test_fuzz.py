@@ -27,11 +27,11 @@ from hypothesis import strategies as st
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
+from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
 from codec.errors import BitstreamError, CodecError, DecodeWarning
-from codec.bitstream.param_trace import stream_trace
-from codec.files.y4m import StreamInfo
+from codec.frame import StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("fuzz_decoder", REPO / "tools" / "fuzz_decoder.py")

@@ -6,7 +6,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from codec.errors import ModelError
-from codec.face.geometry import View, fit_view, project, rotation_angles, rotation_matrix
+from codec.face.geometry import (
+    View,
+    fit_view,
+    project,
+    rotation_angles,
+    rotation_matrix,
+)
 
 angles = st.lists(st.floats(-1.4, 1.4), min_size=3, max_size=3)
 

@@ -11,6 +11,7 @@ import io
 
 import numpy as np
 import pytest
+from conftest import clip_path, landmarks
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.params import (
@@ -23,19 +24,31 @@ from codec.bitstream.params import (
     quantised_fit,
 )
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import COEFFS_PER_GROUP, CONTOUR_GROUPS, SIGNATURE, PacketType
+from codec.bitstream.syntax import (
+    COEFFS_PER_GROUP,
+    CONTOUR_GROUPS,
+    SIGNATURE,
+    PacketType,
+)
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, quantiser_for_quality
 from codec.errors import BitstreamError, DecodeWarning
-from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients, contour_displacements, keyframe_mesh, keyframe_points, pose_points
+from codec.eval.metrics import psnr
+from codec.eval.packet_listing import inspect_packets
+from codec.eval.report import stream_breakdown
+from codec.face.fit import (
+    TRACKED_GROUPS,
+    KeyframeFit,
+    contour_coefficients,
+    contour_displacements,
+    keyframe_mesh,
+    keyframe_points,
+    pose_points,
+)
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
-from codec.eval.packet_listing import inspect_packets
-from codec.eval.metrics import psnr
-from codec.eval.report import stream_breakdown
 from codec.files.y4m import Y4MReader
-from conftest import clip_path, landmarks
 
 MODEL = default_model()
 

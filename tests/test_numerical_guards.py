@@ -10,10 +10,15 @@ import warnings
 import numpy as np
 import pytest
 
+from codec.errors import AnalysisError
 from codec.snakes.potential import potential_field
 from codec.snakes.snake import AdaptiveWeights, Snake, SnakeParams
-from codec.errors import AnalysisError
-from codec.synthesis.springs import SpringMesh, SpringParams, TwoLayerMesh, edges_from_triangles
+from codec.synthesis.springs import (
+    SpringMesh,
+    SpringParams,
+    TwoLayerMesh,
+    edges_from_triangles,
+)
 
 H = W = 48
 YY, XX = np.mgrid[0:H, 0:W]

@@ -8,8 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codec.analysis.pose import (WEIGHTS_SHA256, PoseEstimator, default_net, load_net,
-                                 network_inputs, pose_lsq, pose_pnp)
+from codec.analysis.pose import (
+    WEIGHTS_SHA256,
+    PoseEstimator,
+    default_net,
+    load_net,
+    network_inputs,
+    pose_lsq,
+    pose_pnp,
+)
 from codec.errors import AnalysisError, ModelError
 from codec.face.geometry import View, project
 from codec.face.model import default_model

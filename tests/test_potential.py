@@ -3,9 +3,15 @@
 import numpy as np
 import pytest
 
-from codec.snakes.potential import (NearestEdgeField, distance_to_edges, edge_map, potential_field,
-                                      sigmoid_q, smooth)
 from codec.errors import AnalysisError
+from codec.snakes.potential import (
+    NearestEdgeField,
+    distance_to_edges,
+    edge_map,
+    potential_field,
+    sigmoid_q,
+    smooth,
+)
 
 
 def test_distance_of_single_edge_pixel_is_euclidean():
@@ -167,6 +173,7 @@ def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
 @pytest.mark.parametrize("shape, upsample, sigma", [((20, 25), 2, 1.0), ((13, 17), 3, 2.0), ((90, 90), 1, 1.5)])
 def test_smoothed_gradient_equals_opencv_upsampling_smoothing_and_sobel(shape, upsample, sigma):
     import cv2
+
     from codec.snakes.potential import _smoothed_gradient, _sobel
     region = (np.random.default_rng(1).random(shape) * 255).astype(np.float32)
     big = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC) if upsample > 1 else region

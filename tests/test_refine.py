@@ -13,19 +13,20 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-
-from codec.eval import synth
-from codec.eval.compare import face_box_from_landmarks
-from codec.decoder import Decoder
-from codec.encoder import encode, quantiser_for_quality
-from codec.face.model import default_model
-from codec.eval.metrics import psnr
-from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
-from codec.synthesis.animator import FaceAnimator
-from codec.files.y4m import Frame, StreamInfo, Y4MReader
 from conftest import clip_path
 from test_model_stream import reference_fit
 from test_synth_pose import TRAJECTORIES
+
+from codec.decoder import Decoder
+from codec.encoder import encode, quantiser_for_quality
+from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
+from codec.eval import synth
+from codec.eval.compare import face_box_from_landmarks
+from codec.eval.metrics import psnr
+from codec.face.model import default_model
+from codec.files.y4m import Y4MReader
+from codec.frame import Frame, StreamInfo
+from codec.synthesis.animator import FaceAnimator
 
 MODEL = default_model()
 STEPS = quantiser_for_quality(50).pose_steps

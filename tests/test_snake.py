@@ -3,13 +3,18 @@
 import numpy as np
 import pytest
 
-from codec.snakes.potential import potential_field
-from codec.snakes.snake import (AdaptiveWeights, Snake, SnakeParams, internal_energy,
-                                  stiffness_matrix)
-from codec.snakes.geometry import resample, segment_lengths, unit_normals
-from codec.snakes.shapes import Shape, circle
-from codec.snakes.tracking import SnakeTracker, centre_of_gravity, predict_centre
 from codec.errors import AnalysisError
+from codec.snakes.geometry import resample, segment_lengths, unit_normals
+from codec.snakes.potential import potential_field
+from codec.snakes.shapes import Shape, circle
+from codec.snakes.snake import (
+    AdaptiveWeights,
+    Snake,
+    SnakeParams,
+    internal_energy,
+    stiffness_matrix,
+)
+from codec.snakes.tracking import SnakeTracker, centre_of_gravity, predict_centre
 
 
 @pytest.fixture(scope="module")

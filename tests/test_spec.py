@@ -7,6 +7,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from conftest import REPO
 from construct import (
     Aligned,
     Array,
@@ -26,7 +27,6 @@ from construct import (
 from codec.bitstream import syntax
 from codec.bitstream.bits import SeBits
 from codec.eval.packet_listing import inspect_packets
-from conftest import REPO
 
 SPEC = (REPO / "spec" / "bitstream.md").read_text()
 

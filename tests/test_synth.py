@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import clip_path
 
 from codec.cli import report_main, synth_main
 from codec.errors import CodecError
 from codec.eval.synth import parse_trajectory
 from codec.files.y4m import Y4MReader
-from conftest import clip_path
 
 TRAJECTORY = {
     "frames": 24,

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from codec.eval import synth
-from codec.analysis.face_tracker import FaceTracker
-from codec.face.model import default_model
-
 from conftest import clip_path
+
+from codec.analysis.face_tracker import FaceTracker
+from codec.eval import synth
+from codec.face.model import default_model
 
 TRAJECTORIES = {
     # the trajectory: θy underestimated (MAE 0.077) when the nose was taken as matched

@@ -7,10 +7,11 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import CLIPS, clip_path, y4m_bytes
 
 from codec.errors import Y4MError
-from codec.files.y4m import MAX_SIDE, Frame, StreamInfo, Y4MReader, Y4MWarning, Y4MWriter
-from conftest import CLIPS, clip_path, y4m_bytes
+from codec.files.y4m import Y4MReader, Y4MWarning, Y4MWriter
+from codec.frame import MAX_SIDE, Frame, StreamInfo
 
 
 @pytest.mark.parametrize("name", sorted(CLIPS))

@@ -19,10 +19,10 @@ import json
 import time
 
 import numpy as np
+from train_pose import keyframe_view, synthetic_points
 
 from codec.analysis.pose import PoseEstimator, pose_lsq, pose_pnp
 from codec.face.model import default_model
-from train_pose import keyframe_view, synthetic_points
 
 NOISE_PX = (0.0, 0.5, 1.0, 2.0)
 

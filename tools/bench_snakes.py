@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from codec.snakes.potential import potential_field
-from codec.snakes.snake import Snake, SnakeParams
 from codec.snakes.shapes import Shape, circle, ellipse_points
+from codec.snakes.snake import Snake, SnakeParams
 
 NOISE_VAR = 10.0
 

@@ -33,11 +33,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from bench_pose import estimators, random_poses, run  # noqa: E402
+from train_pose import keyframe_view, synthetic_points  # noqa: E402
+
 from codec.analysis.pose import PoseEstimator, pose_lsq  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
-from train_pose import keyframe_view, synthetic_points  # noqa: E402
 
 # Table 3.1 of the thesis: frame, ground truth (theta_x, theta_y, theta_z), network output.
 TABLE31 = [

@@ -53,6 +53,8 @@ if str(REPO) not in sys.path:
 
 from codec.bitstream.container import build_packet, crc_size, packet_crc, read_packets  # noqa: E402
 from codec.bitstream.packets import Keyframe, StreamHeader  # noqa: E402
+from codec.bitstream.param_trace import stream_trace  # noqa: E402
+from codec.bitstream.picture import encode_keyframe  # noqa: E402
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType  # noqa: E402
 from codec.bitstream.writer import FcbWriter  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
@@ -60,9 +62,7 @@ from codec.encoder import ModelStreamEncoder, quantiser_for_quality  # noqa: E40
 from codec.errors import CodecError  # noqa: E402
 from codec.face.fit import KeyframeFit  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
-from codec.bitstream.picture import encode_keyframe  # noqa: E402
-from codec.bitstream.param_trace import stream_trace  # noqa: E402
-from codec.files.y4m import Frame, StreamInfo  # noqa: E402
+from codec.frame import Frame, StreamInfo  # noqa: E402
 
 CONFORMANCE = REPO / "conformance" / "cases"
 

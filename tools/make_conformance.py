@@ -27,18 +27,19 @@ import zstandard
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader
+from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.params import Quantiser
+from codec.bitstream.picture import encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.eval.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
-from codec.eval.packet_listing import inspect_packets
-from codec.bitstream.picture import encode_keyframe
-from codec.bitstream.param_trace import stream_trace
-from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
+from codec.files.y4m import Y4MReader, Y4MWriter
+from codec.frame import Frame, StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"

@@ -37,8 +37,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from codec.snakes.potential import potential_field  # noqa: E402
-from codec.snakes.snake import Snake, SnakeParams  # noqa: E402
 from codec.snakes.shapes import Shape, circle  # noqa: E402
+from codec.snakes.snake import Snake, SnakeParams  # noqa: E402
 
 SIZE = 100
 OBJECT = Shape.blob(50.0, 50.0, 20.0)

@@ -69,7 +69,13 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from codec.analysis.face_init import check_init, eye_centres, initial_points, load_init, mouth_corners
+from codec.analysis.face_init import (
+    check_init,
+    eye_centres,
+    initial_points,
+    load_init,
+    mouth_corners,
+)
 from codec.analysis.features import FeatureSnakes
 from codec.analysis.model_fit import fit_keyframe, similarity
 from codec.analysis.pose import PoseEstimator
@@ -77,7 +83,7 @@ from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_mesh, keyframe_points
 from codec.face.geometry import rotation_matrix
 from codec.face.model import FaceModel, default_model
-from codec.files.y4m import Frame
+from codec.frame import Frame
 
 __all__ = ["FaceTracker", "FrameAnalysis", "load_init"]
 

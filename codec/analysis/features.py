@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codec.errors import AnalysisError
+from codec.snakes.geometry import unit_normals
 from codec.snakes.potential import PotentialField, potential_field
 from codec.snakes.snake import Snake, SnakeParams
-from codec.snakes.geometry import unit_normals
-from codec.errors import AnalysisError
 
 __all__ = ["EDGE_OPERATOR", "FeatureSnakes", "SnakeFit"]
 

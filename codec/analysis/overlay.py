@@ -14,7 +14,7 @@ import numpy as np
 
 from codec.face.fit import KeyframeFit, keyframe_mesh, pose_points
 from codec.face.model import FaceModel
-from codec.files.y4m import Frame
+from codec.frame import Frame
 
 __all__ = ["draw_overlay"]
 

@@ -28,7 +28,13 @@ import cv2
 import numpy as np
 
 from codec.errors import AnalysisError, ModelError
-from codec.face.geometry import View, fit_view, project, rotation_angles, rotation_matrix
+from codec.face.geometry import (
+    View,
+    fit_view,
+    project,
+    rotation_angles,
+    rotation_matrix,
+)
 from codec.face.model import FaceModel, default_model
 
 NOSE = 2

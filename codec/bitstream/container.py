@@ -10,8 +10,13 @@ import zlib
 from dataclasses import dataclass
 from typing import BinaryIO, Iterator
 
-
-from codec.bitstream.syntax import MAX_PAYLOAD, SHORT_FRAME, SIGNATURE, PacketHead, PacketType
+from codec.bitstream.syntax import (
+    MAX_PAYLOAD,
+    SHORT_FRAME,
+    SIGNATURE,
+    PacketHead,
+    PacketType,
+)
 from codec.errors import BitstreamError
 
 

@@ -20,7 +20,7 @@ from codec.bitstream.syntax import (
     Mode,
 )
 from codec.errors import BitstreamError, Y4MError
-from codec.files.y4m import StreamInfo, check_dimensions
+from codec.frame import StreamInfo, check_dimensions
 
 _SITING_TAGS = {
     ChromaSiting.C420JPEG: "420jpeg",

@@ -12,13 +12,13 @@ import os
 import sys
 
 import numpy as np
+from construct import ConstructError
 
 from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
 from codec.bitstream.params import parse_params
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import FitPayload, Mode, PacketType
 from codec.errors import BitstreamError, CodecError
-from construct import ConstructError
 
 
 def _header(reader: FcbReader) -> dict:

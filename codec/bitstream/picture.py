@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from codec.errors import BitstreamError
-from codec.files.y4m import Frame
+from codec.frame import Frame
 
 #: Default WebP quality (1-100) of the keyframe.  Low, by measurement: in model mode the
 #: face-region PSNR is bounded by the animation, not the keyframe — on the shared QCIF clips it

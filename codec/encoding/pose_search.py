@@ -36,9 +36,9 @@ import cv2
 import numpy as np
 
 from codec.bitstream.params import se_lengths
+from codec.frame import Frame
 from codec.synthesis.animator import FaceAnimator
 from codec.synthesis.warp import inverse_affines, rasterise
-from codec.files.y4m import Frame
 
 #: Widest picture (pixels) the search works on; wider frames are reduced by an integer factor.
 #: Measured on the shared clips: 88 and 176 give face-region PSNRs within 0.05 dB.

@@ -51,11 +51,12 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from codec.eval.bdrate import bd_all
 from codec.errors import CodecError, CodecWarning
-from codec.files.atomic import atomic_output
+from codec.eval.bdrate import bd_all
 from codec.eval.metrics import mse, psnr_from_mse, ssim
+from codec.files.atomic import atomic_output
 from codec.files.y4m import Y4MReader, Y4MWriter
+from codec.frame import kbit_per_s
 
 #: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Model mode is swept
 #: over the keyframe's WebP quality (the keyframe is most of its rate) at the default --quality;
@@ -320,10 +321,6 @@ def measure_y4m(reference: str | os.PathLike, decoded: str | os.PathLike, box=No
     }
 
 
-def _kbps(nbytes: int, frames: int, fps: Fraction) -> float:
-    return nbytes * 8 / (frames / float(fps)) / 1000
-
-
 def peer_point(peer: Peer, reference: Path, crf: int, workdir: Path, frames: int, fps: Fraction, box) -> dict:
     """Encode, parse, decode and measure one peer point; the stream is kept in ``workdir``."""
     stem = f"{reference.stem}.{peer.name}.crf{crf}"
@@ -355,9 +352,9 @@ def peer_point(peer: Peer, reference: Path, crf: int, workdir: Path, frames: int
         "bytes_first_frame": aus[0] if aus else 0,
         "bytes_info_sei": info_bytes,
         "access_units": len(aus),
-        "kbps_total": _kbps(total, frames, fps),
-        "kbps_steady_state": _kbps(total - (aus[0] if aus else 0), frames, fps),
-        "kbps_total_with_info_sei": _kbps(total + info_bytes, frames, fps),
+        "kbps_total": kbit_per_s(total, frames, fps),
+        "kbps_steady_state": kbit_per_s(total - (aus[0] if aus else 0), frames, fps),
+        "kbps_total_with_info_sei": kbit_per_s(total + info_bytes, frames, fps),
         **quality,
     }
 

@@ -12,8 +12,8 @@ from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, pa
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit, parse_params
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
-from codec.face.fit import KeyframeFit
 from codec.errors import BitstreamError
+from codec.face.fit import KeyframeFit
 
 
 def _header_fields(reader: FcbReader) -> dict:

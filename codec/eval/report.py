@@ -34,9 +34,10 @@ from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
-from codec.face.fit import keyframe_points
 from codec.eval.metrics import mse, psnr_from_mse, ssim
-from codec.files.y4m import Frame, Y4MReader
+from codec.face.fit import keyframe_points
+from codec.files.y4m import Y4MReader
+from codec.frame import Frame, kbit_per_s
 
 COMPONENTS = ("header", "keyframe", "pose", "contours", "overhead")
 
@@ -114,10 +115,6 @@ def stream_face_box(path: str | os.PathLike) -> tuple[int, int, int, int] | None
                 x1, y1 = np.clip(np.ceil(points.max(axis=0)).astype(int) + 1, [x0 + 1, y0 + 1], [w, h])
                 return int(x0), int(y0), int(x1), int(y1)
     return None
-
-
-def _kbps(nbytes: int, frames: int, fps: float) -> float:
-    return nbytes * 8 / (frames / fps) / 1000 if frames else 0.0
 
 
 def _paired(ref: Iterable[Frame], dec: Iterable[Frame]) -> Iterator[tuple[Frame, Frame]]:
@@ -208,9 +205,9 @@ def measure(
         "duration_s": frames / fps,
         "bytes": {"total": sum(b.values()), **b},
         "kbps": {
-            "total": _kbps(sum(b.values()), frames, fps),
-            **{c: _kbps(b[c], frames, fps) for c in COMPONENTS},
-            "steady_state": _kbps(breakdown.after_keyframe_bytes, frames, fps),
+            "total": kbit_per_s(sum(b.values()), frames, fps),
+            **{c: kbit_per_s(b[c], frames, fps) for c in COMPONENTS},
+            "steady_state": kbit_per_s(breakdown.after_keyframe_bytes, frames, fps),
         },
         "psnr": {
             "y": mean("psnr_y"),

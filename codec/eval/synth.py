@@ -42,8 +42,9 @@ from codec.errors import CodecError
 from codec.face.fit import COEFFS_PER_GROUP, TRACKED_GROUPS, KeyframeFit
 from codec.face.model import FEATURE_GROUPS, FaceModel, default_model
 from codec.files.atomic import atomic_output
+from codec.files.y4m import Y4MReader, Y4MWriter
+from codec.frame import Frame, StreamInfo
 from codec.synthesis.animator import FaceAnimator
-from codec.files.y4m import Frame, StreamInfo, Y4MReader, Y4MWriter
 
 POSE_KEYS = ("theta_x", "theta_y", "theta_z", "t_x", "t_y")
 COEFF_KEYS = ("dx", "dy", "sx", "sy")

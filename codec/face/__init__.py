@@ -5,7 +5,13 @@ user-supplied Candide ``.wfm`` (:mod:`codec.face.wfm`), and :mod:`codec.face.geo
 rotation (eqs. 3.1-3.2) and orthographic projection (eq. 3.3).
 """
 
-from codec.face.geometry import View, fit_view, project, rotation_angles, rotation_matrix
+from codec.face.geometry import (
+           View,
+           fit_view,
+           project,
+           rotation_angles,
+           rotation_matrix,
+)
 from codec.face.model import FEATURE_GROUPS, FaceModel, default_model, load_json
 from codec.face.wfm import load_wfm
 

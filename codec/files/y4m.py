@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import BinaryIO, Iterator
 
@@ -27,10 +26,9 @@ import numpy as np
 
 from codec.errors import CodecWarning, Y4MError
 from codec.files.atomic import open_input
+from codec.frame import MAX_SIDE, Frame, StreamInfo, check_dimensions
 
 MAGIC = b"YUV4MPEG2"
-#: Largest accepted frame side, in pixels (checked before allocating a frame buffer).
-MAX_SIDE = 4096
 #: Longest accepted stream or frame header line, in bytes.
 MAX_HEADER_LINE = 4096
 
@@ -43,49 +41,6 @@ CHROMA_CONVERTED = ("444", "422", "mono")
 
 class Y4MWarning(CodecWarning):
     """Input that was accepted with a change (converted chroma, dropped truncated frame)."""
-
-
-@dataclass
-class Frame:
-    """One 4:2:0 frame: ``y`` is (H, W) uint8, ``u`` and ``v`` are (H/2, W/2) uint8."""
-
-    y: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-
-    @property
-    def planes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.y, self.u, self.v
-
-
-@dataclass
-class StreamInfo:
-    """The stream-level parameters of a Y4M header, as kept through the codec.
-
-    ``chroma`` is the 4:2:0 tag written on output (``420jpeg`` when the input was converted or
-    had none).  ``aspect`` of 0:0 means unknown, as in the Y4M convention.
-    """
-
-    width: int
-    height: int
-    fps: Fraction
-    aspect: tuple[int, int] = (0, 0)
-    chroma: str = "420jpeg"
-    extra: list[str] = field(default_factory=list)
-
-    @property
-    def frame_bytes(self) -> int:
-        return self.width * self.height * 3 // 2
-
-
-def check_dimensions(width: int, height: int, source: str = "input") -> None:
-    """Raise :class:`Y4MError` unless ``width`` x ``height`` is a size the codec accepts."""
-    if width <= 0 or height <= 0:
-        raise Y4MError(f"{source}: frame size {width}x{height} is empty")
-    if width > MAX_SIDE or height > MAX_SIDE:
-        raise Y4MError(f"{source}: frame size {width}x{height} exceeds the limit of {MAX_SIDE}x{MAX_SIDE}")
-    if width % 2 or height % 2:
-        raise Y4MError(f"{source}: frame size {width}x{height} is odd; 4:2:0 needs even width and height")
 
 
 #: Largest frame-rate and pixel-aspect terms a .fcb HEADER holds (u32 and u16, spec §3).

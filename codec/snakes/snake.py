@@ -43,14 +43,21 @@ stiffness_matrix(alpha, beta, m, closed) -> (M, M) A;  internal_energy(points, a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field as dataclass_field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 import numpy as np
 
-from codec.snakes.potential import NearestEdgeField, PotentialField
-from codec.snakes.geometry import (check_points, normal_motion, resample, segment_lengths,
-                                           turning_angles, unit_normals)
 from codec.errors import AnalysisError
+from codec.snakes.geometry import (
+    check_points,
+    normal_motion,
+    resample,
+    segment_lengths,
+    turning_angles,
+    unit_normals,
+)
+from codec.snakes.potential import NearestEdgeField, PotentialField
 
 __all__ = [
     "AdaptiveWeights",

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from codec.snakes.geometry import check_points
 from codec.snakes.potential import PotentialField
 from codec.snakes.snake import Snake, SnakeResult
-from codec.snakes.geometry import check_points
 
 __all__ = ["SnakeTracker", "centre_of_gravity", "predict_centre"]
 

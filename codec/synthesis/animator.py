@@ -11,11 +11,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_displacements, keyframe_mesh, pose_points
+from codec.face.fit import (
+    TRACKED_GROUPS,
+    KeyframeFit,
+    contour_displacements,
+    keyframe_mesh,
+    pose_points,
+)
 from codec.face.model import FaceModel
+from codec.frame import Frame
 from codec.synthesis.springs import SpringParams, TwoLayerMesh
 from codec.synthesis.warp import FaceRenderer, signed_areas
-from codec.files.y4m import Frame
 
 #: Rings of extra vertices around the face outline, as multiples of the outline's distance from
 #: the model centre: the inner ring moves with the head (hair, ears, jaw), the outer one stays
