@@ -47,6 +47,19 @@ def test_encoder_refuses_bad_input(tmp_path, capsys, content, message):
     check_refused(capsys, encode_main([str(src), str(out), "--quiet"]), "in.y4m", message, out)
 
 
+def test_header_numbers_with_leading_zeros_are_read_and_long_values_quoted_short(tmp_path, capsys):
+    src, out = tmp_path / "in.y4m", tmp_path / "out.fcb"
+    src.write_bytes(y4m_bytes(32, 24, 2).replace(b"W32", b"W0000032", 1))
+    assert encode_main([str(src), str(out), "--mode", "freeze", "--quiet"]) == 0
+    out.unlink()
+    src.write_bytes(b"YUV4MPEG2 W16 H16 F" + b"9" * 3000 + b":1\nFRAME\n")
+    status = encode_main([str(src), str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and "has a term over" in err and "(3002 characters)" in err
+    assert len(err) < 200, err
+    assert not out.exists()
+
+
 def test_encoder_refuses_missing_input_and_unwritable_output(tmp_path, capsys, small_clip):
     out = tmp_path / "out.fcb"
     check_refused(capsys, encode_main([str(tmp_path / "none.y4m"), str(out)]), "none.y4m", "cannot open", out)

@@ -46,6 +46,18 @@ class Y4MWarning(CodecWarning):
 #: Largest frame-rate and pixel-aspect terms a .fcb HEADER holds (u32 and u16, spec §3).
 MAX_RATE_TERM = 0xFFFFFFFF
 MAX_ASPECT_TERM = 0xFFFF
+#: Most digits of a frame side worth reading: six, well past MAX_SIDE's four (leading zeros aside).
+MAX_SIDE_DIGITS = 6
+#: Longest header value quoted whole in an error: any valid one fits ("4294967295:4294967295").
+MAX_QUOTED = 24
+
+
+def _quoted(value: str) -> str:
+    """``value`` for an error message, cut after :data:`MAX_QUOTED` characters (a header line
+    may hold 4,096)."""
+    if len(value) <= MAX_QUOTED:
+        return value
+    return f"{value[:MAX_QUOTED]}... ({len(value)} characters)"
 
 
 def _parse_ratio(token: str, what: str, source: str) -> tuple[int, int]:
@@ -53,7 +65,7 @@ def _parse_ratio(token: str, what: str, source: str) -> tuple[int, int]:
         num, den = token.split(":")
         return int(num), int(den)
     except ValueError:
-        raise Y4MError(f"{source}: bad {what} '{token}' in the Y4M header") from None
+        raise Y4MError(f"{source}: bad {what} '{_quoted(token)}' in the Y4M header") from None
 
 
 def _read_line(stream: BinaryIO, source: str, what: str) -> tuple[bytes, bool] | None:
@@ -84,11 +96,12 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
     extra = []
     for tok in tokens:
         key, val = tok[0], tok[1:]
+        shown = _quoted(val)
         if key == "W" or key == "H":
             if not val.isdigit():
-                raise Y4MError(f"{source}: bad frame {'width' if key == 'W' else 'height'} '{val}'")
-            if len(val) > 6:
-                raise Y4MError(f"{source}: frame size '{val}' exceeds the limit of {MAX_SIDE}x{MAX_SIDE}")
+                raise Y4MError(f"{source}: bad frame {'width' if key == 'W' else 'height'} '{shown}'")
+            if len(val.lstrip("0")) > MAX_SIDE_DIGITS:
+                raise Y4MError(f"{source}: frame size '{shown}' exceeds the limit of {MAX_SIDE}x{MAX_SIDE}")
             if key == "W":
                 width = int(val)
             else:
@@ -96,19 +109,19 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
         elif key == "F":
             num, den = _parse_ratio(val, "frame rate", source)
             if num <= 0 or den <= 0:
-                raise Y4MError(f"{source}: frame rate {val} is not positive")
+                raise Y4MError(f"{source}: frame rate {shown} is not positive")
             fps = Fraction(num, den)
             if max(fps.numerator, fps.denominator) > MAX_RATE_TERM:
-                raise Y4MError(f"{source}: frame rate {val} has a term over {MAX_RATE_TERM} (the .fcb header's u32)")
+                raise Y4MError(f"{source}: frame rate {shown} has a term over {MAX_RATE_TERM} (the .fcb header's u32)")
         elif key == "A":
             aspect = _parse_ratio(val, "pixel aspect", source)
             if aspect[0] < 0 or aspect[1] < 0:
-                raise Y4MError(f"{source}: pixel aspect {val} is negative")
+                raise Y4MError(f"{source}: pixel aspect {shown} is negative")
             if max(aspect) > MAX_ASPECT_TERM:
                 g = math.gcd(*aspect) or 1
                 aspect = (aspect[0] // g, aspect[1] // g)
                 if max(aspect) > MAX_ASPECT_TERM:
-                    raise Y4MError(f"{source}: pixel aspect {val} has a term over {MAX_ASPECT_TERM} (the .fcb header's u16)")
+                    raise Y4MError(f"{source}: pixel aspect {shown} has a term over {MAX_ASPECT_TERM} (the .fcb header's u16)")
         elif key == "I":
             interlace = val
         elif key == "C":
@@ -122,11 +135,11 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
         raise Y4MError(f"{source}: the Y4M header has no frame rate (F is required)")
     check_dimensions(width, height, source)
     if interlace not in ("p", "?"):
-        raise Y4MError(f"{source}: interlaced input (I{interlace}) is not supported; deinterlace first")
+        raise Y4MError(f"{source}: interlaced input (I{_quoted(interlace)}) is not supported; deinterlace first")
     if chroma not in CHROMA_420 + CHROMA_CONVERTED:
         if "p" in chroma and chroma.split("p")[-1].isdigit():
-            raise Y4MError(f"{source}: {chroma} has more than 8 bits per sample; only 8-bit input is supported")
-        raise Y4MError(f"{source}: unsupported colour space C{chroma}; use 4:2:0 (C420jpeg)")
+            raise Y4MError(f"{source}: {_quoted(chroma)} has more than 8 bits per sample; only 8-bit input is supported")
+        raise Y4MError(f"{source}: unsupported colour space C{_quoted(chroma)}; use 4:2:0 (C420jpeg)")
     out_chroma = chroma if chroma in CHROMA_420 else "420jpeg"
     return StreamInfo(width, height, fps, aspect, out_chroma, extra), chroma
 
