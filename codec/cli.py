@@ -1,8 +1,13 @@
 """The command-line tools: thin wrappers that parse arguments and call the codec's API.
 
-Every tool prints warnings as one line each on stderr, and turns an error the user can cause
-(a :class:`codec.errors.CodecError`) into one line on stderr naming the file and the problem,
-with exit status 2 and no partial output file.
+Every tool prints warnings as one line each on stderr, and turns an error the user or the
+system can cause — a :class:`codec.errors.CodecError`, or an operating-system error such as a
+full disk — into one line on stderr naming the file and the problem, with exit status 2 and no
+partial output file (outputs go through :class:`codec.files.atomic.OutputFiles`).  An output
+that is one of the inputs, or a closed standard input or output a command needs, is refused the
+same way.  SIGINT, SIGTERM and SIGHUP remove the unfinished outputs and exit with 128 + the
+signal's number (130, 143, 129); a reader that closes the pipe ends the command quietly with
+141, the status of a command that SIGPIPE ended (as ``yes | head`` shows it).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import warnings
 from typing import Callable, Sequence
@@ -22,27 +28,81 @@ from codec.errors import CodecError
 from codec.eval.compare import add_compare_arguments, print_compare, run_compare
 from codec.eval.packet_listing import inspect_packets
 from codec.eval.report import format_report, measure, plot_report
+from codec.files.atomic import STDOUT_NAME, OutputFiles, check_stdout, write_errors_named
+from codec.files.interrupts import stop_signals_raise
+from codec.files.targets import refuse_input_as_output
+
+#: Exit status after a closed pipe: 128 + SIGPIPE, what a shell shows for `yes` in `yes | head`.
+BROKEN_PIPE_STATUS = 128 + signal.SIGPIPE
+
+
+def _say(prog: str, message: object) -> None:
+    """One line on stderr; nothing where stderr is closed or gone (a hung-up terminal)."""
+    if sys.stderr is None:
+        return  # print(file=None) would write to stdout, into the command's output
+    try:
+        print(f"{prog}: {message}", file=sys.stderr, flush=True)
+    except OSError:
+        pass
+
+
+def _hold_closed_descriptors() -> None:
+    """Open /dev/null on descriptor 0, 1 or 2 where it is closed.
+
+    Otherwise the next file opened takes that number, and whatever writes "to stdout" below
+    Python (a library, ffmpeg) would write into it.  ``sys.stdin``/``sys.stdout`` stay None,
+    which is how a command knows the stream was closed.
+    """
+    for descriptor in (0, 1, 2):
+        try:
+            os.fstat(descriptor)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != descriptor:
+                os.dup2(null, descriptor)
+                os.close(null)
+
+
+def _print(text: str) -> None:
+    """Print a line of the command's result; an error writing it names standard output."""
+    with write_errors_named(STDOUT_NAME):
+        print(text)
+
+
+def _os_error_line(exc: OSError) -> str:
+    return f"{exc.filename}: {exc.strerror}" if exc.filename is not None else str(exc.strerror or exc)
 
 
 def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.ArgumentParser, argv) -> int:
     args = parser.parse_args(argv)
 
     def show(message, category, filename, lineno, file=None, line=None):
-        print(f"{prog}: warning: {message}", file=sys.stderr)
+        _say(prog, f"warning: {message}")
 
     warnings.showwarning = show
+    _hold_closed_descriptors()
     try:
-        return main(args)
+        with stop_signals_raise():
+            status = main(args)
+            if sys.stdout is not None:
+                with write_errors_named(STDOUT_NAME):
+                    sys.stdout.flush()  # a full disk under `> FILE` shows here, not at exit
+        return status
     except CodecError as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
+        _say(prog, exc)
         return 2
     except BrokenPipeError:
-        # The reader of our stdout went away (e.g. `fc-decode x.fcb -o - | head`).
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        # The reader went away (e.g. `fc-decode x.fcb -o - | head`): stop quietly, and keep
+        # Python's flush of stdout at exit from failing again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+        return BROKEN_PIPE_STATUS
+    except KeyboardInterrupt as exc:  # codec.files.interrupts.Interrupted for every stopping signal
+        signum = getattr(exc, "signum", signal.SIGINT)
+        _say(prog, f"interrupted by {signal.Signals(signum).name}")
+        return 128 + signum
+    except OSError as exc:
+        _say(prog, _os_error_line(exc))
+        return 2
 
 
 def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
@@ -71,12 +131,22 @@ def _box(text: str) -> tuple[int, int, int, int]:
     return x0, y0, x1, y1
 
 
+def _parser(prog: str, description: str, example: str | None = None) -> argparse.ArgumentParser:
+    return argparse.ArgumentParser(prog=prog, description=description, epilog=example and f"Example: {example}")
+
+
+def _load_init(path: str | None) -> dict | None:
+    """The hand-given initial points of ``--init`` (format: :func:`codec.analysis.face_tracker.load_init`)."""
+    if path is None:
+        return None
+    from codec.analysis.face_tracker import load_init
+
+    return load_init(path)
+
+
 def encode_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="fc-encode",
-        description="Encode a Y4M clip of a talking head into a .fcb stream.",
-        epilog="Example: ffmpeg -i talk.mp4 -f yuv4mpegpipe - | fc-encode - talk.fcb",
-    )
+    p = _parser("fc-encode", "Encode a Y4M clip of a talking head into a .fcb stream.",
+                "ffmpeg -i talk.mp4 -f yuv4mpegpipe - | fc-encode - talk.fcb")
     p.add_argument("input", help="input .y4m (8-bit 4:2:0; 4:4:4, 4:2:2 and mono are converted), or - for stdin")
     p.add_argument("output", help="output .fcb path (written only when complete), or - for stdout")
     p.add_argument(
@@ -108,8 +178,10 @@ def encode_parser() -> argparse.ArgumentParser:
         choices=("freeze",),
         help="when no face is found, send a freeze stream with a warning instead of failing",
     )
-    p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours")
-    p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn on it")
+    p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
+                   "(model mode)")
+    p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
+                   "on it (model mode)")
     p.add_argument(
         "--keyframe-quality",
         type=_quality,
@@ -132,11 +204,10 @@ def encode_parser() -> argparse.ArgumentParser:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    init = None
-    if args.init is not None:
-        from codec.analysis.face_tracker import load_init
-
-        init = load_init(args.init)
+    if args.mode == "freeze" and (args.trace is not None or args.overlay is not None):
+        raise CodecError("--trace and --overlay need --mode model: a freeze stream tracks nothing")
+    refuse_input_as_output([args.input, args.init], [args.output, args.trace, args.overlay])
+    init = _load_init(args.init)
     summary = encode(
         args.input,
         args.output,
@@ -152,16 +223,13 @@ def _encode(args: argparse.Namespace) -> int:
         quiet=args.quiet,
     )
     if not args.quiet:
-        print(f"fc-encode: {args.output}: {summary.line()}", file=sys.stderr)
+        _say("fc-encode", f"{args.output}: {summary.line()}")
     return 0
 
 
 def decode_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="fc-decode",
-        description="Decode a .fcb stream to Y4M with the source's frame rate, aspect and chroma siting.",
-        epilog="Example: fc-decode talk.fcb -o - | ffplay -",
-    )
+    p = _parser("fc-decode", "Decode a .fcb stream to Y4M with the source's frame rate, aspect and chroma siting.",
+                "fc-decode talk.fcb -o - | ffplay -")
     p.add_argument("input", help="input .fcb, or - for stdin")
     p.add_argument("-o", "--output", help="output .y4m, or - for stdout (default: the input with .y4m)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -174,62 +242,59 @@ def _decode(args: argparse.Namespace) -> int:
         if args.input == "-":
             raise CodecError("<stdin>: give -o OUT.y4m (or -o -) when reading from stdin")
         output = os.path.splitext(args.input)[0] + ".y4m"
+    refuse_input_as_output([args.input], [output])
     decode_to_file(args.input, output, quiet=args.quiet)
     return 0
 
 
 def report_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="fc-report",
-        description="Bitrate by component, and PSNR/SSIM of a .fcb stream against its reference clip.",
-    )
+    p = _parser("fc-report", "Bitrate by component, and PSNR/SSIM of a .fcb stream against its reference clip.")
     p.add_argument("reference", help="the original .y4m")
     p.add_argument("stream", nargs="?", help="the .fcb stream (not needed with --compare)")
     p.add_argument("--decoded", metavar="OUT.y4m", help="an existing decode of the stream (default: decode it here)")
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
-    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits as a PNG (with --compare: the RD curves)")
     add_compare_arguments(p)
     return p
 
 
 def _report(args: argparse.Namespace) -> int:
+    check_stdout()
+    refuse_input_as_output([args.reference, args.stream, args.decoded, args.landmarks], [args.plot, args.markdown])
     if args.compare:
         print_compare(run_compare(args), args.json)
         return 0
     if args.stream is None:
         raise CodecError("give the .fcb stream to report on, or --compare PEERS")
-    report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)
-    if args.plot:
-        plot_report(report, args.plot)
-    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    with OutputFiles() as outputs:
+        plot = outputs.open(args.plot) if args.plot else None  # opened first: a bad path fails before the work
+        report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)
+        if plot is not None:
+            plot_report(report, plot)
+    _print(json.dumps(report, indent=1) if args.json else format_report(report))
     return 0
 
 
 def inspect_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="fc-inspect",
-        description="List the packets of a .fcb stream, one JSON object per line (offset, type, size, fields).",
-    )
+    p = _parser("fc-inspect", "List the packets of a .fcb stream, one JSON object per line (offset, type, size, fields).")
     p.add_argument("input", help="input .fcb, or - for stdin")
     return p
 
 
 def _inspect(args: argparse.Namespace) -> int:
+    check_stdout()
     status = 0
     for row in inspect_packets(args.input):
-        print(json.dumps(row))
+        _print(json.dumps(row))
         if row["type"] == "error":
             status = 2
     return status
 
 
 def synth_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="fc-synth",
-        description="Render a talking head with a known pose trajectory from a real face picture, "
-        "and write its ground truth beside it (formats: codec/eval/synth.py and the README).",
-    )
+    p = _parser("fc-synth", "Render a talking head with a known pose trajectory from a real face picture, "
+                "and write its ground truth beside it (formats: codec/eval/synth.py and the README).")
     p.add_argument("texture", help="a face picture: PNG/JPEG, or a .y4m (see --frame)")
     p.add_argument("output", help="output .y4m (the ground truth goes to OUTPUT with .truth.json)")
     p.add_argument("--trajectory", required=True, metavar="FILE.json", help="poses and contour motion per frame")
@@ -249,21 +314,19 @@ def _synth(args: argparse.Namespace) -> int:
         write_synthetic,
     )
 
+    truth_path = os.path.splitext(args.output)[0] + ".truth.json"
+    refuse_input_as_output([args.texture, args.trajectory, args.init], [args.output, truth_path, args.fcb])
     try:
-        trajectory = json.loads(open(args.trajectory, encoding="utf-8").read())
+        with open(args.trajectory, encoding="utf-8") as stream:
+            trajectory = json.load(stream)
     except (OSError, ValueError) as exc:
         raise CodecError(f"{args.trajectory}: cannot read the trajectory ({exc})") from None
-    init = None
-    if args.init is not None:
-        from codec.analysis.face_tracker import load_init
-
-        init = load_init(args.init)
     texture = load_texture(args.texture, args.frame)
-    fit = fit_texture(texture, init)
-    truth = write_synthetic(texture, fit, trajectory, args.output)
+    fit = fit_texture(texture, _load_init(args.init))
+    truth = write_synthetic(texture, fit, trajectory, args.output, truth_path)
     if args.fcb:
         encode_truth(texture, fit, trajectory, args.fcb, quality=args.quality, keyframe_quality=args.keyframe_quality)
-    print(f"fc-synth: {args.output}: {truth['frames']} frames at {truth['fps']} fps", file=sys.stderr)
+    _say("fc-synth", f"{args.output}: {truth['frames']} frames at {truth['fps']} fps")
     return 0
 
 

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import os
 import time
@@ -34,7 +33,7 @@ from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
 from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
-from codec.files.atomic import atomic_output
+from codec.files.atomic import OutputFiles
 from codec.files.progress import progress_bar
 from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import Frame, StreamInfo, kbit_per_s
@@ -174,16 +173,6 @@ def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarr
     }
 
 
-@contextlib.contextmanager
-def _text_output(path: str | os.PathLike) -> Iterator[io.TextIOWrapper]:
-    """A UTF-8 text file that appears only when complete."""
-    with atomic_output(path) as stream:
-        text = io.TextIOWrapper(stream, encoding="utf-8")
-        yield text
-        text.flush()
-        text.detach()
-
-
 def _encode_freeze(writer: FcbWriter, info: StreamInfo, first: Frame, frames: Iterator[Frame],
                    keyframe_quality: int, bar) -> None:
     writer.header(StreamHeader.for_stream(info, Mode.FREEZE))
@@ -247,12 +236,17 @@ def encode(
     :func:`codec.analysis.face_tracker.load_init`); when no face is found the encoder raises
     :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
     ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
-    input with the tracked features drawn on it (model mode).  ``search_rounds`` is the pose
+    input with the tracked features drawn on it.  Both need model mode (``freeze`` with either
+    raises ``ValueError``); after a fallback to freeze neither is written, and the warning says
+    so.  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
+    file named for two of them raises :class:`codec.errors.CodecError`.  ``search_rounds`` is the pose
     search by synthesis (:mod:`codec.encoding.pose_search`): at most that many quantiser-step moves per frame,
     or ``None`` to code the tracked pose as measured.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}")
+    if mode == "freeze" and (trace is not None or overlay is not None):
+        raise ValueError("trace and overlay need model mode: a freeze stream tracks nothing")
     start = time.perf_counter()
     with contextlib.ExitStack() as stack:
         if info is None:
@@ -274,13 +268,14 @@ def encode(
             except AnalysisError as exc:
                 if not fallback_freeze:
                     raise AnalysisError(f"{name}: {exc}") from None
-                warnings.warn(f"{name}: {exc}; sending a freeze stream instead", CodecWarning, stacklevel=2)
+                unwritten = " (no trace or overlay: nothing is tracked)" if trace is not None or overlay is not None else ""
+                warnings.warn(f"{name}: {exc}; sending a freeze stream instead{unwritten}", CodecWarning, stacklevel=2)
                 tracker = None
-        writer = FcbWriter(stack.enter_context(atomic_output(out)))
+        outputs = stack.enter_context(OutputFiles())
+        writer = FcbWriter(outputs.open(out))
+        trace_file = outputs.open(trace, encoding="utf-8") if trace is not None and tracker is not None else None
+        overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None and tracker is not None else None
         bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))
-        trace_file = stack.enter_context(_text_output(trace)) if trace is not None and tracker is not None else None
-        overlay_writer = (Y4MWriter(stack.enter_context(atomic_output(overlay)), info)
-                          if overlay is not None and tracker is not None else None)
         if tracker is None:
             _encode_freeze(writer, info, first, frames, keyframe_quality, bar)
             keyframes = 1

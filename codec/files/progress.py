@@ -8,5 +8,6 @@ from tqdm import tqdm
 
 
 def progress_bar(total: int | None, desc: str, quiet: bool = False) -> tqdm:
-    """A frame counter on stderr; silent when ``quiet`` or when stderr is not a terminal."""
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=True if quiet else None, leave=False)
+    """A frame counter on stderr; silent when ``quiet``, when stderr is not a terminal, or closed."""
+    silent = True if quiet or sys.stderr is None else None  # None: tqdm shows it on a terminal only
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=silent, leave=False)
