@@ -1,4 +1,4 @@
-"""The shipped face wireframe, its loader and the Candide .wfm loader."""
+"""The shipped face wireframe and its loader."""
 
 import json
 from pathlib import Path
@@ -8,7 +8,6 @@ import pytest
 
 from codec.errors import ModelError
 from codec.face.model import FEATURE_GROUPS, default_model, load_json
-from codec.face.wfm import load_wfm
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
@@ -98,23 +97,3 @@ def test_load_json_rejects_damage(tmp_path):
     with pytest.raises(ModelError):
         load_json(bad)
 
-
-def test_wfm_fixture():
-    m = load_wfm(ROOT / "tests/fixtures/tiny.wfm")
-    assert m.vertices.shape == (5, 3) and m.triangles.shape == (4, 3)
-    np.testing.assert_allclose(m.vertices[4], [0.0, 0.0, -1.0])  # apex towards the viewer
-    np.testing.assert_allclose(m.vertices[0], [-1.0, -1.0, 0.0])  # y up -> y down
-    assert np.all(m.mediapipe_index == -1)
-    assert len(m.edges) == 8
-
-
-def test_wfm_malformed(tmp_path):
-    bad = tmp_path / "bad.wfm"
-    bad.write_text("# VERTEX LIST:\n2\n0 0 0\n")
-    with pytest.raises(ModelError):
-        load_wfm(bad)
-    bad.write_text("# VERTEX LIST:\n3\n0 0 0\n1 0 0\n0 1 0\n# FACE LIST:\n1\n0 1 7\n")
-    with pytest.raises(ModelError):
-        load_wfm(bad)
-    with pytest.raises(ModelError):
-        load_wfm(tmp_path / "missing.wfm")

@@ -11,14 +11,10 @@ import numpy as np
 import pytest
 
 from codec.errors import AnalysisError
+from codec.face.model import mesh_edges
 from codec.snakes.potential import potential_field
 from codec.snakes.snake import AdaptiveWeights, Snake, SnakeParams
-from codec.synthesis.springs import (
-    SpringMesh,
-    SpringParams,
-    TwoLayerMesh,
-    edges_from_triangles,
-)
+from codec.synthesis.springs import SpringMesh, SpringParams, TwoLayerMesh
 
 H = W = 48
 YY, XX = np.mgrid[0:H, 0:W]
@@ -151,7 +147,7 @@ def test_snake_refuses_bad_contours(points):
 
 # --------------------------------------------------------------------------- springs
 TRIANGLES = np.array([[0, 1, 2], [1, 2, 3], [2, 3, 4], [3, 4, 5]])
-EDGES = edges_from_triangles(TRIANGLES)
+EDGES = mesh_edges(TRIANGLES)
 GRID = np.array([[0, 0], [1, 0], [0, 1], [1, 1], [0, 2], [1, 2]], float) * 10
 MESHES = {"grid": GRID, "all_points_equal": np.zeros((6, 2)), "collinear": np.c_[np.arange(6.0), np.zeros(6)],
           "huge_1e150": GRID * 1e150, "tiny_1e-300": GRID * 1e-300}

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from codec.face.model import mesh_edges
 from codec.synthesis.springs import (
     SpringMesh,
     SpringParams,
     TwoLayerMesh,
-    edges_from_triangles,
     explicit_step_bound,
 )
 
@@ -22,7 +22,7 @@ def grid_plane(n, dim):
     idx = np.arange(n * n).reshape(n, n)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
     tris = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
-    edges = edges_from_triangles(tris)
+    edges = mesh_edges(tris)
     border = np.zeros(n * n, dtype=bool)
     border[idx[0]] = border[idx[-1]] = border[idx[:, 0]] = border[idx[:, -1]] = True
     return vertices, edges, border, idx[n // 2, n // 2]

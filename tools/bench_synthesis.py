@@ -18,8 +18,8 @@ import time
 import cv2
 import numpy as np
 
-from codec.face.model import default_model
-from codec.synthesis.springs import SpringParams, TwoLayerMesh, edges_from_triangles
+from codec.face.model import default_model, mesh_edges
+from codec.synthesis.springs import SpringParams, TwoLayerMesh
 from codec.synthesis.warp import FaceRenderer, chroma_shape
 
 SIZES = {"QCIF": (144, 176), "CIF": (288, 352)}
@@ -37,7 +37,7 @@ def grid_mesh(nx=13, ny=12):
     triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
     driven = np.zeros(nx * ny, dtype=bool)
     driven[idx[3]] = driven[idx[8]] = True
-    return vertices, triangles, edges_from_triangles(triangles), driven
+    return vertices, triangles, mesh_edges(triangles), driven
 
 
 def face_mesh():

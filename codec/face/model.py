@@ -77,9 +77,7 @@ class FaceModel:
     @property
     def edges(self) -> np.ndarray:
         """Unique mesh edges (E, 2), each as (i, j) with i < j, sorted: the spring list."""
-        pairs = np.concatenate([self.triangles[:, [0, 1]], self.triangles[:, [1, 2]],
-                                self.triangles[:, [2, 0]]])
-        return np.unique(np.sort(pairs, axis=1), axis=0)
+        return mesh_edges(self.triangles)
 
     @property
     def content_hash(self) -> str:
@@ -92,6 +90,24 @@ class FaceModel:
         if missing:
             raise ModelError(f"face model {self.model_id!r} lacks groups {missing}")
         return np.stack([self.vertices[self.groups[g]].mean(axis=0) for g in FEATURE_GROUPS])
+
+
+def mesh_edges(triangles) -> np.ndarray:
+    """Unique undirected edges of a triangle list.
+
+    Parameters
+    ----------
+    triangles : array_like of int, shape (T, 3)
+        Vertex indices of each triangle.
+
+    Returns
+    -------
+    ndarray of int64, shape (E, 2)
+        Each edge once as (i, j) with i < j, rows sorted.
+    """
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    pairs = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    return np.unique(np.sort(pairs, axis=1), axis=0)
 
 
 def content_hash(model: FaceModel) -> str:

@@ -144,13 +144,6 @@ def explicit_step_bound(mass: float, damping: float, stiffness: float) -> float:
     return 4.0 / (g + np.sqrt(g * g + 4.0 * w2))
 
 
-def edges_from_triangles(triangles) -> np.ndarray:
-    """Unique undirected edges (E, 2), smaller index first, of a triangle list (T, 3)."""
-    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    pairs = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    return np.unique(pairs, axis=0)
-
-
 def greedy_colouring(n_vertices: int, edges: np.ndarray) -> np.ndarray:
     """Colour vertices so that no edge joins two of one colour (greedy, in index order).
 
@@ -426,8 +419,16 @@ class SpringMesh:
             A copy of the node positions afterwards.
         """
         targets, mask = checked_targets(targets, target_mask)
+        return self.advance(n_steps, held=mask, held_positions=targets)
+
+    def advance(self, n_steps=None, **step_args) -> np.ndarray:
+        """Run ``n_steps`` :meth:`step` calls with the same arguments; a copy of the positions after.
+
+        ``n_steps`` defaults to ``params.steps_per_frame`` (one frame); ``step_args`` are
+        :meth:`step`'s keyword arguments.
+        """
         for _ in range(self.params.steps_per_frame if n_steps is None else n_steps):
-            self.step(held=mask, held_positions=targets)
+            self.step(**step_args)
         return self.positions.copy()
 
 
@@ -471,25 +472,12 @@ class TwoLayerMesh:
     def relax(self, targets, target_mask, n_steps=None) -> np.ndarray:
         """Move the virtual nodes of ``target_mask`` to ``targets`` and relax the skin.
 
-        Parameters
-        ----------
-        targets : ndarray, shape (N, D)
-            Virtual-layer positions of the driven nodes (rows where ``target_mask`` is true);
-            the other virtual nodes go back to rest.
-        target_mask : ndarray, shape (N,), bool
-            Driven nodes.
-        n_steps : int, optional
-            Steps to run; ``params.steps_per_frame`` (one frame) if omitted.
-
-        Returns
-        -------
-        ndarray, shape (N, D)
-            A copy of the skin positions afterwards.
+        The arguments and the result are those of :meth:`SpringMesh.relax`, except that
+        ``targets`` are virtual-layer positions (the other virtual nodes go back to rest) and the
+        skin positions are returned.
         """
         p = self.skin.params
         targets, mask = checked_targets(targets, target_mask)
         self.virtual = np.where(mask[:, None], targets, self.skin.rest)
         self._attachment = np.where(mask, p.drive_stiffness, p.anchor_stiffness)
-        for _ in range(p.steps_per_frame if n_steps is None else n_steps):
-            self.skin.step(anchor=self.virtual, attachment=self._attachment)
-        return self.skin.positions.copy()
+        return self.skin.advance(n_steps, anchor=self.virtual, attachment=self._attachment)
