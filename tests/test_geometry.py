@@ -1,4 +1,4 @@
-"""Rotation matrices (eqs. 3.1-3.2) and orthographic projection (eq. 3.3)."""
+"""Rotation matrices (eqs. 3.1-3.2), their derivatives and orthographic projection (eq. 3.3)."""
 
 import numpy as np
 import pytest
@@ -11,6 +11,7 @@ from codec.face.geometry import (
     fit_view,
     project,
     rotation_angles,
+    rotation_jacobian,
     rotation_matrix,
 )
 
@@ -24,6 +25,21 @@ def test_orthonormal_det_one_and_inverse(theta):
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
     assert np.linalg.det(R) == pytest.approx(1.0)
     np.testing.assert_allclose(rotation_angles(R), theta, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(angles)
+def test_rotation_jacobian_matches_finite_differences(theta):
+    rel = np.random.default_rng(0).normal(size=(7, 3))
+    scale, h = 2.5, 1e-6
+    numeric = []
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = h
+        plus = scale * rel @ rotation_matrix(np.add(theta, step))[:2].T
+        minus = scale * rel @ rotation_matrix(np.subtract(theta, step))[:2].T
+        numeric.append(((plus - minus) / (2 * h)).ravel())
+    np.testing.assert_allclose(rotation_jacobian(rel, theta, scale), np.stack(numeric, axis=1), atol=1e-6)
 
 
 def test_known_quarter_turns():

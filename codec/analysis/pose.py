@@ -33,7 +33,7 @@ from codec.face.geometry import (
     fit_view,
     project,
     rotation_angles,
-    rotation_matrix,
+    rotation_jacobian,
 )
 from codec.face.model import FaceModel, default_model
 
@@ -235,24 +235,12 @@ class PoseEstimator:
         return np.concatenate([out, np.mean(p - self.points0, axis=0)])
 
 
-# Generators: d/da Rx(a) = G_X Rx(a), and likewise for y and z.
-_G = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]],
-               [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
-               [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], dtype=np.float64)
-
-
 def _jacobian(rel: np.ndarray, theta: np.ndarray, scale: float) -> np.ndarray:
-    """d project / d pose, shape (2 N, 5), for the Gauss-Newton baseline.
-
-    With R = Rx Ry Rz: dR/dtheta_x = G_x R, dR/dtheta_y = Rx G_y Rx^T R, dR/dtheta_z = R G_z.
-    """
-    R = rotation_matrix(theta)
-    rx = rotation_matrix([theta[0], 0.0, 0.0])
-    derivs = (_G[0] @ R, rx @ _G[1] @ rx.T @ R, R @ _G[2])
-    cols = [scale * (rel @ dR[:2].T).ravel() for dR in derivs]
+    """d project / d pose, shape (2 N, 5), for the Gauss-Newton baseline: the rotation's
+    :func:`~codec.face.geometry.rotation_jacobian`, then the image translation's."""
     n = len(rel)
-    cols += [np.tile([1.0, 0.0], n), np.tile([0.0, 1.0], n)]
-    return np.stack(cols, axis=1)
+    return np.column_stack([rotation_jacobian(rel, theta, scale), np.tile([1.0, 0.0], n),
+                            np.tile([0.0, 1.0], n)])
 
 
 def _targets(points0, points, features3d: np.ndarray) -> tuple[View, np.ndarray]:

@@ -46,6 +46,39 @@ def rotation_matrix(theta) -> np.ndarray:
     return R
 
 
+#: Generators of the rotations about x, y and z: d/da Rx(a) = G[0] Rx(a), and likewise for y, z.
+ROTATION_GENERATORS = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]],
+                                [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
+                                [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], dtype=np.float64)
+
+
+def rotation_jacobian(rel: np.ndarray, theta, scale: float) -> np.ndarray:
+    """Derivatives of the projected points ``scale [R(theta) X]_xy`` by the three angles (eq. 3.3).
+
+    With R = Rx Ry Rz (eq. 3.2): dR/dtheta_x = G_x R, dR/dtheta_y = Rx G_y Rx^T R and
+    dR/dtheta_z = R G_z (:data:`ROTATION_GENERATORS`).
+
+    Parameters
+    ----------
+    rel : ndarray, shape (N, 3)
+        Points X about the pivot.
+    theta : array_like, shape (3,)
+        Rotation angles in radians.
+    scale : float
+        Pixels per unit of ``rel``.
+
+    Returns
+    -------
+    ndarray, shape (2 N, 3)
+        Row 2 i + c: d (x, y)[c] of point i; column j: by theta_j.
+    """
+    G = ROTATION_GENERATORS
+    R = rotation_matrix(theta)
+    rx = rotation_matrix([theta[0], 0.0, 0.0])
+    derivs = (G[0] @ R, rx @ G[1] @ rx.T @ R, R @ G[2])
+    return np.stack([scale * (rel @ dR[:2].T).ravel() for dR in derivs], axis=1)
+
+
 def rotation_angles(R: np.ndarray) -> np.ndarray:
     """Inverse of :func:`rotation_matrix`: (theta_x, theta_y, theta_z) with |theta_y| <= pi/2."""
     R = np.asarray(R, dtype=np.float64)
