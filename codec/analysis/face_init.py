@@ -1,10 +1,10 @@
-"""Automatic initialisation on a keyframe: face, eyes, nose tip and mouth corners (issue 5).
+"""Automatic initialisation on a keyframe: face, eyes, nose tip and mouth corners.
 
 The thesis placed its first snakes by hand (§2.7).  Here the first frame is analysed
 automatically:
 
 1. **Face**: OpenCV's Haar cascade ``haarcascade_frontalface_default`` (``alt2`` as a fallback)
-   on the luma plane, upsampled so that a QCIF face is ~250 px (the cascades miss 60 px faces),
+   on the luma plane, upsampled to about :data:`DETECTION_WIDTH` pixels wide (4x QCIF, 2x CIF),
    histogram-equalised.  The largest detection wins.  None: :class:`AnalysisError`.
 2. **Eyes**: ``haarcascade_eye`` inside the upper half of the face box; a detection is accepted
    only near where a face box puts an eye, otherwise the box's prior is used.  Each eye is then
@@ -20,7 +20,11 @@ result is always five points in a plausible arrangement once a face box is found
 centre is the average of the cascade's box centre and the dark region's centre, moved down by
 0.02 of the eye distance (the darkest part, the upper lashes, lies above the centre of the lid
 contour that the reference eye centre is the mean of; the offset had the same sign on all three
-shared clips).  The constants were tuned on frames 0, 10, 30, 70, 90 of the shared clips.
+shared clips).  The constants were tuned on frames 0, 10, 30, 70, 90 of the shared clips;
+``tools/face_init_stats.py`` measures the face-box proportions they rest on.
+
+Sizes on the face are fractions of the face box (the detector's (x, y, w, h)) or canonical
+pixels, 1/64 of the inter-ocular distance (iod; :data:`CANON_IOD`).
 
 :func:`eye_centres` and :func:`mouth_corners` re-run the eye and mouth steps near given points;
 the tracker uses them every frame against drift.
@@ -58,7 +62,8 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["FaceDetection", "Canonical", "check_init", "detect_face", "initial_points", "load_init", "eye_centres", "mouth_corners"]
+__all__ = ["Canonical", "FaceDetection", "check_init", "detect_face", "eye_centres", "initial_points",
+           "load_init", "mouth_corners"]
 
 #: Keys an init file may hold.
 INIT_KEYS = ("points5", "contours", "comment")
@@ -76,6 +81,48 @@ EYE_CASCADE_WEIGHT = 0.5    # eye centre: this much of the cascade box centre, t
 CANON_IOD = 64.0
 CANON_X = (-96, 96)
 CANON_Y = (-64, 128)
+
+# Face detection.  "Measured": with tools/face_init_stats.py (every tenth frame of the three
+# shared clips, the reference landmarks against the detected boxes).
+#: Width (pixels) the frame is upsampled to, by a whole factor, for the face cascades (4x QCIF,
+#: 2x CIF).  Measured: on suzie the cascades find a face in 8 of the 12 frames at the clip's own
+#: 176 px, in 9 at 352 and at 704 px; on foreman and akiyo in every frame at all three.
+DETECTION_WIDTH = 704
+#: The face cascades, tried in turn, and their minNeighbors (OpenCV's default is 3; tuned).
+FACE_CASCADES = (("haarcascade_frontalface_default.xml", 5), ("haarcascade_frontalface_alt2.xml", 3))
+#: detectMultiScale's scale step for faces (OpenCV's default).
+FACE_SCALE_STEP = 1.1
+#: Smallest face searched for, pixels of the upsampled frame: the default cascade's 24 x 24
+#: training window ...
+FACE_MIN_WINDOW = 24
+#: ... or the frame's shorter side over this (whole pixels), whichever is larger: a videophone
+#: subject's face is larger than a sixth of the frame.
+FACE_MIN_DIVISOR = 6
+#: Eye centres a frontal-face box implies, fractions of its width (right eye, left eye) and
+#: height.  Measured: the reference eye centres lie at median x = 0.31 and 0.66 and y = 0.41 and
+#: 0.38 of the boxes; 0.69 mirrors 0.31 about the box's centre line.
+BOX_EYE_X = (0.31, 0.69)
+BOX_EYE_Y = 0.40
+#: The eye search band, fractions of the face box height: from above the brows to the bottom of
+#: the largest eye box (EYE_SIZE; the box is square) centred on the eyes' row (BOX_EYE_Y), above
+#: the nostrils and the mouth.
+EYE_BAND = (0.1, 0.62)
+#: Face box width (pixels) the eye search band is upsampled to at least, so that the smallest eye
+#: searched for (EYE_SIZE[0] of it, 29 px) is larger than the eye cascade's 20 x 20 window.
+EYE_SEARCH_WIDTH = 240.0
+#: Smallest and largest eye box searched for, fractions of the face box width.  Measured: the
+#: reference iod is 0.35 of the box width (median), so these are 0.34 and 1.1 iod.
+EYE_SIZE = (0.12, 0.4)
+#: An eye detection counts only this near its face-box prior, fraction of the box width (0.4 iod,
+#: short of halfway to the other eye, so neither eye's detection can be taken for the other).
+EYE_ACCEPT = 0.14
+#: detectMultiScale's scale step and minNeighbors for eyes: finer steps than for faces (an eye
+#: is a small target), OpenCV's default neighbours.
+EYE_SCALE_STEP = 1.05
+EYE_NEIGHBOURS = 3
+#: The eye distance the found eyes must have, fractions of the face box width (measured:
+#: 0.33-0.58); outside it the eyes are placed from the box prior.
+EYE_DISTANCE_RANGE = (0.2, 0.7)
 
 
 @cache
@@ -107,19 +154,19 @@ class FaceDetection:
     eye_found: tuple[bool, bool]
 
 
-def _upsample_factor(width: int) -> int:
-    return max(1, int(round(704 / max(width, 1))))
+def detect_face(y: np.ndarray, detection_width: int = DETECTION_WIDTH) -> tuple[float, float, float, float] | None:
+    """Largest frontal face (x, y, w, h) in frame pixels, or None.
 
-
-def detect_face(y: np.ndarray) -> tuple[float, float, float, float] | None:
-    """Largest frontal face (x, y, w, h) in frame pixels, or None."""
+    The frame is upsampled by the whole factor (at least 1) that brings its width nearest to
+    ``detection_width`` (tools/face_init_stats.py compares widths).
+    """
     y = _check_plane(y)
-    up = _upsample_factor(y.shape[1])
+    up = max(1, int(round(detection_width / max(y.shape[1], 1))))
     big = cv2.resize(y, None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC) if up > 1 else y
     big = cv2.equalizeHist(big)
-    min_side = max(24, min(big.shape) // 6)
-    for name, neighbours in (("haarcascade_frontalface_default.xml", 5), ("haarcascade_frontalface_alt2.xml", 3)):
-        faces = _cascade(name).detectMultiScale(big, 1.1, neighbours, minSize=(min_side, min_side))
+    min_side = max(FACE_MIN_WINDOW, min(big.shape) // FACE_MIN_DIVISOR)
+    for name, neighbours in FACE_CASCADES:
+        faces = _cascade(name).detectMultiScale(big, FACE_SCALE_STEP, neighbours, minSize=(min_side, min_side))
         if len(faces):
             x, yy, w, h = max(faces, key=lambda f: f[2] * f[3])
             return (x / up, yy / up, w / up, h / up)
@@ -134,30 +181,31 @@ def _check_plane(y) -> np.ndarray:
 
 
 def _eyes_from_box(box) -> np.ndarray:
-    """Eye centres a frontal-face box implies (proportions of the cascade's training faces)."""
+    """Eye centres (2, 2) a frontal-face box (x, y, w, h) implies (:data:`BOX_EYE_X`, :data:`BOX_EYE_Y`)."""
     x, y, w, h = box
-    return np.array([[x + 0.31 * w, y + 0.40 * h], [x + 0.69 * w, y + 0.40 * h]])
+    return np.array([[x + BOX_EYE_X[0] * w, y + BOX_EYE_Y * h], [x + BOX_EYE_X[1] * w, y + BOX_EYE_Y * h]])
 
 
 def _cascade_eyes(y: np.ndarray, box) -> tuple[np.ndarray, list[bool]]:
     """Eye centres from the eye cascade, each kept only if near its face-box prior."""
     prior = _eyes_from_box(box)
     x, yy, w, h = box
-    up = max(1.0, 240.0 / w)
-    x0, y0 = int(max(0, x)), int(max(0, yy + 0.1 * h))
-    x1, y1 = int(min(y.shape[1], x + w)), int(min(y.shape[0], yy + 0.62 * h))
+    up = max(1.0, EYE_SEARCH_WIDTH / w)
+    x0, y0 = int(max(0, x)), int(max(0, yy + EYE_BAND[0] * h))
+    x1, y1 = int(min(y.shape[1], x + w)), int(min(y.shape[0], yy + EYE_BAND[1] * h))
     roi = cv2.resize(y[y0:y1, x0:x1], None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC)
     roi = cv2.equalizeHist(roi)
-    size = int(0.12 * w * up)
-    found = _cascade("haarcascade_eye.xml").detectMultiScale(roi, 1.05, 3, minSize=(size, size),
-                                                             maxSize=(int(0.4 * w * up),) * 2)
+    size = int(EYE_SIZE[0] * w * up)
+    found = _cascade("haarcascade_eye.xml").detectMultiScale(roi, EYE_SCALE_STEP, EYE_NEIGHBOURS,
+                                                             minSize=(size, size),
+                                                             maxSize=(int(EYE_SIZE[1] * w * up),) * 2)
     eyes, ok = prior.copy(), [False, False]
     best = [np.inf, np.inf]
     for ex, ey, ew, eh in found:
         c = np.array([x0 + (ex + ew / 2) / up - 0.5 * (1 - 1 / up), y0 + (ey + eh / 2) / up - 0.5 * (1 - 1 / up)])
         for i in range(2):
             d = np.linalg.norm(c - prior[i])
-            if d < 0.14 * w and d < best[i]:
+            if d < EYE_ACCEPT * w and d < best[i]:
                 best[i], eyes[i], ok[i] = d, c, True
     return eyes, ok
 
@@ -204,9 +252,14 @@ class Canonical:
         return self.image[cy0:cy0 + int(y1 - y0), cx0:cx0 + int(x1 - x0)], (int(x0), int(y0))
 
 
+# Canonical regions and windows below are in canonical pixels (1/64 iod), tuned with the
+# constants above.
 #: Canonical regions the per-frame refinements need (eyes; mouth), x0, x1, y0, y1.
 EYE_REGION = (-52, 52, -12, 12)
 MOUTH_REGION = (-56, 56, 44, 100)
+#: The slit between the lips is the darkest row within this half-width of the face's midline
+#: (0.25 iod: the mouth's middle, clear of its corners).
+MOUTH_MIDDLE = 16
 
 
 def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarray, float] | None:
@@ -247,8 +300,9 @@ def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
     """Mouth corners (2, 2) in canonical coordinates and the mouth line's y."""
     win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
-    # the slit between the lips: darkest row of the central part
-    centre = sm[:, 40:72]
+    midline = -MOUTH_REGION[0]                  # column of canonical x = 0, between the eyes
+    # the slit between the lips: darkest row of the mouth's middle
+    centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
     rows = centre.mean(axis=1)
     r = int(np.argmin(rows))
     lo, hi = max(0, r - 4), min(sm.shape[0], r + 5)
@@ -258,12 +312,11 @@ def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
     level = dark + MOUTH_LEVEL * (skin - dark)
-    mid = 56
     inside = col_min < level
-    left = mid
+    left = midline
     while left > 1 and (inside[left - 1] or inside[left - 2]):
         left -= 1
-    right = mid
+    right = midline
     while right < len(inside) - 2 and (inside[right + 1] or inside[right + 2]):
         right += 1
     corners = []
@@ -332,7 +385,7 @@ def initial_points(y: np.ndarray) -> FaceDetection:
     # the cascade's box centre and the dark region's centre err in different ways: average
     eyes = np.where(np.array(ok)[:, None], EYE_CASCADE_WEIGHT * eyes + (1 - EYE_CASCADE_WEIGHT) * refined, refined)
     iod = np.hypot(*(eyes[1] - eyes[0]))
-    if not (0.2 * box[2] < iod < 0.7 * box[2]):
+    if not (EYE_DISTANCE_RANGE[0] * box[2] < iod < EYE_DISTANCE_RANGE[1] * box[2]):
         eyes = _refine_eyes(y, _eyes_from_box(box))
     can = Canonical.from_eyes(y, eyes)
     mouth, mouth_y = _find_mouth(can)
