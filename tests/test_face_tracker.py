@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from conftest import SHARED_DATA, clip_path
 
-from codec.analysis.face_init import initial_points, load_init
+from codec.analysis.face_init import initial_points
 from codec.analysis.face_tracker import FaceTracker, FrameAnalysis
+from codec.analysis.init_file import load_init
 from codec.analysis.overlay import draw_overlay
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points

@@ -33,42 +33,21 @@ Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at intege
 in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
 tip, right mouth corner, left mouth corner (the subject's right is the image left).
 
-Init file (``--init FILE.json``)
---------------------------------
-A JSON object giving the keyframe's points by hand; only ``points5`` is required::
-
-    {
-      "points5": [[x, y], [x, y], [x, y], [x, y], [x, y]],
-      "contours": {"right_eye": [[x, y], ...], "outer_lips": [[x, y], ...]}
-    }
-
-``points5``: the five feature points above, frame pixels.  ``comment`` (optional): any string,
-ignored.  ``contours`` (optional): for any of
-``right_eye``, ``left_eye``, ``outer_lips``, ``inner_lips``, the contour vertex for vertex with
-the face model's group (16 points for an eye, 20 for a lip contour), used as the initial snake
-instead of the model's own contour.  Unknown keys are an error, so a typo is not ignored.
-:func:`load_init` reads and validates the file; :func:`check_init` validates such a dict.
+A user's init file (:mod:`codec.analysis.init_file`) replaces this detection on the first
+keyframe.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from functools import cache
-from pathlib import Path
 
 import cv2
 import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["Canonical", "FaceDetection", "check_init", "detect_face", "eye_centres", "initial_points",
-           "load_init", "mouth_corners"]
-
-#: Keys an init file may hold.
-INIT_KEYS = ("points5", "contours", "comment")
-#: Contour sizes an init file's contours must have (the default model's groups).
-INIT_CONTOUR_GROUPS = ("right_eye", "left_eye", "outer_lips", "inner_lips")
+__all__ = ["Canonical", "FaceDetection", "detect_face", "eye_centres", "initial_points", "mouth_corners"]
 
 #: Tuned on frames 0, 10, 30, 70, 90 of the shared clips (fractions of the canonical image).
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
@@ -396,51 +375,3 @@ def initial_points(y: np.ndarray) -> FaceDetection:
     pts[:2] = eyes + EYE_DROP * np.array([-d[1], d[0]])
     return FaceDetection(points5=pts, face_box=tuple(float(v) for v in box), eye_found=(ok[0], ok[1]))
 
-
-def _points(value, shape, what: str) -> np.ndarray:
-    try:
-        p = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise AnalysisError(f"init: {what} must be a list of [x, y] numbers") from None
-    if p.shape != shape or not np.all(np.isfinite(p)):
-        raise AnalysisError(f"init: {what} must be {shape[0]} finite [x, y] pairs, got shape {p.shape}")
-    return p
-
-
-def check_init(init: dict, group_sizes: dict[str, int] | None = None) -> dict:
-    """Validate an init dict (see the module docstring); returns it with numpy arrays."""
-    if not isinstance(init, dict):
-        raise AnalysisError("init: expected a JSON object with a 'points5' list")
-    unknown = sorted(set(init) - set(INIT_KEYS))
-    if unknown:
-        raise AnalysisError(f"init: unknown keys {unknown}; allowed: {list(INIT_KEYS)}")
-    if "points5" not in init:
-        raise AnalysisError("init: 'points5' (five [x, y] points) is required")
-    out = {"points5": _points(init["points5"], (5, 2), "points5")}
-    p = out["points5"]
-    if np.hypot(*(p[1] - p[0])) < 2.0:
-        raise AnalysisError("init: the two eye centres are less than 2 px apart")
-    contours = init.get("contours", {})
-    if not isinstance(contours, dict):
-        raise AnalysisError("init: 'contours' must be an object of group -> points")
-    out["contours"] = {}
-    for g, pts in contours.items():
-        if g not in INIT_CONTOUR_GROUPS:
-            raise AnalysisError(f"init: contour group {g!r} is not one of {list(INIT_CONTOUR_GROUPS)}")
-        n = (group_sizes or {}).get(g, len(pts) if isinstance(pts, list) else -1)
-        out["contours"][g] = _points(pts, (n, 2), f"contour {g!r}")
-    return out
-
-
-def load_init(path) -> dict:
-    """Read an init file (format in the module docstring); AnalysisError if it is malformed."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise AnalysisError(f"{path}: cannot read init file ({exc.strerror or exc})") from None
-    except ValueError as exc:
-        raise AnalysisError(f"{path}: init file is not JSON ({exc})") from None
-    try:
-        return check_init(data)
-    except AnalysisError as exc:
-        raise AnalysisError(f"{path}: {exc}") from None

@@ -1,0 +1,117 @@
+"""The five feature points in a tracked frame (step 2 of :mod:`codec.analysis.face_tracker`).
+
+Each point is followed on its own patch (:func:`codec.analysis.optical_flow.follow_points`), its
+keyframe match tried from the frame-to-frame result and from the rigid prediction (which recovers
+a point that drifted), and accepted within :data:`RADIUS` of the rigid prediction.  Then the
+initialisation's own detectors are re-run near the points and averaged in where they agree, which
+stops slow drift: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`)
+and the mouth corners (ends of the dark line between the lips,
+:func:`~codec.analysis.face_init.mouth_corners`).  What each detector says on the keyframe itself
+is subtracted (:func:`detector_bias`), so a still face gives exactly the keyframe's points.
+
+Points are float64 (5, 2) arrays of (x, y) frame pixels in the order of
+:data:`codec.face.model.FEATURE_GROUPS`; sizes are fractions of the keyframe's inter-ocular
+distance (iod).  Settings tuned on the shared clips with tools/track_accuracy.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from codec.analysis import affine
+from codec.analysis.face_init import eye_centres, mouth_corners
+from codec.analysis.face_layout import EYES, MOUTH_CORNERS, POINTS_FROM_3D
+from codec.analysis.optical_flow import flow_settings, follow_points, forward_backward_tolerance
+from codec.analysis.tracker_state import Keyframe, Motion
+
+__all__ = ["CORNER_GATE", "CORNER_WEIGHT", "EYE_GATE", "EYE_WEIGHT", "RADIUS", "TrackedPoints",
+           "detector_bias", "follow_feature_points", "point_flow"]
+
+#: Per point, iod: how far a followed point may lie from the rigid prediction (eyes, nose tip,
+#: mouth corners).
+RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)
+#: An eye re-detection is averaged in within this distance, iod, with this weight.
+EYE_GATE = 0.06
+EYE_WEIGHT = 0.5
+#: A mouth-corner re-detection is averaged in within this distance, iod, with this weight.
+CORNER_GATE = 0.12
+CORNER_WEIGHT = 0.5
+# Lucas-Kanade settings of the feature points: a window this wide (iod), two pyramid levels, and
+# OpenCV's default stop (30 iterations or a 0.01 px step).
+FLOW_WINDOW = 0.4
+FLOW_LEVELS = 2
+FLOW_ITERATIONS = 30
+FLOW_EPSILON = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class TrackedPoints:
+    """The frame's five points, and the five the pose network is given.
+
+    ``pose_points`` are ``points`` with :data:`~codec.analysis.face_layout.POINTS_FROM_3D` taken
+    from the 3-D rigid prediction where there is one: the nose tip's patch changes with the
+    rotation (its surroundings lie deeper), so its match lags the tip out of the image plane.
+    """
+
+    points: np.ndarray
+    pose_points: np.ndarray
+
+
+def point_flow(iod: float) -> dict:
+    """Lucas-Kanade settings for the feature points of a face with this iod."""
+    return flow_settings(iod, FLOW_WINDOW, FLOW_LEVELS, FLOW_ITERATIONS, FLOW_EPSILON)
+
+
+def detector_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
+    """What the re-detections find on the keyframe ``y`` less its points (5, 2); zero for the nose
+    tip and where a detector finds nothing."""
+    bias = np.zeros((5, 2))
+    eyes = eye_centres(y, points5[EYES])
+    corners = mouth_corners(y, points5[EYES])
+    if eyes is not None:
+        bias[EYES] = eyes - points5[EYES]
+    if corners is not None:
+        bias[MOUTH_CORNERS] = corners - points5[MOUTH_CORNERS]
+    return bias
+
+
+def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np.ndarray, m: np.ndarray,
+                          predicted_in_3d: bool) -> TrackedPoints:
+    """The five points in ``y`` (see the module docstring).
+
+    ``pred`` is the rigid prediction of the points (from the 3-D motion when
+    ``predicted_in_3d``, else from the similarity ``m``, keyframe -> frame).
+    """
+    prev = motion.points.astype(np.float32)
+    # guess: last position moved with the face (the rigid step of this frame)
+    guess = affine.apply(affine.relative(m, motion.similarity), prev).astype(np.float32)
+    cur, ok = follow_points(motion.y, y, key.y, prev, guess, key.points.astype(np.float32), key.point_flow,
+                            forward_backward_tolerance(key.iod), pred=pred)
+    radius = key.iod * np.array(RADIUS)
+    out = pred.copy()
+    for i in range(5):
+        if ok[i] and np.hypot(*(cur[i] - pred[i])) < radius[i]:
+            out[i] = cur[i]
+        else:   # keep the point's last offset from the rigid prediction
+            out[i] = pred[i] + np.clip(motion.points[i] - affine.apply(motion.similarity, key.points[i:i + 1])[0],
+                                       -radius[i], radius[i])
+    _average_in(out, EYES, eye_centres(y, out[EYES]), key, EYE_GATE, EYE_WEIGHT)
+    _average_in(out, MOUTH_CORNERS, mouth_corners(y, out[EYES]), key, CORNER_GATE, CORNER_WEIGHT)
+    pose_points = out.copy()
+    if predicted_in_3d:
+        sel = list(POINTS_FROM_3D)
+        pose_points[sel] = pred[sel]
+    return TrackedPoints(out, pose_points)
+
+
+def _average_in(out: np.ndarray, which: slice, found: np.ndarray | None, key: Keyframe, gate: float,
+                weight: float) -> None:
+    """Move ``out[which]`` by ``weight`` towards a re-detection (less its keyframe bias) where it
+    lies within ``gate`` iod; in place."""
+    if found is None:
+        return
+    found = found - key.detector_bias[which]
+    near = np.linalg.norm(found - out[which], axis=1) < gate * key.iod
+    out[which][near] += weight * (found[near] - out[which][near])
