@@ -27,6 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from codec.analysis.face_layout import NOSE_TIP
 from codec.errors import AnalysisError, ModelError
 from codec.face.geometry import (
     View,
@@ -37,8 +38,8 @@ from codec.face.geometry import (
 )
 from codec.face.model import FaceModel, default_model
 
-NOSE = 2
-_NOT_NOSE = np.array([0, 1, 3, 4])
+#: The points other than the nose tip, in order (the 8 -> 3 network's inputs, §3.5.1).
+_NOT_NOSE = np.array([i for i in range(5) if i != NOSE_TIP])
 #: Inter-ocular distance (pixels) of the QCIF clips, the scale the noise levels refer to.
 IOD_QCIF = 27.0
 DEFAULT_WEIGHTS = "pose_weights.npz"
@@ -94,7 +95,7 @@ def network_inputs(points0: np.ndarray, points: np.ndarray, variant: str) -> np.
     """
     d = (points - points0) / inter_ocular(points0)[..., None, None]
     if variant == "nose":
-        d = d[..., _NOT_NOSE, :] - d[..., NOSE:NOSE + 1, :]
+        d = d[..., _NOT_NOSE, :] - d[..., NOSE_TIP:NOSE_TIP + 1, :]
     elif variant != "full":
         raise ModelError(f"unknown network variant {variant!r}")
     return d.reshape(*d.shape[:-2], -1)
