@@ -4,14 +4,9 @@ import numpy as np
 import pytest
 
 from codec.errors import AnalysisError
-from codec.snakes.potential import (
-    NearestEdgeField,
-    distance_to_edges,
-    edge_map,
-    potential_field,
-    sigmoid_q,
-    smooth,
-)
+from codec.snakes.edges import edge_map, edge_pixels, smooth, sobel_gradient
+from codec.snakes.nearest_edge import NearestEdgeField, nearest_edge_field, subpixel_edges
+from codec.snakes.potential import distance_to_edges, potential_field, sigmoid_q
 
 
 def test_distance_of_single_edge_pixel_is_euclidean():
@@ -115,7 +110,7 @@ def test_critical_gain_lands_a_point_on_the_edge_in_one_step():
 
 def test_squared_profile_force_is_the_vector_to_the_sub_pixel_edge():
     img = _step(True, n=40, at=20)                       # edge at x = 20.5
-    field = potential_field(img, "sobel", profile="squared", roi=(5, 5, 30, 30))
+    field = nearest_edge_field(img, "sobel", roi=(5, 5, 30, 30))
     assert field.critical_gain == 1.0 and field.scale == 1
     xs = np.linspace(12.0, 29.0, 35)
     pts = np.stack([xs, np.full_like(xs, 20.0)], axis=1)
@@ -125,9 +120,9 @@ def test_squared_profile_force_is_the_vector_to_the_sub_pixel_edge():
     on_pixels = xs == np.round(xs)                       # P = d²/2 is exact at pixel centres
     np.testing.assert_allclose(p[on_pixels], 0.5 * force[on_pixels, 0] ** 2, rtol=1e-4, atol=1e-6)
     with pytest.raises(ValueError):
-        potential_field(img, profile="cubic")
+        nearest_edge_field(img, upsample=0)
     with pytest.raises(AnalysisError):
-        potential_field(np.zeros((10, 10), np.uint8), profile="squared")
+        nearest_edge_field(np.zeros((10, 10), np.uint8))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -146,7 +141,7 @@ def test_nearest_edge_distance_equals_the_exact_distance_transform(seed):
 
 def test_nearest_edge_field_sampling_in_frame_and_grid_coordinates():
     field = NearestEdgeField(np.array([[3.0, 4.0], [10.5, 2.0]]), (8, 16), (20.0, 30.0), 2)
-    assert field.critical_gain == 1.0 and field.profile == "squared"
+    assert field.critical_gain == 1.0
     assert field.bounds == (20.0 - 0.25, 30.0 - 0.25, 20.0 - 0.5 + 15.5 / 2, 30.0 - 0.5 + 7.5 / 2)
     forces, p = field.sample(field.bounds[:2])          # grid (0, 0): nearest edge point (3, 4)
     np.testing.assert_allclose(forces, [[1.5, 2.0]])     # frame pixels: half the grid vector
@@ -161,11 +156,11 @@ def test_nearest_edge_field_sampling_in_frame_and_grid_coordinates():
 
 
 def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
-    from codec.snakes.potential import _edges, subpixel_edges
     yy, xx = np.mgrid[0:60, 0:60]
     r = np.hypot(xx - 30.3, yy - 29.6)
     img = (60 + 120 * np.clip(18.0 - r + 0.5, 0, 1)).astype(np.float32)    # anti-aliased disk, r = 18
-    pts = subpixel_edges(*_edges(smooth(img, 1.0), "sobel", 0.25, None, True))
+    grad = sobel_gradient(smooth(img, 1.0))
+    pts = subpixel_edges(edge_pixels(grad, "sobel", 0.25, None, True), grad)
     err = np.abs(np.hypot(pts[:, 0] - 30.3, pts[:, 1] - 29.6) - 18.0)
     assert len(pts) > 80 and err.mean() < 0.1 and err.max() < 0.3
 
@@ -174,17 +169,17 @@ def test_sub_pixel_edges_of_a_disk_lie_on_its_boundary():
 def test_smoothed_gradient_equals_opencv_upsampling_smoothing_and_sobel(shape, upsample, sigma):
     import cv2
 
-    from codec.snakes.potential import _smoothed_gradient, _sobel
+    from codec.snakes.nearest_edge import _smoothed_gradient
     region = (np.random.default_rng(1).random(shape) * 255).astype(np.float32)
     big = cv2.resize(region, None, fx=upsample, fy=upsample, interpolation=cv2.INTER_CUBIC) if upsample > 1 else region
-    expected = _sobel(smooth(big, sigma))[:2]                            # (90, 90): this very path
+    expected = sobel_gradient(smooth(big, sigma))[:2]                            # (90, 90): this very path
     np.testing.assert_allclose(_smoothed_gradient(region, upsample, sigma)[:2], expected, atol=2e-3)
 
 
 def test_suppressed_sub_pixel_edges_are_one_point_per_crossing():
     img = _step(True, n=40, at=20)                                        # edge at x = 20.5
-    from codec.snakes.potential import _edges, subpixel_edges
-    edges, grad = _edges(smooth(img, 1.0), "sobel", 0.25, None, False)   # thick
+    grad = sobel_gradient(smooth(img, 1.0))
+    edges = edge_pixels(grad, "sobel", 0.25, None, False)                 # thick
     pts = subpixel_edges(edges, grad, suppress=True)
     assert (edges != 0).sum(axis=1).max() > 1 and len(pts) == 40
     np.testing.assert_allclose(pts[:, 0], 20.5, atol=0.05)

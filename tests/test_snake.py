@@ -5,6 +5,7 @@ import pytest
 
 from codec.errors import AnalysisError
 from codec.snakes.geometry import resample, segment_lengths, unit_normals
+from codec.snakes.nearest_edge import nearest_edge_field
 from codec.snakes.potential import potential_field
 from codec.snakes.shapes import Shape, circle
 from codec.snakes.snake import (
@@ -212,7 +213,7 @@ def test_eye_sized_ellipse_in_a_qcif_frame_region():
 
 def test_squared_profile_fits_a_disk_in_a_few_iterations():
     shape = Shape.disk(50.3, 49.6, 25.0)
-    field = potential_field(shape.render(100, 100), "sobel", profile="squared", roi=(7, 7, 87, 87))
+    field = nearest_edge_field(shape.render(100, 100), "sobel", roi=(7, 7, 87, 87))
     res = Snake(SnakeParams(alpha=0.02, beta=0.02, tol=0.05, check_every=2)).fit(field, circle(50.3, 49.6, 40, 64))
     assert res.converged and res.iterations <= 10
     assert shape.distance(res.points).mean() < 0.15

@@ -9,7 +9,8 @@ distance from the converged contour (its polygon, 8 samples per segment) to the 
 implementations taking turns in blocks of 5 runs so that both see the same machine load:
 
 * facecodec: the region of interest (the initial contour's bounding box grown by the case's
-  margin, as the FaceTracker does), the potential field on that region (``profile="squared"``:
+  margin, as the FaceTracker does), the squared-profile field on that region
+  (:func:`codec.snakes.nearest_edge.nearest_edge_field`:
   upsampling where set, Gaussian smoothing, Sobel, non-maximum suppression, sub-pixel edge
   points) and the snake iterations (each looks up every point's nearest edge point);
 * scikit-image: Gaussian smoothing of the full image and ``active_contour`` on it (its own
@@ -39,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codec.snakes.potential import potential_field
+from codec.snakes.nearest_edge import nearest_edge_field
 from codec.snakes.shapes import Shape, circle, ellipse_points
 from codec.snakes.snake import Snake, SnakeParams
 
@@ -52,19 +53,19 @@ class Case:
     shape: Shape
     size: tuple[int, int]           # (width, height)
     init: np.ndarray
-    field: dict                     # facecodec potential_field settings
+    field: dict                     # facecodec nearest_edge_field settings
     smooth: tuple[float, float]     # facecodec Gaussian σ (px) for the clean and the noisy image
     snake: dict                     # facecodec SnakeParams settings
     sk_sigmas: tuple[float, ...]    # Gaussian σ values in scikit-image's sweep
     margin: float                   # facecodec region of interest: the initial contour's box + margin (px)
 
 
-BIG_FIELD = dict(edge="sobel", upsample=1, profile="squared")
+BIG_FIELD = dict(edge="sobel", upsample=1)
 CASES = [
     Case("disk", Shape.disk(50.3, 49.6, 25.0), (100, 100), circle(50.3, 49.6, 40.0, 64),
          BIG_FIELD, (1.0, 1.5), dict(alpha=0.02, beta=0.02, tol=0.1, check_every=1), (1.0, 2.0, 3.0), 3.0),
     Case("ellipse", Shape.ellipse(16.2, 11.8, 5.0, 2.5), (32, 24), ellipse_points(16.2, 11.8, 9.5, 7.0, 32),
-         dict(edge="sobel", upsample=2, profile="squared"), (0.5, 0.5),
+         dict(edge="sobel", upsample=2), (0.5, 0.5),
          dict(alpha=0.01, beta=5.0, tol=0.05, check_every=1),
          (0.5, 1.0, 2.0), 2.0),
     Case("square", Shape.square(50.4, 49.7, 20.0), (100, 100), circle(50.4, 49.7, 45.0, 64),
@@ -114,11 +115,11 @@ def run_fc(case: Case, image: np.ndarray, noisy: bool, repeat: int):
 
     def fit():
         roi = roi_around(case.init, case.margin)
-        return snake.fit(potential_field(image, smooth_sigma=smooth_sigma, roi=roi, **case.field), case.init)
+        return snake.fit(nearest_edge_field(image, smooth_sigma=smooth_sigma, roi=roi, **case.field), case.init)
 
     result = fit()
     mean_px, max_px = contour_error(case.shape, result.points)
-    field = potential_field(image, smooth_sigma=smooth_sigma, roi=roi_around(case.init, case.margin), **case.field)
+    field = nearest_edge_field(image, smooth_sigma=smooth_sigma, roi=roi_around(case.init, case.margin), **case.field)
     row = dict(case=case.name, noisy=noisy, impl="fc", mean_px=mean_px, max_px=max_px,
                iterations=result.iterations, fit_ms=best_ms([lambda: snake.fit(field, case.init)], repeat)[0])
     return row, fit
@@ -183,7 +184,7 @@ def iteration_us(points: int = 64, repeat: int = 100) -> dict:
     Many short runs: on a shared machine their minimum is the least disturbed.
     """
     case = CASES[0]
-    field = potential_field(case.shape.render(*case.size), **case.field)
+    field = nearest_edge_field(case.shape.render(*case.size), **case.field)
     init = circle(case.shape.cx, case.shape.cy, 40.0, points)
     out = {"points": points}
     for key, record in (("no_energy", False), ("with_energy", True)):

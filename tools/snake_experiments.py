@@ -6,10 +6,18 @@
 (c) the balloon (eq. 2.20): a snake started inside the object inflates to its boundary;
 (d) the shrinking bias of §2.6: the same start without a balloon shrinks on itself, and a snake
     started outside a disk settles inside its boundary by an amount that grows with α until, when
-    tension beats the strongest image force, it collapses to a point.
+    tension beats the strongest image force, it collapses to a point;
+(e) the sequence experiment of §2.7: an eye-sized ellipse under a brow moves a few pixels per
+    frame; a snake started from its last result (no prediction) against
+    :class:`codec.snakes.tracking.SnakeTracker`, which starts it from the centre-of-gravity
+    prediction of eq. 2.23-2.24.  §2.7 found that without it a snake loses an eye moving more
+    than 6-7 px a frame.  Measured (``e_prediction`` in summary.json; lost: part of the eye's
+    boundary more than 2 px from the contour): at 6 px a frame the predicted snake keeps the eye
+    and the other loses it in frame 2; at 9 px and more both lose it in frame 1, the jump the
+    prediction cannot foresee (it needs two centres).
 
-(c) and (d) use a short-range potential (σ = 1 in eq. 2.14, k = 1) so that, as in §2.5.2, a snake
-far from an edge feels no pull from it.
+(c), (d) and (e) use a short-range potential (σ = 1 in eq. 2.14, k = 1) so that, as in §2.5.2, a
+snake far from an edge feels no pull from it.
 
 The dynamics are the thesis's: τ = γ = 1, no force smoothing, no upsampling, and an image force
 "smaller than a pixel" (k = 4 with I_max = 1, σ = 8: at most 0.25 px per step), so the snake needs
@@ -37,8 +45,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from codec.snakes.potential import potential_field  # noqa: E402
-from codec.snakes.shapes import Shape, circle  # noqa: E402
+from codec.snakes.shapes import Shape, circle, ellipse_points  # noqa: E402
 from codec.snakes.snake import Snake, SnakeParams  # noqa: E402
+from codec.snakes.tracking import SnakeTracker  # noqa: E402
 
 SIZE = 100
 OBJECT = Shape.blob(50.0, 50.0, 20.0)
@@ -48,15 +57,20 @@ THESIS = dict(k_ext=4.0, tau=1.0, gamma=1.0, tol=0.005, check_every=10, max_iter
 SHORT_THESIS = dict(THESIS, k_ext=1.0, tol=0.02)
 
 
+def coverage(points: np.ndarray, shape: Shape) -> float:
+    """Largest distance (px) from the true boundary to the closed contour: exposes a snake that
+    collapsed onto part of the boundary, which the contour's own distance to it does not."""
+    t = np.arange(8)[:, None, None] / 8.0
+    dense = (points[None] * (1 - t) + np.roll(points, -1, axis=0)[None] * t).reshape(-1, 2)
+    ref = shape.boundary(1000)
+    return float(np.sqrt(((ref[:, None, :] - dense[None]) ** 2).sum(axis=2).min(axis=1)).max())
+
+
 def summary_of(result, shape: Shape) -> dict:
     """Fit summary; ``coverage_px`` (true boundary to contour) exposes a collapsed snake."""
     d = shape.distance(result.points)
-    t = np.arange(8)[:, None, None] / 8.0
-    dense = (result.points[None] * (1 - t) + np.roll(result.points, -1, axis=0)[None] * t).reshape(-1, 2)
-    ref = shape.boundary(1000)
-    coverage = np.sqrt(((ref[:, None, :] - dense[None]) ** 2).sum(axis=2).min(axis=1)).max()
     return {"iterations": result.iterations, "converged": result.converged,
-            "mean_px": float(d.mean()), "max_px": float(d.max()), "coverage_px": float(coverage),
+            "mean_px": float(d.mean()), "max_px": float(d.max()), "coverage_px": coverage(result.points, shape),
             "energy_total": [float(result.energy_total[0]), float(result.energy_total[-1])],
             "energy_internal": [float(result.energy_internal[0]), float(result.energy_internal[-1])],
             "energy_external": [float(result.energy_external[0]), float(result.energy_external[-1])]}
@@ -162,6 +176,53 @@ def experiment_c_d(out: Path) -> dict:
             "d_shrinking_bias": bias}
 
 
+#: (e): pixels per frame the eye moves, frames, and the coverage (px) beyond which it is lost.
+SPEEDS = (3.0, 6.0, 9.0, 12.0)
+FRAMES = 10
+LOST_PX = 2.0
+
+
+def eye_scene(t: int, speed: float) -> tuple[Shape, np.ndarray]:
+    """(e): the eye (a 20 x 10 px ellipse) and the frame t, with a brow 14 px above it."""
+    eye = Shape.ellipse(20.0 + speed * t, 50.0, 10.0, 5.0)
+    brow = Shape.ellipse(20.0 + speed * t, 36.0, 13.0, 2.5)
+    return eye, np.maximum(eye.render(160, 80), brow.render(160, 80))
+
+
+def experiment_e(out: Path) -> dict:
+    params = SnakeParams(alpha=0.02, beta=0.02, record_energy=False, **SHORT_THESIS)
+    res, curves = {}, {}
+    for speed in SPEEDS:
+        eye, image = eye_scene(0, speed)
+        start = ellipse_points(eye.cx, eye.cy, 12.0, 7.0, 32)
+        tracker = SnakeTracker(Snake(params), start)
+        plain, snake = start, Snake(params)
+        errors = []
+        for t in range(FRAMES):
+            eye, image = eye_scene(t, speed)
+            field = potential_field(image, **SHORT_RANGE)
+            predicted = tracker.update(field).points
+            plain = snake.fit(field, np.clip(plain, field.bounds[:2], field.bounds[2:])).points
+            errors.append((coverage(predicted, eye), coverage(plain, eye)))
+        err = np.array(errors)
+        curves[speed] = err
+        res[f"{speed:g}_px_per_frame"] = {
+            "predicted_coverage_px": err[:, 0].round(3).tolist(), "predicted_lost": bool(err[:, 0].max() > LOST_PX),
+            "unpredicted_coverage_px": err[:, 1].round(3).tolist(), "unpredicted_lost": bool(err[:, 1].max() > LOST_PX)}
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    for speed, err in curves.items():
+        line, = ax.semilogy(err[:, 0], "-", label=f"{speed:g} px/frame, eq. 2.24")
+        ax.semilogy(err[:, 1], ":", color=line.get_color(), label=f"{speed:g} px/frame, none")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("eye boundary to contour, max (px)")
+    ax.set_title("(e) tracking a moving eye, with and without the prediction", fontsize=9)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "fig_e_prediction.png", dpi=110)
+    plt.close(fig)
+    return {"e_prediction": res}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("out/snake_experiments"), help="output folder")
@@ -171,6 +232,7 @@ def main(argv=None) -> int:
                "dynamics_ab": {**THESIS, **FIELD}, "dynamics_cd": {**SHORT_THESIS, **SHORT_RANGE}}
     summary.update(experiment_a_b(args.out))
     summary.update(experiment_c_d(args.out))
+    summary.update(experiment_e(args.out))
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(json.dumps(summary, indent=1))
     return 0

@@ -35,6 +35,13 @@ tip, right mouth corner, left mouth corner (the subject's right is the image lef
 
 A user's init file (:mod:`codec.analysis.init_file`) replaces this detection on the first
 keyframe.
+
+References
+----------
+.. [1] P. Viola and M. Jones, "Rapid object detection using a boosted cascade of simple
+   features", Proc. IEEE Conf. Computer Vision and Pattern Recognition (CVPR), I-511-518, 2001.
+.. [2] R. Lienhart and J. Maydt, "An extended set of Haar-like features for rapid object
+   detection", Proc. IEEE Int. Conf. Image Processing (ICIP), I-900-903, 2002.
 """
 
 from __future__ import annotations

@@ -13,6 +13,11 @@ would break the vertex-for-vertex link with the model.  :meth:`FeatureSnakes.ref
 keeps only the component of each point's motion along the start contour's normal, capped at
 ``max_move`` frame pixels: the snake decides *where the edge is*, the model keeps *which vertex
 is which*.
+
+References
+----------
+.. [1] E. T. Akyüz, "Fitting active contour models to faces in videophone scenes", M.S. thesis,
+   Electrical Engineering, Boğaziçi University, 1995, §2.7.
 """
 
 from __future__ import annotations

@@ -11,6 +11,11 @@ Given the keyframe's five feature points and tracked contours (frame pixels, (x,
    Gaussian-weighted average of those anchors' offsets (σ = half the inter-ocular distance),
    fading to zero far from them, so the cheeks, nose ridge and brows follow smoothly while the
    face outline keeps the model's shape.
+
+References
+----------
+.. [1] S. Umeyama, "Least-squares estimation of transformation parameters between two point
+   patterns", IEEE Trans. Pattern Anal. Mach. Intell., 13(4):376-380, 1991.
 """
 
 from __future__ import annotations

@@ -9,6 +9,15 @@ moves up to 23 px.
 
 Points are (M, 2) float32 arrays of (x, y) frame pixels, as OpenCV takes them; planes are
 (H, W) uint8 luma.  Window sizes and tolerances scale with the inter-ocular distance (iod).
+
+References
+----------
+.. [1] B. D. Lucas and T. Kanade, "An iterative image registration technique with an application
+   to stereo vision", Proc. 7th Int. Joint Conf. Artificial Intelligence (IJCAI), 674-679, 1981.
+.. [2] J. Shi and C. Tomasi, "Good features to track", Proc. IEEE Conf. Computer Vision and
+   Pattern Recognition (CVPR), 593-600, 1994.
+.. [3] Z. Kalal, K. Mikolajczyk and J. Matas, "Forward-backward error: automatic detection of
+   tracking failures", Proc. 20th Int. Conf. Pattern Recognition (ICPR), 2756-2759, 2010.
 """
 
 from __future__ import annotations

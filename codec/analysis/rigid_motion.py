@@ -15,6 +15,14 @@ points (:func:`predict_points`).
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels (anchors float32); sizes are fractions of
 the keyframe's inter-ocular distance (iod).
+
+References
+----------
+.. [1] E. T. Akyüz, "Fitting active contour models to faces in videophone scenes", M.S. thesis,
+   Electrical Engineering, Boğaziçi University, 1995, §2.7 (eq. 2.24) and §3.2 (eq. 3.3).
+.. [2] M. A. Fischler and R. C. Bolles, "Random sample consensus: a paradigm for model fitting
+   with applications to image analysis and automated cartography", Commun. ACM, 24(6):381-395,
+   1981.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
 """Synthetic test objects for snakes: anti-aliased images with a known boundary (§2.6 experiments).
 
-Each :class:`Shape` renders a bright object on a dark background by 8x8 supersampling (so the
-true boundary is the 50 % iso-line of the image) and gives its exact boundary as a dense polyline
-for measuring contour error.  Points are float64 (M, 2) arrays of (x, y), pixel centres at
-integer coordinates.
+What ``skimage.data`` is to scikit-image's gallery: the objects the tests, the thesis experiments
+(tools/snake_experiments.py) and the benchmark (tools/bench_snakes.py) fit snakes to.  Each
+:class:`Shape` renders a bright object (grey level 180) on a dark background (60) by 8x8
+supersampling (so the true boundary is the 50 % iso-line of the image) and gives its exact
+boundary as a dense polyline for measuring contour error.  Points are float64 (M, 2) arrays of
+(x, y), pixel centres at integer coordinates.
 
 Public API
 ----------
@@ -13,6 +15,12 @@ Shape.render(width, height, noise_var=0, seed=0) -> (H, W) uint8
 Shape.boundary(n) -> (n, 2)                      dense true boundary
 Shape.distance(points) -> (M,)                   distance of points to the true boundary
 circle(cx, cy, r, m) / ellipse_points(cx, cy, a, b, m) -> (m, 2)   initial contours
+
+References
+----------
+.. [1] E. T. Akyüz, "Fitting active contour models to faces in videophone scenes", M.S. thesis,
+   Electrical Engineering, Boğaziçi University, 1995, §2.6 (an artificial object, clean and with
+   additive Gaussian noise of variance 10).
 """
 
 from __future__ import annotations
@@ -23,8 +31,15 @@ import numpy as np
 
 __all__ = ["Shape", "circle", "ellipse_points"]
 
+#: Grey levels of the object and the background (set by hand: a clear step that stays inside
+#: uint8 with the noise added).
 FOREGROUND = 180.0
 BACKGROUND = 60.0
+#: Samples per pixel along each axis when rendering (coverage in steps of 1/64).
+SUPERSAMPLING = 8
+#: Depth of the blob's three lobes, r(θ) = r (1 + BLOB_LOBES cos 3θ): above 0.1 the outline is
+#: not convex (its curvature changes sign between the lobes).
+BLOB_LOBES = 0.25
 
 
 def ellipse_points(cx: float, cy: float, a: float, b: float, m: int) -> np.ndarray:
@@ -72,12 +87,12 @@ class Shape:
         if self.kind == "square":
             return (np.abs(dx) <= self.a) & (np.abs(dy) <= self.a)
         if self.kind == "blob":
-            return np.hypot(dx, dy) <= self.a * (1 + 0.25 * np.cos(3 * np.arctan2(dy, dx)))
+            return np.hypot(dx, dy) <= self.a * (1 + BLOB_LOBES * np.cos(3 * np.arctan2(dy, dx)))
         raise ValueError(f"unknown shape {self.kind!r}")
 
     def render(self, width: int, height: int, noise_var: float = 0.0, seed: int = 0) -> np.ndarray:
         """Anti-aliased uint8 image; optional additive Gaussian noise of variance ``noise_var``."""
-        ss = 8
+        ss = SUPERSAMPLING
         off = (np.arange(ss) + 0.5) / ss - 0.5
         x = (np.arange(width)[:, None] + off).ravel()
         y = (np.arange(height)[:, None] + off).ravel()
@@ -93,7 +108,7 @@ class Shape:
         if self.kind in ("disk", "ellipse"):
             return ellipse_points(self.cx, self.cy, self.a, self.b, n)
         if self.kind == "blob":
-            r = self.a * (1 + 0.25 * np.cos(3 * t))
+            r = self.a * (1 + BLOB_LOBES * np.cos(3 * t))
             return np.stack([self.cx + r * np.cos(t), self.cy + r * np.sin(t)], axis=1)
         s = np.linspace(-self.a, self.a, n // 4, endpoint=False)
         c = np.full_like(s, self.a)

@@ -2,7 +2,7 @@
 
 Points are float64 arrays shaped (M, 2) holding (x, y) in frame pixels; a closed contour joins its
 last point to its first.  The snake moves in a :class:`~codec.snakes.potential.PotentialField`
-(or a :class:`~codec.snakes.potential.NearestEdgeField`), sampled through its ``sample_grid``.
+(or a :class:`~codec.snakes.nearest_edge.NearestEdgeField`), sampled through its ``sample_grid``.
 
 Dynamics.  With mass m = 0 (§2.4.1), damping γ and time step τ, eq. 2.11-2.12 become
 ``γ (v_{t+1} - v_t) / τ = -A v_{t+1} + k f(v_t) + k1 n(v_t)``, where A is the pentadiagonal
@@ -17,9 +17,9 @@ potential field smoothed by ``force_sigma`` (see :func:`~codec.snakes.potential.
 the force grows linearly across an edge over about ``force_sigma`` pixels, so
 ``k_ext = 2 q_sigma force_sigma / I_max`` (the field's ``critical_gain``, the default) moves
 a point onto the edge in one step without overshoot, and ~``force_sigma`` pixels per step far from it:
-tens of steps instead of hundreds.  With a ``profile="squared"`` field (force = vector to the
-nearest sub-pixel edge point, ``critical_gain`` 1) a point lands on the edge in one step from
-anywhere: a handful of steps per fit.  ``max_step`` optionally caps each point's explicit
+tens of steps instead of hundreds.  With a :func:`~codec.snakes.nearest_edge.nearest_edge_field`
+(force = vector to the nearest sub-pixel edge point, ``critical_gain`` 1) a point lands on the
+edge in one step from anywhere: a handful of steps per fit.  ``max_step`` optionally caps each point's explicit
 displacement per step (in pixels), e.g. to tame a strong balloon.
 
 Termination: every ``check_every`` iterations, the fit stops when no point has moved more than
@@ -39,6 +39,19 @@ Snake(params).fit(field, points, history_every=0) -> SnakeResult
 SnakeResult(points, iterations, converged, energy_internal, energy_external, energy_total, history)
 stiffness_matrix(alpha, beta, m, closed) -> (M, M) A;  internal_energy(points, alpha, beta, closed)
     The equations themselves (eq. 2.15-2.16, 2.22), for tests and figures.
+
+References
+----------
+.. [1] E. T. Akyüz, "Fitting active contour models to faces in videophone scenes", M.S. thesis,
+   Electrical Engineering, Boğaziçi University, 1995, §2.4-2.6.
+.. [2] M. Kass, A. Witkin and D. Terzopoulos, "Snakes: Active contour models", Int. J. Comput.
+   Vision, 1(4):321-331, 1988 (the snake and its semi-implicit step).
+.. [3] L. D. Cohen and I. Cohen, "Finite-element methods for active contour models and balloons
+   for 2-D and 3-D images", IEEE Trans. Pattern Anal. Mach. Intell., 15(11):1131-1147, 1993
+   (the balloon force of eq. 2.20).
+.. [4] F. Leymarie and M. D. Levine, "Tracking deformable objects in the plane using an active
+   contour model", IEEE Trans. Pattern Anal. Mach. Intell., 15(6):617-634, 1993 (the clipping
+   of the adaptive α, β).
 """
 
 from __future__ import annotations
@@ -57,7 +70,8 @@ from codec.snakes.geometry import (
     turning_angles,
     unit_normals,
 )
-from codec.snakes.potential import NearestEdgeField, PotentialField
+from codec.snakes.nearest_edge import NearestEdgeField
+from codec.snakes.potential import PotentialField
 
 __all__ = [
     "AdaptiveWeights",

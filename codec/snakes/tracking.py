@@ -5,6 +5,12 @@ centre of gravity, ``g_e(t + 1) = (g(t) - g(t - 1)) + g(t)``, so a feature movin
 frame is not captured by the pupil or eyebrow edges on its way (§2.7).  Points are float64 (M, 2)
 arrays of (x, y) in frame pixels.
 
+A library entry point: the thesis experiments use it (tools/snake_experiments.py, experiment (e):
+an eye moving under a brow, with and without the prediction).  The face tracker does not track
+single contours this way: it applies the same constant-velocity prediction to the similarity of
+the whole face region (:func:`codec.analysis.rigid_motion.follow_face`) and starts each contour
+from the keyframe's shape under it.
+
 Public API
 ----------
 centre_of_gravity(points) -> (2,)                      eq. 2.23
@@ -12,6 +18,13 @@ predict_centre(g_now, g_prev) -> (2,)                  eq. 2.24
 SnakeTracker(snake, initial)                           one contour, one :class:`Snake`
 SnakeTracker.predict() -> (M, 2)                       start contour for the next frame
 SnakeTracker.update(field) -> SnakeResult              fit in the next frame's potential field
+
+References
+----------
+.. [1] E. T. Akyüz, "Fitting active contour models to faces in videophone scenes", M.S. thesis,
+   Electrical Engineering, Boğaziçi University, 1995, §2.7.
+.. [2] F. Leymarie and M. D. Levine, "Tracking deformable objects in the plane using an active
+   contour model", IEEE Trans. Pattern Anal. Mach. Intell., 15(6):617-634, 1993.
 """
 
 from __future__ import annotations
@@ -19,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from codec.snakes.geometry import check_points
+from codec.snakes.nearest_edge import NearestEdgeField
 from codec.snakes.potential import PotentialField
 from codec.snakes.snake import Snake, SnakeResult
 
@@ -58,7 +72,7 @@ class SnakeTracker:
         g = centre_of_gravity(self.points)
         return self.points + (predict_centre(g, self._g_prev) - g)
 
-    def update(self, field: PotentialField) -> SnakeResult:
+    def update(self, field: PotentialField | NearestEdgeField) -> SnakeResult:
         """Fit the snake in ``field`` from :meth:`predict` and remember the result.
 
         The predicted contour is clamped to the field's area (a prediction may overshoot the frame
