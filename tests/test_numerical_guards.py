@@ -1,4 +1,4 @@
-"""Numerical guards (issue 8): the potential field, snakes and spring meshes never hand back NaN
+"""Numerical guards: the potential field, snakes and spring meshes never hand back NaN
 or infinity — adversarial images, extreme parameters and degenerate contours end in finite
 output or a clean AnalysisError / ValueError.
 """
