@@ -10,9 +10,10 @@ from codec.face.geometry import (
     fit_view,
     project,
     rotation_angles,
+    rotation_jacobian,
     rotation_matrix,
 )
 from codec.face.model import FEATURE_GROUPS, FaceModel, default_model, load_json, mesh_edges
 
 __all__ = ["FEATURE_GROUPS", "FaceModel", "View", "default_model", "fit_view", "load_json",
-           "mesh_edges", "project", "rotation_angles", "rotation_matrix"]
+           "mesh_edges", "project", "rotation_angles", "rotation_jacobian", "rotation_matrix"]
