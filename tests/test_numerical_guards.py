@@ -14,7 +14,8 @@ from codec.errors import AnalysisError
 from codec.face.model import mesh_edges
 from codec.snakes.potential import potential_field
 from codec.snakes.snake import AdaptiveWeights, Snake, SnakeParams
-from codec.synthesis.springs import SpringMesh, SpringParams, TwoLayerMesh
+from codec.synthesis.spring_params import SpringParams
+from codec.synthesis.springs import SpringMesh, TwoLayerMesh
 
 H = W = 48
 YY, XX = np.mgrid[0:H, 0:W]

@@ -4,12 +4,8 @@ import numpy as np
 import pytest
 
 from codec.face.model import mesh_edges
-from codec.synthesis.springs import (
-    SpringMesh,
-    SpringParams,
-    TwoLayerMesh,
-    explicit_step_bound,
-)
+from codec.synthesis.spring_params import SpringParams, explicit_step_bound
+from codec.synthesis.springs import SpringMesh, TwoLayerMesh
 
 INTEGRATORS = ["explicit", "implicit"]
 

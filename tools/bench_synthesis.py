@@ -19,7 +19,8 @@ import cv2
 import numpy as np
 
 from codec.face.model import default_model, mesh_edges
-from codec.synthesis.springs import SpringParams, TwoLayerMesh
+from codec.synthesis.spring_params import SpringParams
+from codec.synthesis.springs import TwoLayerMesh
 from codec.synthesis.warp import FaceRenderer, chroma_shape
 
 SIZES = {"QCIF": (144, 176), "CIF": (288, 352)}
