@@ -27,18 +27,19 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from codec.analysis.face_layout import NOSE_TIP
 from codec.errors import AnalysisError, ModelError
 from codec.face.geometry import (
     View,
     fit_view,
     project,
     rotation_angles,
-    rotation_matrix,
+    rotation_jacobian,
 )
 from codec.face.model import FaceModel, default_model
 
-NOSE = 2
-_NOT_NOSE = np.array([0, 1, 3, 4])
+#: The points other than the nose tip, in order (the 8 -> 3 network's inputs, §3.5.1).
+_NOT_NOSE = np.array([i for i in range(5) if i != NOSE_TIP])
 #: Inter-ocular distance (pixels) of the QCIF clips, the scale the noise levels refer to.
 IOD_QCIF = 27.0
 DEFAULT_WEIGHTS = "pose_weights.npz"
@@ -94,7 +95,7 @@ def network_inputs(points0: np.ndarray, points: np.ndarray, variant: str) -> np.
     """
     d = (points - points0) / inter_ocular(points0)[..., None, None]
     if variant == "nose":
-        d = d[..., _NOT_NOSE, :] - d[..., NOSE:NOSE + 1, :]
+        d = d[..., _NOT_NOSE, :] - d[..., NOSE_TIP:NOSE_TIP + 1, :]
     elif variant != "full":
         raise ModelError(f"unknown network variant {variant!r}")
     return d.reshape(*d.shape[:-2], -1)
@@ -235,24 +236,12 @@ class PoseEstimator:
         return np.concatenate([out, np.mean(p - self.points0, axis=0)])
 
 
-# Generators: d/da Rx(a) = G_X Rx(a), and likewise for y and z.
-_G = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]],
-               [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
-               [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], dtype=np.float64)
-
-
 def _jacobian(rel: np.ndarray, theta: np.ndarray, scale: float) -> np.ndarray:
-    """d project / d pose, shape (2 N, 5), for the Gauss-Newton baseline.
-
-    With R = Rx Ry Rz: dR/dtheta_x = G_x R, dR/dtheta_y = Rx G_y Rx^T R, dR/dtheta_z = R G_z.
-    """
-    R = rotation_matrix(theta)
-    rx = rotation_matrix([theta[0], 0.0, 0.0])
-    derivs = (_G[0] @ R, rx @ _G[1] @ rx.T @ R, R @ _G[2])
-    cols = [scale * (rel @ dR[:2].T).ravel() for dR in derivs]
+    """d project / d pose, shape (2 N, 5), for the Gauss-Newton baseline: the rotation's
+    :func:`~codec.face.geometry.rotation_jacobian`, then the image translation's."""
     n = len(rel)
-    cols += [np.tile([1.0, 0.0], n), np.tile([0.0, 1.0], n)]
-    return np.stack(cols, axis=1)
+    return np.column_stack([rotation_jacobian(rel, theta, scale), np.tile([1.0, 0.0], n),
+                            np.tile([0.0, 1.0], n)])
 
 
 def _targets(points0, points, features3d: np.ndarray) -> tuple[View, np.ndarray]:
