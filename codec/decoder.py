@@ -17,18 +17,12 @@ import os
 import warnings
 from typing import BinaryIO, Iterator
 
-from codec.bitstream.container import RawPacket
-from codec.bitstream.packets import (
-    FrameParams,
-    Keyframe,
-    StreamHeader,
-    next_frame_number,
-    parse_end,
-)
+from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.picture import decode_keyframe
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.walk import Damaged, EndPacket, FramePacket, KeyframePacket, Truncated, walk_packets
 from codec.errors import BitstreamError, DecodeWarning
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import atomic_output
@@ -66,8 +60,8 @@ class Decoder:
         self.frame_count = 0
         self._model = stream_model(self.header, self.name) if self.header.mode == Mode.MODEL else None
         if self._model is not None:
-            h = self.header
-            self._params = ParamDecoder(Quantiser(h.angle_step_urad, h.translation_step_mpx, h.contour_step_mpx))
+            self._quantiser = Quantiser.from_header(self.header, self.name)
+            self._params = ParamDecoder()
         self._picture: Frame | None = None  # the last frame delivered
         self._animator: FaceAnimator | None = None
         self._keyframe: Frame | None = None
@@ -75,89 +69,83 @@ class Decoder:
     def _warn(self, message: str) -> None:
         warnings.warn(f"{self.name}: {message}", DecodeWarning, stacklevel=4)
 
+    def _unnamed(self, error: BitstreamError | str) -> str:
+        """An error's message without the stream name it starts with."""
+        return str(error).removeprefix(self.name + ": ")
+
+    def _deliver(self, picture: Frame) -> Frame:
+        self.frame_count += 1
+        return picture
+
     def _conceal(self, frames: range, why: str) -> Iterator[Frame]:
         if len(frames):
             span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
             self._warn(f"{span} {why}; concealed by repeating the previous frame")
-        for number in frames:  # recorded as delivered: a claimed gap of 2^28 frames costs nothing up front
+        for number in frames:  # one at a time: a claimed gap of 2^28 frames costs nothing up front
             self.concealed.append(number)
-            yield self._picture if self._picture is not None else self._keyframe
+            yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
-    def _start_keyframe(self, packet: RawPacket) -> int:
-        """Decode a KEYFRAME packet; returns its frame number."""
-        kf = Keyframe.from_payload(packet.payload, self.name)
-        self._keyframe = decode_keyframe(kf.image, self.header.width, self.header.height, self.name)
+    def _start_keyframe(self, keyframe: Keyframe) -> None:
+        """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a)."""
+        self._keyframe = decode_keyframe(keyframe.image, self.header.width, self.header.height, self.name)
         if self._model is not None:
-            fit = decode_fit(kf.fit, self.name)
-            if len(fit.offsets) != len(self._model.vertices):
-                raise BitstreamError(f"{self.name}: keyframe fit has {len(fit.offsets)} vertices, the model {len(self._model.vertices)}")
+            fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
-        return kf.frame_number
 
     def _render(self, params: bytes) -> Frame:
         if self._model is None:
             return self._keyframe
-        pose, coeffs = self._params.decode(params, self.name)
-        return self._animator.render(pose, coeffs)
+        levels = self._params.decode(params, self.name)
+        return self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
+
+    def _frame(self, event: FramePacket) -> Iterator[Frame]:
+        """The frames a FRAME packet shows: the lost ones before it, concealed, then its own."""
+        if self._keyframe is None:
+            raise BitstreamError(f"{self.name}: frame packet at offset {event.packet.offset} comes before any keyframe")
+        yield from self._conceal(event.missing, "missing")
+        try:
+            self._picture = self._render(event.params)
+        except BitstreamError as exc:
+            self._warn(f"{self._unnamed(exc)} in frame {event.number}")
+            yield from self._conceal(range(event.number, event.number + 1), "undecodable")
+        else:
+            yield self._deliver(self._picture)
 
     def __iter__(self) -> Iterator[Frame]:
-        last = -1  # the last frame number delivered
         declared = None
-        packets = iter(self._reader)
         try:
-            while True:
-                try:
-                    packet = next(packets)
-                except StopIteration:
-                    break
-                except BitstreamError as exc:
+            for event in walk_packets(self._reader):
+                if isinstance(event, Truncated):
                     if self._keyframe is None:
-                        raise
-                    self._warn(f"{str(exc).removeprefix(self.name + ': ')}; decoding stops there")
-                    break
-                if not packet.crc_ok:
+                        raise BitstreamError(event.message)
+                    self._warn(f"{self._unnamed(event.message)}; decoding stops there")
+                elif isinstance(event, Damaged):
                     # The stream header was read (undamaged) by FcbReader; a damaged HEADER-typed
                     # packet later on — often a FRAME packet whose type byte was hit — is discarded.
+                    packet = event.packet
                     if packet.type == PacketType.KEYFRAME and self._keyframe is None:
                         raise BitstreamError(f"{self.name}: the {packet.type_name} packet at offset {packet.offset} is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
-                    continue
-                if packet.type == PacketType.KEYFRAME:
-                    number = self._start_keyframe(packet)
-                    yield from self._conceal(range(last + 1, number), "missing before a keyframe")
-                    last = max(last, number - 1)
-                elif packet.type == PacketType.FRAME:
-                    if self._keyframe is None:
-                        raise BitstreamError(f"{self.name}: frame packet at offset {packet.offset} comes before any keyframe")
-                    params = FrameParams.from_payload(packet.payload, self.name)
-                    number = next_frame_number(last, params.frame_lsb)
-                    yield from self._conceal(range(last + 1, number), "missing")
-                    try:
-                        self._picture = self._render(params.params)
-                    except BitstreamError as exc:
-                        self._warn(f"{str(exc).removeprefix(self.name + ': ')} in frame {number}")
-                        yield from self._conceal(range(number, number + 1), "undecodable")
-                    else:
-                        yield self._picture
-                    last = number
-                elif packet.type == PacketType.END:
-                    declared = parse_end(packet.payload, self.name)
-                    break
-                elif packet.type == PacketType.HEADER:
-                    self._warn(f"repeated HEADER packet at offset {packet.offset} ignored")
+                elif isinstance(event, KeyframePacket):
+                    self._start_keyframe(event.keyframe)
+                    yield from self._conceal(event.missing, "missing before a keyframe")
+                elif isinstance(event, FramePacket):
+                    yield from self._frame(event)
+                elif isinstance(event, EndPacket):
+                    declared = event.frame_count
+                    if self._keyframe is not None:
+                        yield from self._conceal(event.missing, "missing at the end")
+                elif event.packet.type == PacketType.HEADER:
+                    self._warn(f"repeated HEADER packet at offset {event.packet.offset} ignored")
                 # Unknown packet types are skipped, as the spec's versioning rules ask.
             if self._keyframe is None:
                 raise BitstreamError(f"{self.name}: the stream has no keyframe")
             if declared is None:
-                self._warn(f"the stream ends without an END packet (truncated?) after frame {last}")
-            elif declared > last + 1:
-                yield from self._conceal(range(last + 1, declared), "missing at the end")
-                last = declared - 1
-            elif declared < last + 1:
-                self._warn(f"the END packet declares {declared} frames but {last + 1} were coded")
+                self._warn(f"the stream ends without an END packet (truncated?) after frame {self.frame_count - 1}")
+            elif declared < self.frame_count:
+                self._warn(f"the END packet declares {declared} frames but {self.frame_count} were coded")
         finally:
-            self.frame_count = last + 1
             self._reader.close()
 
 

@@ -25,11 +25,12 @@ from typing import BinaryIO, Iterable, Iterator
 
 import numpy as np
 
-from codec.bitstream.packets import Keyframe, StreamHeader
-from codec.bitstream.params import ParamEncoder, Quantiser, encode_fit, quantised_fit
+from codec.bitstream.packets import Keyframe, StreamHeader, codable_info
+from codec.bitstream.params import Quantiser, encode_fit, quantised_fit
 from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
+from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
 from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
@@ -45,7 +46,7 @@ MODES = ("model", "freeze")
 DEFAULT_PARAM_QUALITY = 50
 #: Default distance between intra-coded FRAME packets, in frames.
 DEFAULT_INTRA_PERIOD = 20
-#: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.bitstream.params.hold_levels`).
+#: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
 
 
@@ -260,6 +261,7 @@ def encode(
             info, frames, total, name = reader.info, iter(reader), reader.estimated_frames(), reader.name
         else:
             frames, total, name = iter(source), None, "input"
+        info = codable_info(info, name)
         first = next(frames, None)
         if first is None:
             raise Y4MError(f"{name}: the input has no complete frame")

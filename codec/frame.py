@@ -2,7 +2,9 @@
 
 :class:`Frame` is one 8-bit 4:2:0 picture, :class:`StreamInfo` the stream-level parameters kept
 from input to output (size, frame rate, pixel aspect, chroma tag).  The frame-size limits and the
-bit-rate formula live here too, so the Y4M reader, the bitstream and the reports agree on them.
+bit-rate formula live here too, so the Y4M reader, the bitstream and the reports agree on them,
+and so does the table of 4:2:0 chroma sitings that the Y4M reader, the .fcb header and the
+renderer share.
 """
 
 from __future__ import annotations
@@ -14,12 +16,24 @@ import numpy as np
 
 from codec.errors import Y4MError
 
-__all__ = ["Frame", "StreamInfo", "MAX_SIDE", "check_dimensions", "kbit_per_s"]
+__all__ = ["Frame", "StreamInfo", "MAX_SIDE", "CHROMA_420_SITINGS", "check_dimensions", "kbit_per_s"]
 
 #: Largest accepted frame side, in pixels (checked before allocating a frame buffer).  4096
 #: covers 4K UHD and DCI 4K, far above a talking head; it bounds what a hostile header can
 #: make the reader allocate (4096 x 4096 x 1.5 = 24 MiB per frame).
 MAX_SIDE = 4096
+
+#: The YUV4MPEG2 4:2:0 chroma tags (without their ``C``), in the order of the .fcb HEADER's
+#: chroma_siting codes (spec §3, :class:`codec.bitstream.syntax.ChromaSiting`), each with the luma
+#: position (x, y) of chroma sample (0, 0) where one position holds for both chroma planes.  A
+#: sample (i, j) then lies at luma (2i + x, 2j + y).  The codec keeps the tag from input to output;
+#: only the renderer uses the positions.
+CHROMA_420_SITINGS: dict[str, tuple[float, float] | None] = {
+    "420jpeg": (0.5, 0.5),  # centred between 2x2 luma samples, as JPEG and MPEG-1: the Y4M default
+    "420paldv": None,  # PAL DV: Cr sited on the even luma rows, Cb on the odd ones: no single position
+    "420mpeg2": (0.0, 0.5),  # on the even luma columns, between two rows, as MPEG-2
+    "420": (0.5, 0.5),  # siting not given: read as the Y4M default, centred
+}
 
 
 @dataclass

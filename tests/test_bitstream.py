@@ -10,13 +10,21 @@ import pytest
 
 from codec.bitstream.container import build_packet, crc8, read_packets, read_signature
 from codec.bitstream.packets import (
+    MAX_ASPECT_TERM,
+    MAX_RATE_TERM,
     FrameParams,
     Keyframe,
     StreamHeader,
+    codable_info,
     next_frame_number,
+    siting_code,
+    siting_tag,
 )
-from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, Mode, PacketType
-from codec.errors import BitstreamError
+from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, ChromaSiting, Mode, PacketType
+from codec.errors import BitstreamError, Y4MError
+from codec.files.y4m import CHROMA_420
+from codec.frame import CHROMA_420_SITINGS, StreamInfo
+from codec.synthesis.warp import CHROMA_SITING
 
 
 def test_crc_check_values():
@@ -81,6 +89,33 @@ def header(**kw) -> StreamHeader:
     return StreamHeader(**fields)
 
 
+def test_the_siting_tables_agree():
+    """One table of 4:2:0 tags (codec.frame); the HEADER codes (the normative enum), the Y4M
+    reader's tags and the renderer's positions all follow it."""
+    assert [siting_tag(code) for code in ChromaSiting] == list(CHROMA_420_SITINGS) == list(CHROMA_420)
+    assert [siting_code(tag) for tag in CHROMA_420_SITINGS] == list(ChromaSiting)
+    assert [code.value for code in ChromaSiting] == list(range(len(ChromaSiting)))
+    assert CHROMA_SITING.items() <= CHROMA_420_SITINGS.items() and {"420jpeg", "420mpeg2"} <= CHROMA_SITING.keys()
+    for tag in CHROMA_420_SITINGS:
+        h = header(chroma=tag)
+        assert StreamHeader.from_payload(h.to_payload(), "t").chroma == tag
+        assert h.to_payload()[18] == h.chroma_siting == siting_code(tag)
+
+
+def test_the_header_limits_come_from_its_fields():
+    """The bitstream owns the limits of what a HEADER holds (u32 rate terms, u16 aspect terms)."""
+    assert (MAX_RATE_TERM, MAX_ASPECT_TERM) == (2**32 - 1, 2**16 - 1)
+    info = StreamInfo(16, 16, Fraction(MAX_RATE_TERM, MAX_RATE_TERM - 1), (131070, 131070))
+    assert codable_info(info, "t").aspect == (1, 1) and codable_info(info, "t").fps == info.fps
+    kept = StreamInfo(16, 16, Fraction(25), (MAX_ASPECT_TERM, 1))
+    assert codable_info(kept, "t") is kept
+    header(**{"fps": info.fps, "aspect": codable_info(info, "t").aspect}).to_payload()
+    with pytest.raises(Y4MError, match=r"^clip.y4m: frame rate 4294967296:1 has a term over 4294967295"):
+        codable_info(StreamInfo(16, 16, Fraction(2**32)), "clip.y4m")
+    with pytest.raises(Y4MError, match=r"pixel aspect 65537:2 has a term over 65535 \(the .fcb header's u16\)"):
+        codable_info(StreamInfo(16, 16, Fraction(25), (65537, 2)), "clip.y4m")
+
+
 def test_header_round_trip():
     h = header(model_id="fc-face-1", model_hash=bytes(range(8)), angle_step_urad=2000, contour_step_mpx=250)
     assert StreamHeader.from_payload(h.to_payload(), "t") == h
@@ -138,3 +173,37 @@ def test_damage_with_nothing_intact_after_it_is_a_truncation():
     data = build_packet(PacketType.FRAME, b"\x00\x01") + bytes([0x85, 1, 2])
     with pytest.raises(BitstreamError, match="truncated packet at offset 4"):
         list(read_packets(io.BytesIO(data), "t", offset=0))
+
+
+def test_listing_numbers_freeze_frames_as_the_decoder_after_a_later_keyframe():
+    """A FREEZE stream: frames 0-2, then a keyframe for frame 300 and its frame (low byte 44).
+    The listing once updated its counter at a keyframe only in MODEL mode and listed frame 44;
+    it now walks the stream as the decoder does: frame 300, with 3-299 concealed."""
+    import numpy as np
+
+    from codec.bitstream.param_trace import stream_trace
+    from codec.bitstream.picture import encode_keyframe
+    from codec.bitstream.writer import FcbWriter
+    from codec.decoder import Decoder
+    from codec.errors import DecodeWarning
+    from codec.eval.packet_listing import inspect_packets
+    from codec.frame import Frame, StreamInfo
+
+    grey = Frame(np.full((16, 16), 100, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))
+    picture = encode_keyframe(grey)
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    writer.header(StreamHeader.for_stream(StreamInfo(16, 16, Fraction(25)), Mode.FREEZE))
+    writer.keyframe(Keyframe(0, picture))
+    for number in range(3):
+        writer.frame(number)
+    writer.keyframe(Keyframe(300, picture))
+    writer.frame(300)
+    writer.end()
+    data = buf.getvalue()
+    listed = [r["frame"] for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]
+    assert listed == [0, 1, 2, 300]
+    assert [f["frame"] for f in stream_trace(io.BytesIO(data))["frames"]] == listed
+    with pytest.warns(DecodeWarning, match="frames 3-299 missing before a keyframe"):
+        decoder = Decoder(io.BytesIO(data))
+        assert sum(1 for _ in decoder) == 301 and list(decoder.concealed) == list(range(3, 300))

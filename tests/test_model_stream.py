@@ -8,15 +8,17 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 
 import numpy as np
 import pytest
 from conftest import clip_path, landmarks
 
 from codec.bitstream.container import build_packet
+from codec.bitstream.packets import FrameParams
+from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.params import (
     ParamDecoder,
-    ParamEncoder,
     Quantiser,
     decode_fit,
     encode_fit,
@@ -33,6 +35,7 @@ from codec.bitstream.syntax import (
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.encoding.param_coding import ParamEncoder
 from codec.errors import BitstreamError, DecodeWarning
 from codec.eval.metrics import psnr
 from codec.eval.packet_listing import inspect_packets
@@ -60,7 +63,7 @@ def test_contour_constants_agree_with_the_syntax():
 def test_parameter_coding_round_trip_with_intra_refresh():
     rng = np.random.default_rng(3)
     q = Quantiser(1000, 100, 200)
-    enc, dec = ParamEncoder(q, intra_period=7), ParamDecoder(q)
+    enc, dec = ParamEncoder(q, intra_period=7), ParamDecoder()
     intras = []
     pose = np.zeros(5)
     for i in range(40):
@@ -68,7 +71,9 @@ def test_parameter_coding_round_trip_with_intra_refresh():
         coeffs = rng.normal(0, 0.5, (4, 4)) * (rng.random((4, 1)) < 0.5)
         data, pose_hat, coeffs_hat = enc.encode(pose, coeffs)
         intras.append(data[0] >> 7)
-        got_pose, got_coeffs = dec.decode(data, "t")
+        levels = dec.decode(data, "t")
+        assert levels.intra == bool(data[0] >> 7)
+        got_pose, got_coeffs = q.dequantise(levels.pose, levels.coeffs)
         assert np.array_equal(got_pose, pose_hat) and np.array_equal(got_coeffs, coeffs_hat)
         assert np.all(np.abs(pose_hat - pose) <= q.pose_steps / 2 + 1e-12)
         assert np.all(np.abs(coeffs_hat - coeffs) <= q.contour_step / 2 + 1e-12)
@@ -93,14 +98,15 @@ def test_hysteresis_holds_levels_against_jitter():
 
 def test_a_lost_packet_disturbs_only_until_the_next_intra():
     q = Quantiser(1000, 100, 200)
-    enc, dec = ParamEncoder(q, intra_period=5), ParamDecoder(q)
+    enc, dec = ParamEncoder(q, intra_period=5), ParamDecoder()
     packets = [enc.encode(np.array([0.0, 0.0, 0.0, float(i), 0.0]), np.zeros((4, 4))) for i in range(12)]
     decoded = []
     for i, (data, pose_hat, _) in enumerate(packets):
         if i == 2:
-            decoded.append(dec.current()[0])  # lost: concealed
+            decoded.append(q.dequantise(*dec.levels)[0])  # lost: concealed, the previous levels kept
             continue
-        decoded.append(dec.decode(data, "t")[0])
+        levels = dec.decode(data, "t")
+        decoded.append(q.dequantise(levels.pose, levels.coeffs)[0])
     errors = [abs(d[3] - p[1][3]) for d, p in zip(decoded, packets)]
     assert errors[:2] == [0, 0] and all(e > 0 for e in errors[2:5]) and errors[5:] == [0] * 7
 
@@ -111,7 +117,7 @@ def test_quantiser_for_quality_halves_steps_every_25_points():
     assert quantiser_for_quality(0) == Quantiser(48000, 3000, 6000)
     with pytest.raises(ValueError):
         quantiser_for_quality(101)
-    with pytest.raises(BitstreamError):
+    with pytest.raises(ValueError, match="must be positive"):  # a bad quantiser is the caller's error
         Quantiser(0, 100, 200)
 
 
@@ -245,3 +251,75 @@ def test_report_uses_the_streams_own_face_box(tmp_path):
     report = measure(short, path)
     assert report["face_box"] == [x0, y0, x1, y1] and report["face_box_source"] == "stream"
     assert report["face_psnr_y"] > 25  # rest pose: the (quality-5) keyframe against the first frames
+
+
+# --------------------------------------------------------------------------- the listing follows the decoder
+def listing_frames(data: bytes) -> list[int]:
+    return [r["frame"] for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]
+
+
+def test_listing_numbers_frames_as_the_decoder_after_a_keyframe_that_goes_back():
+    """Frames 0-5, then a keyframe numbered 3 and its frame: spec §5 keeps ``last`` at
+    max(5, 3 - 1), so the FRAME with low byte 3 is frame 259 — for the decoder, the trace and
+    the listing (which once set ``last`` to 2 in MODEL mode and listed frame 3)."""
+    reader, fit = reference_fit("suzie_qcif_120f")
+    first = reader.read_frame()
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    enc = ModelStreamEncoder(writer, reader.info, MODEL, quantiser_for_quality(50))
+    enc.keyframe(0, first, fit)
+    for i in range(6):
+        enc.frame(i, np.zeros(5), np.zeros((4, 4)))
+    enc.keyframe(3, first, fit)
+    enc.frame(3, np.zeros(5), np.zeros((4, 4)))
+    writer.end()
+    data = buf.getvalue()
+    assert listing_frames(data) == [0, 1, 2, 3, 4, 5, 259]
+    assert [f["frame"] for f in stream_trace(io.BytesIO(data))["frames"]] == listing_frames(data)
+    with pytest.warns(DecodeWarning, match="frames 6-258 missing; concealed"):
+        decoder = Decoder(io.BytesIO(data))
+        assert sum(1 for _ in decoder) == 260 and list(decoder.concealed) == list(range(6, 259))
+
+
+def test_listing_refuses_a_fit_the_decoder_refuses():
+    """A keyframe fit of 179 vertices for the 180-vertex model: the decoder refuses the stream,
+    and so does the listing now (it once listed the fit)."""
+    reader, fit = reference_fit("suzie_qcif_120f")
+    short_fit = KeyframeFit(fit.scale, fit.roll, fit.origin, fit.offsets[:-1])
+    buf = io.BytesIO()
+    writer = FcbWriter(buf)
+    enc = ModelStreamEncoder(writer, reader.info, MODEL, quantiser_for_quality(50))
+    enc.keyframe(0, reader.read_frame(), short_fit)
+    enc.frame(0, np.zeros(5), np.zeros((4, 4)))
+    writer.end()
+    message = "keyframe fit has 179 vertices, the model 180"
+    with pytest.raises(BitstreamError, match=message):
+        list(Decoder(io.BytesIO(buf.getvalue())))
+    with pytest.raises(BitstreamError, match=message):
+        list(inspect_packets(io.BytesIO(buf.getvalue())))
+
+
+def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
+    """Frame 2's params are 32 zero bits (an Exp-Golomb code with more than 24 leading zeros):
+    the decoder conceals that frame, and the listing shows it as undecodable and goes on, exit 0
+    (it once stopped with exit 2)."""
+    from codec.cli import inspect_main
+
+    data, _ = model_stream("suzie_qcif_120f", [[0, 0, 0, float(i), 0] for i in range(5)])
+    third = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][2]
+    bad = build_packet(PacketType.FRAME, FrameParams(2, bytes(4)).to_payload())
+    data = data[: third["offset"]] + bad + data[third["offset"] + third["size"]:]
+    with pytest.warns(DecodeWarning, match="malformed frame parameters in frame 2"):
+        decoder = Decoder(io.BytesIO(data))
+        frames = list(decoder)
+    assert len(frames) == 5 and list(decoder.concealed) == [2]
+    path = tmp_path / "bad_params.fcb"
+    path.write_bytes(data)
+    assert inspect_main([str(path)]) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    frame_rows = [r for r in rows if r["type"] == "frame"]
+    assert [r["frame"] for r in frame_rows] == [0, 1, 2, 3, 4]
+    assert frame_rows[2]["undecodable"] == "malformed frame parameters" and "pose" not in frame_rows[2]
+    # Frame 3 is predicted from the levels the decoder kept: frame 1's, as the decoder does (§6 step 5).
+    assert frame_rows[3]["intra"] is False and "undecodable" not in frame_rows[3]
+    assert frame_rows[3]["pose"][3] - frame_rows[1]["pose"][3] == pytest.approx(0.75)  # one step: frame 3 - frame 2

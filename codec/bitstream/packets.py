@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from fractions import Fraction
-
-from construct import ConstructError
 
 from codec.bitstream.syntax import (
     VERSION_MAJOR,
@@ -18,16 +17,48 @@ from codec.bitstream.syntax import (
     ImageCodec,
     KeyframePayload,
     Mode,
+    parse_payload,
 )
 from codec.errors import BitstreamError, Y4MError
 from codec.frame import StreamInfo, check_dimensions
 
-_SITING_TAGS = {
-    ChromaSiting.C420JPEG: "420jpeg",
-    ChromaSiting.C420PALDV: "420paldv",
-    ChromaSiting.C420MPEG2: "420mpeg2",
-    ChromaSiting.C420: "420",
-}
+
+#: Largest frame-rate and pixel-aspect terms the HEADER holds: its fps (u32) and aspect (u16)
+#: fields (spec §3).
+MAX_RATE_TERM = (1 << 8 * HeaderPayload.fps_num.sizeof()) - 1
+MAX_ASPECT_TERM = (1 << 8 * HeaderPayload.aspect_num.sizeof()) - 1
+
+
+def codable_info(info: StreamInfo, source: str) -> StreamInfo:
+    """``info`` as a HEADER holds it: a pixel aspect with a term over MAX_ASPECT_TERM reduced to
+    lowest terms (131070:131070 is 1:1).
+
+    Raises :class:`Y4MError` (the input is one the codec cannot code) for a frame rate with a
+    term over MAX_RATE_TERM, or an aspect whose reduced terms are still too large; the encoder
+    calls this before it analyses any frame.
+    """
+    fps, aspect = info.fps, info.aspect
+    if max(fps.numerator, fps.denominator) > MAX_RATE_TERM:
+        raise Y4MError(f"{source}: frame rate {fps.numerator}:{fps.denominator} has a term over "
+                       f"{MAX_RATE_TERM} (the .fcb header's u32)")
+    if max(aspect) > MAX_ASPECT_TERM:
+        common = math.gcd(*aspect) or 1
+        reduced = (aspect[0] // common, aspect[1] // common)
+        if max(reduced) > MAX_ASPECT_TERM:
+            raise Y4MError(f"{source}: pixel aspect {aspect[0]}:{aspect[1]} has a term over "
+                           f"{MAX_ASPECT_TERM} (the .fcb header's u16)")
+        return replace(info, aspect=reduced)
+    return info
+
+
+def siting_code(tag: str) -> ChromaSiting:
+    """The HEADER chroma_siting code of a Y4M 4:2:0 tag (``420jpeg`` is ``C420JPEG``)."""
+    return ChromaSiting["C" + tag.upper()]
+
+
+def siting_tag(code: ChromaSiting) -> str:
+    """The Y4M 4:2:0 tag (:data:`codec.frame.CHROMA_420_SITINGS`) of a chroma_siting code."""
+    return code.name[1:].lower()
 
 
 @dataclass
@@ -55,8 +86,12 @@ class StreamHeader:
         """The Y4M parameters a decoder writes back out."""
         return StreamInfo(self.width, self.height, self.fps, self.aspect, self.chroma)
 
+    @property
+    def chroma_siting(self) -> ChromaSiting:
+        """The chroma_siting code of the header's 4:2:0 tag."""
+        return siting_code(self.chroma)
+
     def to_payload(self) -> bytes:
-        siting = {tag: code for code, tag in _SITING_TAGS.items()}[self.chroma]
         return HeaderPayload.build(
             {
                 "version_major": self.version[0],
@@ -67,7 +102,7 @@ class StreamHeader:
                 "fps_den": self.fps.denominator,
                 "aspect_num": self.aspect[0],
                 "aspect_den": self.aspect[1],
-                "chroma_siting": siting.name,
+                "chroma_siting": self.chroma_siting.name,
                 "mode": self.mode.name,
                 "model_id": self.model_id,
                 "model_hash": self.model_hash,
@@ -83,10 +118,7 @@ class StreamHeader:
             raise BitstreamError(
                 f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} (this decoder reads {VERSION_MAJOR}.x)"
             )
-        try:
-            p = HeaderPayload.parse(payload)
-        except ConstructError:
-            raise BitstreamError(f"{name}: malformed stream header") from None
+        p = parse_payload(HeaderPayload, payload, name, "stream header")
         if isinstance(p.chroma_siting, int) or isinstance(p.mode, int):
             raise BitstreamError(f"{name}: stream header has an unknown chroma siting or mode")
         try:
@@ -100,7 +132,7 @@ class StreamHeader:
             p.height,
             Fraction(p.fps_num, p.fps_den),
             (p.aspect_num, p.aspect_den),
-            _SITING_TAGS[ChromaSiting[str(p.chroma_siting)]],
+            siting_tag(ChromaSiting[str(p.chroma_siting)]),
             Mode[str(p.mode)],
             p.model_id,
             bytes(p.model_hash),
@@ -148,10 +180,7 @@ class Keyframe:
         _, pos = _varint_end(payload, 0, name, "keyframe")  # frame_number
         image_bytes, pos = _varint_end(payload, pos + 1, name, "keyframe")  # after image_codec
         _varint_end(payload, pos + image_bytes, name, "keyframe")  # fit
-        try:
-            p = KeyframePayload.parse(payload)
-        except ConstructError:
-            raise BitstreamError(f"{name}: malformed keyframe packet") from None
+        p = parse_payload(KeyframePayload, payload, name, "keyframe packet")
         if isinstance(p.image_codec, int):
             raise BitstreamError(f"{name}: keyframe uses unknown image codec {int(p.image_codec)}")
         return cls(p.frame_number, bytes(p.image), bytes(p.fit), ImageCodec[str(p.image_codec)])
@@ -169,10 +198,7 @@ class FrameParams:
 
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "FrameParams":
-        try:
-            p = FramePayload.parse(payload)
-        except ConstructError:
-            raise BitstreamError(f"{name}: malformed frame packet") from None
+        p = parse_payload(FramePayload, payload, name, "frame packet")
         return cls(p.frame_lsb, bytes(p.params))
 
 
@@ -182,10 +208,7 @@ def end_payload(frame_count: int) -> bytes:
 
 def parse_end(payload: bytes, name: str) -> int:
     _varint_end(payload, 0, name, "end")
-    try:
-        return EndPayload.parse(payload).frame_count
-    except ConstructError:
-        raise BitstreamError(f"{name}: malformed end packet") from None
+    return parse_payload(EndPayload, payload, name, "end packet").frame_count
 
 
 def next_frame_number(previous: int, frame_lsb: int) -> int:

@@ -11,25 +11,22 @@ import json
 import os
 import sys
 
-import numpy as np
-from construct import ConstructError
-
-from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
-from codec.bitstream.params import parse_params
+from codec.bitstream.params import ParamDecoder, parse_fit
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import FitPayload, Mode, PacketType
-from codec.errors import BitstreamError, CodecError
+from codec.bitstream.syntax import Mode
+from codec.bitstream.walk import Damaged, EndPacket, FramePacket, KeyframePacket, walk_packets
+from codec.errors import CodecError
 
 
 def _header(reader: FcbReader) -> dict:
-    h, p = reader.header, reader.header_packet.payload
+    h = reader.header
     return {
         "version": list(h.version),
         "width": h.width,
         "height": h.height,
         "fps": [h.fps.numerator, h.fps.denominator],
         "aspect": list(h.aspect),
-        "chroma_siting": p[18],
+        "chroma_siting": int(h.chroma_siting),
         "mode": int(h.mode),
         "model_id": h.model_id,
         "model_hash": h.model_hash.hex(),
@@ -40,10 +37,7 @@ def _header(reader: FcbReader) -> dict:
 
 
 def _fit(data: bytes, name: str) -> dict:
-    try:
-        p = FitPayload.parse(data)
-    except ConstructError:
-        raise BitstreamError(f"{name}: malformed keyframe fit") from None
+    p = parse_fit(data, name)
     return {
         "scale_q": p.scale_q,
         "roll_q": p.roll_q,
@@ -58,44 +52,28 @@ def stream_trace(path: str | os.PathLike) -> dict:
     with FcbReader(path) as reader:
         model = reader.header.mode == Mode.MODEL
         trace = {"header": _header(reader), "keyframes": [], "frames": [], "damaged": [], "frame_count": None, "truncated": True}
-        last = -1
-        prev_pose, prev_coef = np.zeros(5, np.int64), np.zeros((4, 4), np.int64)
-        packets = iter(reader)
-        while True:
-            try:
-                packet = next(packets)
-            except StopIteration:
-                break
-            except BitstreamError:
-                return trace
-            if not packet.crc_ok:
-                trace["damaged"].append(packet.offset)
-                continue
-            if packet.type == PacketType.KEYFRAME:
-                kf = Keyframe.from_payload(packet.payload, reader.name)
+        levels = ParamDecoder()
+        for event in walk_packets(reader):
+            if isinstance(event, Damaged):
+                trace["damaged"].append(event.packet.offset)
+            elif isinstance(event, KeyframePacket):
+                kf = event.keyframe
                 trace["keyframes"].append({
                     "frame": kf.frame_number,
                     "image_codec": int(kf.image_codec),
                     "image_bytes": len(kf.image),
                     "fit": _fit(kf.fit, reader.name) if model else None,
                 })
-                prev_pose, prev_coef = np.zeros(5, np.int64), np.zeros((4, 4), np.int64)
-                last = max(last, kf.frame_number - 1)
-            elif packet.type == PacketType.FRAME:
-                fp = FrameParams.from_payload(packet.payload, reader.name)
-                last = next_frame_number(last, fp.frame_lsb)
-                row = {"frame": last, "intra": None, "pose": None, "contours": None}
+                levels.reset()
+            elif isinstance(event, FramePacket):
+                row = {"frame": event.number, "intra": None, "pose": None, "contours": None}
                 if model:
-                    intra, pose, coef = parse_params(fp.params, reader.name)
-                    if not intra:
-                        pose, coef = pose + prev_pose, coef + prev_coef
-                    prev_pose, prev_coef = pose, coef
-                    row.update(intra=intra, pose=pose.tolist(), contours=coef.tolist())
+                    frame = levels.decode(event.params, reader.name)
+                    row.update(intra=frame.intra, pose=frame.pose.tolist(), contours=frame.coeffs.tolist())
                 trace["frames"].append(row)
-            elif packet.type == PacketType.END:
-                trace["frame_count"] = parse_end(packet.payload, reader.name)
+            elif isinstance(event, EndPacket):
+                trace["frame_count"] = event.frame_count
                 trace["truncated"] = False
-                break
         return trace
 
 

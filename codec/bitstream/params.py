@@ -1,20 +1,20 @@
-"""MODEL-mode parameters: quantising, predicting and coding the pose and contour coefficients of
-each frame (FRAME ``params``), and the keyframe fit (KEYFRAME ``fit``).
+"""MODEL-mode parameters, the normative part: the quantiser, the coding and prediction of the
+pose and contour levels of each frame (FRAME ``params``, spec §5.1), and the keyframe fit
+(KEYFRAME ``fit``, spec §4.2).
 
 Values are coded relative to the keyframe (the pose is the motion since the initial frame, as
 eq. 3.13-3.14 measure it), quantised with the steps in the stream header.  An *intra* packet
-sends the quantised values themselves; an *inter* packet sends their difference from the
-previous frame's quantised values, which are small for a talking head.  The encoder sends an
-intra packet at least every ``intra_period`` frames, so a lost packet disturbs at most the frames
-up to the next intra packet and errors never accumulate beyond it.
+sends the levels themselves; an *inter* packet sends their difference from the previous frame's
+levels, which are small for a talking head.  How the encoder picks levels and when it sends an
+intra packet is its own policy (:mod:`codec.encoding.param_coding`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from construct import ConstructError
 
 from codec.bitstream.syntax import (
     COEFFS_PER_GROUP,
@@ -26,9 +26,13 @@ from codec.bitstream.syntax import (
     POSE_PARAMS,
     FitPayload,
     ModelParams,
+    parse_payload,
 )
 from codec.errors import BitstreamError
 from codec.face.fit import KeyframeFit
+
+if TYPE_CHECKING:
+    from codec.bitstream.packets import StreamHeader
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,15 @@ class Quantiser:
 
     def __post_init__(self) -> None:
         if min(self.angle_step_urad, self.translation_step_mpx, self.contour_step_mpx) <= 0:
-            raise BitstreamError("MODEL stream with a zero quantiser step")
+            raise ValueError(f"quantiser steps must be positive, not {self}")
+
+    @classmethod
+    def from_header(cls, header: "StreamHeader", name: str) -> "Quantiser":
+        """The quantiser of a MODEL stream's header; a zero step is refused (spec §3)."""
+        steps = (header.angle_step_urad, header.translation_step_mpx, header.contour_step_mpx)
+        if 0 in steps:
+            raise BitstreamError(f"{name}: MODEL stream with a zero quantiser step")
+        return cls(*steps)
 
     @property
     def pose_steps(self) -> np.ndarray:
@@ -73,14 +85,19 @@ def build_params(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray)
     )
 
 
-def parse_params(data: bytes, name: str) -> tuple[bool, np.ndarray, np.ndarray]:
-    """(intra, pose levels (5,), coefficient levels (G, 4)) of FRAME ``params`` bytes."""
-    try:
-        p = ModelParams.parse(data)
-    except ConstructError:
-        raise BitstreamError(f"{name}: malformed frame parameters") from None
+class FrameLevels(NamedTuple):
+    """The levels of one FRAME packet's params: as coded, or after prediction (spec §5.1)."""
+
+    intra: bool
+    pose: np.ndarray  #: (5,) int64: θx, θy, θz, Tx, Ty
+    coeffs: np.ndarray  #: (G, 4) int64: c_dx, c_dy, c_sx, c_sy of each contour group
+
+
+def parse_params(data: bytes, name: str) -> FrameLevels:
+    """The levels as coded in FRAME ``params`` bytes (differences when not intra)."""
+    p = parse_payload(ModelParams, data, name, "frame parameters")
     coeffs = np.array([c.coeffs if c.changed else [0] * COEFFS_PER_GROUP for c in p.contours], dtype=np.int64)
-    return bool(p.intra), np.array(p.pose, dtype=np.int64), coeffs
+    return FrameLevels(bool(p.intra), np.array(p.pose, dtype=np.int64), coeffs)
 
 
 def se_bits(k: int) -> int:
@@ -103,90 +120,31 @@ def params_bits(data: bytes, name: str) -> dict[str, int]:
     return {"pose": pose_bits, "contours": contour_bits, "padding": 8 * len(data) - pose_bits - contour_bits}
 
 
-def hold_levels(values: np.ndarray, steps, previous: np.ndarray, hysteresis: float) -> np.ndarray:
-    """Nearest levels, except that a level stays at ``previous`` while the value lies within
-    ``0.5 + hysteresis`` steps of it: tracker jitter of under a step then costs no bits."""
-    scaled = np.asarray(values, dtype=np.float64) / steps
-    nearest = np.rint(scaled).astype(np.int64)
-    return np.where(np.abs(scaled - previous) <= 0.5 + hysteresis, previous, nearest)
-
-
-class ParamEncoder:
-    """Quantises and codes each frame's parameters, intra every ``intra_period`` frames.
-
-    ``hysteresis`` (in steps, encoder-side only) keeps a level unchanged while the measured
-    value stays within 0.5 + hysteresis steps of it, so the reconstruction error is at most
-    0.5 + hysteresis steps.
-    """
-
-    def __init__(self, quantiser: Quantiser, intra_period: int, hysteresis: float = 0.0):
-        if intra_period < 1:
-            raise ValueError("intra_period must be at least 1")
-        if not 0 <= hysteresis < 10:
-            raise ValueError("hysteresis must be in [0, 10) steps")
-        self.quantiser = quantiser
-        self.intra_period = intra_period
-        self.hysteresis = hysteresis
-        self._since_intra: int | None = None
-        self._prev = (np.zeros(POSE_PARAMS, np.int64), np.zeros((CONTOUR_GROUPS, COEFFS_PER_GROUP), np.int64))
-
-    def force_intra(self) -> None:
-        """Make the next packet intra (after a new keyframe)."""
-        self._since_intra = None
-
-    @property
-    def previous_levels(self) -> tuple[np.ndarray, np.ndarray]:
-        """The levels of the last coded frame (zero at the start): the inter prediction."""
-        return self._prev
-
-    def pose_levels(self, pose) -> np.ndarray:
-        """Quantised levels of a pose, with the encoder's hysteresis."""
-        return hold_levels(pose, self.quantiser.pose_steps, self._prev[0], self.hysteresis)
-
-    def coeff_levels(self, coeffs) -> np.ndarray:
-        """Quantised levels of the contour coefficients, with the encoder's hysteresis."""
-        shaped = np.reshape(coeffs, self._prev[1].shape)
-        return hold_levels(shaped, self.quantiser.contour_step, self._prev[1], self.hysteresis)
-
-    def encode(self, pose, coeffs) -> tuple[bytes, np.ndarray, np.ndarray]:
-        """Coded params and the reconstructed (dequantised) pose and coefficients."""
-        return self.encode_levels(self.pose_levels(pose), self.coeff_levels(coeffs))
-
-    def encode_levels(self, q_pose: np.ndarray, q_coef: np.ndarray) -> tuple[bytes, np.ndarray, np.ndarray]:
-        """Code chosen levels; returns the params and the dequantised pose and coefficients."""
-        intra = self._since_intra is None or self._since_intra + 1 >= self.intra_period
-        if intra:
-            data = build_params(True, q_pose, q_coef)
-            self._since_intra = 0
-        else:
-            data = build_params(False, q_pose - self._prev[0], q_coef - self._prev[1])
-            self._since_intra += 1
-        self._prev = (q_pose, q_coef)
-        return (data, *self.quantiser.dequantise(q_pose, q_coef))
+def zero_levels() -> tuple[np.ndarray, np.ndarray]:
+    """Pose (5,) and contour (G, 4) levels of zero: the prediction after a keyframe (spec §5.1)."""
+    return np.zeros(POSE_PARAMS, np.int64), np.zeros((CONTOUR_GROUPS, COEFFS_PER_GROUP), np.int64)
 
 
 class ParamDecoder:
-    """Decodes each frame's parameters, predicting inter packets from the previous frame."""
+    """Decodes each frame's parameter levels, predicting inter packets from the previous frame's
+    (spec §5.1: L = values if intra, else L' + values; then L' = L)."""
 
-    def __init__(self, quantiser: Quantiser):
-        self.quantiser = quantiser
-        self._prev = (np.zeros(POSE_PARAMS, np.int64), np.zeros((CONTOUR_GROUPS, COEFFS_PER_GROUP), np.int64))
+    def __init__(self):
+        self.levels = zero_levels()  #: L': the pose and contour levels of the last decoded frame
 
     def reset(self) -> None:
         """Forget the prediction state (at a new keyframe)."""
-        self._prev = (np.zeros(POSE_PARAMS, np.int64), np.zeros((CONTOUR_GROUPS, COEFFS_PER_GROUP), np.int64))
+        self.levels = zero_levels()
 
-    def decode(self, data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """Pose (5,) and contour coefficients (G, 4) of one FRAME packet's params."""
-        intra, pose, coef = parse_params(data, name)
-        if not intra:
-            pose, coef = pose + self._prev[0], coef + self._prev[1]
-        self._prev = (pose, coef)
-        return self.quantiser.dequantise(pose, coef)
-
-    def current(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last decoded values: what a concealed frame repeats."""
-        return self.quantiser.dequantise(*self._prev)
+    def decode(self, data: bytes, name: str) -> FrameLevels:
+        """The levels after prediction of one FRAME packet's params.  Params that do not parse
+        raise :class:`BitstreamError` and leave the prediction state as it was."""
+        coded = parse_params(data, name)
+        pose, coeffs = coded.pose, coded.coeffs
+        if not coded.intra:
+            pose, coeffs = pose + self.levels[0], coeffs + self.levels[1]
+        self.levels = (pose, coeffs)
+        return FrameLevels(coded.intra, pose, coeffs)
 
 
 def _clamped(value: float, step: float, lo: int, hi: int, what: str) -> int:
@@ -213,12 +171,17 @@ def encode_fit(fit: KeyframeFit) -> bytes:
     )
 
 
-def decode_fit(data: bytes, name: str) -> KeyframeFit:
-    """The keyframe fit of KEYFRAME ``fit`` bytes."""
-    try:
-        p = FitPayload.parse(data)
-    except ConstructError:
-        raise BitstreamError(f"{name}: malformed keyframe fit") from None
+def parse_fit(data: bytes, name: str):
+    """The §4.2 fields of KEYFRAME ``fit`` bytes, as levels (a construct Container)."""
+    return parse_payload(FitPayload, data, name, "keyframe fit")
+
+
+def decode_fit(data: bytes, name: str, vertex_count: int | None = None) -> KeyframeFit:
+    """The keyframe fit of KEYFRAME ``fit`` bytes; with ``vertex_count`` (the face model's), a fit
+    of another count is refused (spec §4.2)."""
+    p = parse_fit(data, name)
+    if vertex_count is not None and p.vertex_count != vertex_count:
+        raise BitstreamError(f"{name}: keyframe fit has {p.vertex_count} vertices, the model {vertex_count}")
     if p.scale_q == 0:
         raise BitstreamError(f"{name}: keyframe fit has a zero scale")
     offsets = np.array([o.d if o.moved else [0, 0] for o in p.offsets], dtype=np.float64).reshape(-1, 2)

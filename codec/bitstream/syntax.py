@@ -19,6 +19,8 @@ from construct import (
     Array,
     Bitwise,
     Bytes,
+    Construct,
+    ConstructError,
     Enum,
     Flag,
     GreedyBytes,
@@ -35,6 +37,7 @@ from construct import (
 )
 
 from codec.bitstream.bits import SeBits
+from codec.errors import BitstreamError
 
 #: First four bytes of every .fcb stream.  The high first byte catches 7-bit transfers.
 SIGNATURE = b"\x89FCB"
@@ -172,3 +175,12 @@ PAYLOADS = {
     PacketType.FRAME: FramePayload,
     PacketType.END: EndPayload,
 }
+
+
+def parse_payload(definition: Construct, data: bytes, name: str, what: str):
+    """``definition.parse(data)``; bytes that do not parse raise :class:`BitstreamError`
+    "NAME: malformed WHAT" (spec §6 step 10)."""
+    try:
+        return definition.parse(data)
+    except ConstructError:
+        raise BitstreamError(f"{name}: malformed {what}") from None

@@ -8,10 +8,11 @@ from typing import Iterator
 import numpy as np
 
 from codec.bitstream.container import RawPacket
-from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
-from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit, parse_params
+from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.syntax import Mode
+from codec.bitstream.walk import EndPacket, FramePacket, KeyframePacket, Skipped, Truncated, walk_packets
+from codec.decoder import stream_model
 from codec.errors import BitstreamError
 from codec.face.fit import KeyframeFit
 
@@ -54,50 +55,54 @@ def _row(packet: RawPacket, fields: dict) -> dict:
 def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     """One dict per packet: offset, type, size, CRC status and decoded fields.
 
-    MODEL-mode FRAME rows give the decoded pose and contour coefficients (predicted inter
-    packets resolved against the previous frame); KEYFRAME rows the fit's scale, roll and
-    origin.  A damaged packet is listed with ``crc_ok`` false and no decoded fields; a stream
-    cut inside a packet ends the listing with a row of type ``error``.
+    The packets are walked and numbered as the decoder walks them (:mod:`codec.bitstream.walk`),
+    and refused where the decoder refuses them: a MODEL stream whose face model or quantiser
+    the decoder does not accept, a keyframe fit of another vertex count than the model's, a
+    malformed payload (each a :class:`BitstreamError`).  MODEL-mode FRAME rows give the decoded
+    pose and contour coefficients (predicted inter packets resolved against the previous frame),
+    or, where the parameters do not parse and the decoder conceals the frame, ``undecodable``
+    and why; KEYFRAME rows the fit's scale, roll and origin.  A damaged packet is listed with
+    ``crc_ok`` false and no decoded fields; a stream cut inside a packet ends the listing with a
+    row of type ``error``.
     """
     with FcbReader(path) as reader:
         yield _row(reader.header_packet, _header_fields(reader))
-        h = reader.header
-        params = (ParamDecoder(Quantiser(h.angle_step_urad, h.translation_step_mpx, h.contour_step_mpx))
-                  if h.mode == Mode.MODEL else None)
-        last = -1
-        packets = iter(reader)
-        while True:
-            try:
-                packet = next(packets)
-            except StopIteration:
-                return
-            except BitstreamError as exc:
-                yield {"type": "error", "message": str(exc)}
+        h, name = reader.header, reader.name
+        model = stream_model(h, name) if h.mode == Mode.MODEL else None
+        quantiser = Quantiser.from_header(h, name) if model is not None else None
+        levels = ParamDecoder()
+        for event in walk_packets(reader):
+            if isinstance(event, Truncated):
+                yield {"type": "error", "message": event.message}
                 return
             fields: dict = {}
-            if packet.crc_ok:
-                if packet.type == PacketType.KEYFRAME:
-                    kf = Keyframe.from_payload(packet.payload, reader.name)
-                    fields = {
-                        "frame": kf.frame_number,
-                        "image_codec": kf.image_codec.name.lower(),
-                        "image_bytes": len(kf.image),
-                        "fit_bytes": len(kf.fit),
-                    }
-                    if params is not None:
-                        fields["fit"] = _fit_fields(decode_fit(kf.fit, reader.name))
-                        params.reset()
-                        last = kf.frame_number - 1
-                elif packet.type == PacketType.FRAME:
-                    fp = FrameParams.from_payload(packet.payload, reader.name)
-                    last = next_frame_number(last, fp.frame_lsb)
-                    fields = {"frame": last, "params_bytes": len(fp.params)}
-                    if params is not None:
-                        intra = parse_params(fp.params, reader.name)[0]
-                        pose, coeffs = params.decode(fp.params, reader.name)
-                        fields.update(intra=intra, pose=_rounded(pose), contour_coeffs=_rounded(coeffs))
-                elif packet.type == PacketType.END:
-                    fields = {"frame_count": parse_end(packet.payload, reader.name)}
-                else:
-                    fields = {"payload_bytes": len(packet.payload)}
-            yield _row(packet, fields)
+            if isinstance(event, KeyframePacket):
+                kf = event.keyframe
+                fields = {
+                    "frame": kf.frame_number,
+                    "image_codec": kf.image_codec.name.lower(),
+                    "image_bytes": len(kf.image),
+                    "fit_bytes": len(kf.fit),
+                }
+                if model is not None:
+                    fields["fit"] = _fit_fields(decode_fit(kf.fit, name, len(model.vertices)))
+                    levels.reset()
+            elif isinstance(event, FramePacket):
+                fields = {"frame": event.number, "params_bytes": len(event.params)}
+                if quantiser is not None:
+                    fields.update(_params_fields(levels, quantiser, event.params, name))
+            elif isinstance(event, EndPacket):
+                fields = {"frame_count": event.frame_count}
+            elif isinstance(event, Skipped):
+                fields = {"payload_bytes": len(event.packet.payload)}
+            yield _row(event.packet, fields)
+
+
+def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, name: str) -> dict:
+    """The decoded fields of a MODEL FRAME's params, or why the decoder conceals the frame."""
+    try:
+        frame = levels.decode(params, name)
+    except BitstreamError as exc:
+        return {"undecodable": str(exc).removeprefix(name + ": ")}
+    pose, coeffs = quantiser.dequantise(frame.pose, frame.coeffs)
+    return {"intra": frame.intra, "pose": _rounded(pose), "contour_coeffs": _rounded(coeffs)}

@@ -28,10 +28,11 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from codec.bitstream.packets import FrameParams, Keyframe
+from codec.bitstream.packets import Keyframe
 from codec.bitstream.params import decode_fit, params_bits
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.walk import FramePacket, KeyframePacket, Truncated, walk_packets
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
 from codec.eval.metrics import mse, psnr_from_mse, ssim
@@ -54,7 +55,7 @@ class StreamBreakdown:
 
 
 def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
-    """Parse a .fcb stream (without decoding pictures) and count its bytes by component."""
+    """Walk a .fcb stream (without decoding pictures) and count its bytes by component."""
     counts: Counter[str] = Counter({c: 0 for c in COMPONENTS})
     frame_bits: list[int] = []
     after_keyframe = 0
@@ -62,29 +63,27 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
     with FcbReader(path) as reader:
         counts["header"] += reader.header_bytes
         frames = 0
-        for packet in reader:
+        for event in walk_packets(reader):
+            if isinstance(event, Truncated):
+                raise BitstreamError(event.message)
+            packet = event.packet
             if seen_keyframe:
                 after_keyframe += packet.size
-            if packet.type == PacketType.KEYFRAME and packet.crc_ok:
+            if isinstance(event, KeyframePacket):
                 seen_keyframe = True
-                image_and_fit = _keyframe_content_bytes(packet.payload, reader.name)
+                image_and_fit = len(event.keyframe.image) + len(event.keyframe.fit)
                 counts["keyframe"] += image_and_fit
                 counts["overhead"] += packet.size - image_and_fit
             elif packet.type == PacketType.FRAME:
                 frames += 1
                 frame_bits.append(packet.size * 8)
-                params = FrameParams.from_payload(packet.payload, reader.name).params if packet.crc_ok else b""
+                params = event.params if isinstance(event, FramePacket) else b""
                 split = _params_split(reader.header.mode, params, reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
             else:
                 counts["overhead"] += packet.size
         return StreamBreakdown(frames, float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
-
-
-def _keyframe_content_bytes(payload: bytes, name: str) -> int:
-    kf = Keyframe.from_payload(payload, name)
-    return len(kf.image) + len(kf.fit)
 
 
 def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:

@@ -15,7 +15,6 @@ ffmpeg pipes::
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 from fractions import Fraction
@@ -26,26 +25,22 @@ import numpy as np
 
 from codec.errors import CodecWarning, Y4MError
 from codec.files.atomic import open_input
-from codec.frame import MAX_SIDE, Frame, StreamInfo, check_dimensions
+from codec.frame import CHROMA_420_SITINGS, MAX_SIDE, Frame, StreamInfo, check_dimensions
 
 MAGIC = b"YUV4MPEG2"
 #: Longest accepted stream or frame header line, in bytes.
 MAX_HEADER_LINE = 4096
 
-#: Chroma tags read as 8-bit 4:2:0 without conversion.  The siting differs between them; the
-#: codec keeps the tag and writes it back out, it does not resample.
-CHROMA_420 = ("420jpeg", "420paldv", "420mpeg2", "420")
+#: Chroma tags read as 8-bit 4:2:0 without conversion (:data:`codec.frame.CHROMA_420_SITINGS`).
+#: The siting differs between them; the codec keeps the tag and writes it back out, it does not
+#: resample.
+CHROMA_420 = tuple(CHROMA_420_SITINGS)
 #: Tags converted to 4:2:0 on input (with a warning).
 CHROMA_CONVERTED = ("444", "422", "mono")
 
 
 class Y4MWarning(CodecWarning):
     """Input that was accepted with a change (converted chroma, dropped truncated frame)."""
-
-
-#: Largest frame-rate and pixel-aspect terms a .fcb HEADER holds (u32 and u16, spec §3).
-MAX_RATE_TERM = 0xFFFFFFFF
-MAX_ASPECT_TERM = 0xFFFF
 
 
 def _parse_ratio(token: str, what: str, source: str) -> tuple[int, int]:
@@ -98,17 +93,10 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
             if num <= 0 or den <= 0:
                 raise Y4MError(f"{source}: frame rate {val} is not positive")
             fps = Fraction(num, den)
-            if max(fps.numerator, fps.denominator) > MAX_RATE_TERM:
-                raise Y4MError(f"{source}: frame rate {val} has a term over {MAX_RATE_TERM} (the .fcb header's u32)")
         elif key == "A":
             aspect = _parse_ratio(val, "pixel aspect", source)
             if aspect[0] < 0 or aspect[1] < 0:
                 raise Y4MError(f"{source}: pixel aspect {val} is negative")
-            if max(aspect) > MAX_ASPECT_TERM:
-                g = math.gcd(*aspect) or 1
-                aspect = (aspect[0] // g, aspect[1] // g)
-                if max(aspect) > MAX_ASPECT_TERM:
-                    raise Y4MError(f"{source}: pixel aspect {val} has a term over {MAX_ASPECT_TERM} (the .fcb header's u16)")
         elif key == "I":
             interlace = val
         elif key == "C":

@@ -13,16 +13,20 @@ or (H, W, C) uint8 to warp several planes of one size at once (U and V).  Chroma
 a W x H frame has ceil(W/2) x ceil(H/2) chroma planes.  The default siting is the YUV4MPEG2
 default, C420jpeg (centre, as in JPEG and MPEG-1): chroma sample (i, j) lies at luma
 (2i + 0.5, 2j + 0.5), so luma point x maps to chroma (x - 0.5) / 2.  C420mpeg2 (chroma
-co-sited with even luma columns, between rows) is available too.
+co-sited with even luma columns, between rows) and C420 (read as the default) are available
+too (:data:`codec.frame.CHROMA_420_SITINGS`).
 """
 
 import cv2
 import numpy as np
 
+from codec.frame import CHROMA_420_SITINGS
+
 _SHIFT = 4  # fractional bits of the vertex coordinates given to cv2.fillConvexPoly
 _MIN_AREA2 = 1e-3  # |twice the area| (px^2) below which a destination triangle is degenerate
-#: Luma position (x, y) of chroma sample (0, 0) for each YUV4MPEG2 4:2:0 siting tag.
-CHROMA_SITING = {"420jpeg": (0.5, 0.5), "420mpeg2": (0.0, 0.5)}
+#: Luma position (x, y) of chroma sample (0, 0) for each YUV4MPEG2 4:2:0 siting tag the renderer
+#: models: those of :data:`codec.frame.CHROMA_420_SITINGS` with one position for both planes.
+CHROMA_SITING = {tag: origin for tag, origin in CHROMA_420_SITINGS.items() if origin is not None}
 
 
 def chroma_shape(height: int, width: int) -> tuple[int, int]:

@@ -1,0 +1,139 @@
+"""One walk over the packets of a .fcb stream, in the order and with the frame numbers of the
+decoding process (spec/bitstream.md §5 and §6).
+
+:func:`walk_packets` turns the packets after the HEADER into typed events.  Every reader of a
+stream walks it here — the decoder, the parameter trace, the packet listing (``fc-inspect``) and
+the report's byte breakdown — so all of them number the frames alike, see the same gaps and stop
+at the same place.  What each does with an event (decode a picture, list a row, count bytes) is
+its own business; the walk parses the packet payloads (a malformed one raises
+:class:`codec.errors.BitstreamError`, spec §6 step 10) and nothing inside ``fit`` or ``params``.
+
+Events, in stream order:
+
+* :class:`KeyframePacket`, :class:`FramePacket`, :class:`EndPacket`: an intact packet of that
+  type, with the frames the stream shows missing before it (``missing``, a range: frames a
+  decoder conceals, spec §6 steps 5, 5a and 7);
+* :class:`Damaged`: a packet that is not intact (§6 steps 2 and 6);
+* :class:`Skipped`: an intact packet of another type (a repeated HEADER, or a type this version
+  does not define: §6 steps 3 and 9);
+* :class:`Truncated`: the stream ends inside a packet, or damage has no intact packet after it
+  (§6 step 8): the last event.
+
+The walk ends after the END packet, or where the stream ends without one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator, Union
+
+from codec.bitstream.container import RawPacket
+from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
+from codec.bitstream.reader import FcbReader
+from codec.bitstream.syntax import PacketType
+from codec.errors import BitstreamError
+
+__all__ = [
+    "KeyframePacket",
+    "FramePacket",
+    "EndPacket",
+    "Damaged",
+    "Skipped",
+    "Truncated",
+    "Event",
+    "walk_packets",
+]
+
+
+@dataclass(frozen=True)
+class KeyframePacket:
+    """An intact KEYFRAME; ``missing`` are the frames before its frame_number that no packet
+    showed (concealed after the keyframe is decoded, §6 step 5a)."""
+
+    packet: RawPacket
+    keyframe: Keyframe
+    missing: range
+
+
+@dataclass(frozen=True)
+class FramePacket:
+    """An intact FRAME: its full frame number (§5), its ``params`` bytes, and the frames before
+    it that were lost (``missing``)."""
+
+    packet: RawPacket
+    number: int
+    params: bytes
+    missing: range
+
+
+@dataclass(frozen=True)
+class EndPacket:
+    """The intact END packet: the declared frame count, and the frames up to it that no packet
+    showed (``missing``, §6 step 7)."""
+
+    packet: RawPacket
+    frame_count: int
+    missing: range
+
+
+@dataclass(frozen=True)
+class Damaged:
+    """A packet that is not intact: discarded (§6 step 6)."""
+
+    packet: RawPacket
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """An intact packet that decoding skips: a later HEADER or a type this version does not define."""
+
+    packet: RawPacket
+
+
+@dataclass(frozen=True)
+class Truncated:
+    """The stream is cut inside a packet, or damaged with nothing intact after it; ``message``
+    names the stream and the offset."""
+
+    message: str
+
+
+Event = Union[KeyframePacket, FramePacket, EndPacket, Damaged, Skipped, Truncated]
+
+
+def walk_packets(reader: FcbReader) -> Iterator[Event]:
+    """The events of the packets after the HEADER of an opened stream (module docstring).
+
+    The frame-number counter ``last`` of spec §5 starts at −1: a KEYFRAME sets it to
+    max(last, frame_number − 1), a FRAME to its full frame number.
+    """
+    name = reader.name
+    last = -1
+    packets = iter(reader)
+    while True:
+        try:
+            packet = next(packets)
+        except StopIteration:
+            return
+        except BitstreamError as exc:
+            yield Truncated(str(exc))
+            return
+        if not packet.crc_ok:
+            yield Damaged(packet)
+        elif packet.type == PacketType.KEYFRAME:
+            keyframe = Keyframe.from_payload(packet.payload, name)
+            missing = range(last + 1, keyframe.frame_number)
+            last = max(last, keyframe.frame_number - 1)
+            yield KeyframePacket(packet, keyframe, missing)
+        elif packet.type == PacketType.FRAME:
+            frame = FrameParams.from_payload(packet.payload, name)
+            number = next_frame_number(last, frame.frame_lsb)
+            missing = range(last + 1, number)
+            last = number
+            yield FramePacket(packet, number, frame.params, missing)
+        elif packet.type == PacketType.END:
+            frame_count = parse_end(packet.payload, name)
+            yield EndPacket(packet, frame_count, range(last + 1, frame_count))
+            return
+        else:
+            yield Skipped(packet)
