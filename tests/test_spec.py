@@ -148,3 +148,21 @@ def test_worked_example_is_what_the_encoder_writes(tmp_path):
     out = tmp_path / "tiny.fcb"
     encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), mode="freeze", keyframe_quality=60)
     assert out.read_bytes() == spec_hex_dump()
+
+
+def test_a_colour_keyframe_picture_is_taken_to_grey_as_section_4_1_says():
+    """§4.1: grey = (4899 R + 9617 G + 1868 B + 8192) >> 14 of libwebp's RGB decoding.  A WebP of
+    unequal R, G and B (a writer need not send grey) shows the rule; it is not the channel mean."""
+    import cv2
+
+    from codec.bitstream.picture import decode_keyframe
+
+    rng = np.random.default_rng(5)
+    bgr = rng.integers(0, 256, (24, 16, 3), dtype=np.uint8)  # the mosaic of a 16x16 frame
+    ok, webp = cv2.imencode(".webp", bgr, [cv2.IMWRITE_WEBP_QUALITY, 90])
+    assert ok
+    b, g, r = (c.astype(np.int64) for c in np.moveaxis(cv2.imdecode(webp, cv2.IMREAD_COLOR), 2, 0))
+    grey = (4899 * r + 9617 * g + 1868 * b + 8192) >> 14
+    frame = decode_keyframe(webp.tobytes(), 16, 16)
+    assert np.array_equal(np.concatenate([frame.y, np.concatenate([frame.u, frame.v], axis=1)]), grey)
+    assert not np.array_equal(grey, (r + g + b + 1) // 3)

@@ -73,7 +73,12 @@ def check_keyframe_picture(data: bytes, width: int, height: int, name: str) -> N
 
 
 def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream") -> Frame:
-    """Decode WebP bytes to a 4:2:0 frame, checking the picture is the mosaic of ``width`` x ``height``."""
+    """Decode WebP bytes to a 4:2:0 frame, checking the picture is the mosaic of ``width`` x ``height``.
+
+    The grey samples are those of spec §4.1: libwebp's RGB decoding taken to BT.601 luma,
+    ``(4899 R + 9617 G + 1868 B + 8192) >> 14``, which is what OpenCV's grey decoding of a WebP
+    image computes.
+    """
     check_keyframe_picture(data, width, height, name)
     grey = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
     if grey is None:
