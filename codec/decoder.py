@@ -8,7 +8,12 @@ A damaged or missing FRAME packet is concealed by repeating the previous frame (
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
 after its keyframe.  A stream whose signature, header or first keyframe is missing or damaged
 cannot be decoded and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts
-decoding there (re-sync).
+decoding there (re-sync).  A duplicated FRAME packet (a retransmission) is dropped.
+
+Memory stays bounded whatever the stream claims: gaps are concealed one frame at a time, the
+concealed frames are kept as ranges (:class:`ConcealedFrames`), and a stream that claims more
+missing frames than spec §6 step 11 lets it — a KEYFRAME or END packet numbering frames up to
+2^28 - 1 — stops decoding there with a warning instead of making the decoder output them.
 """
 
 from __future__ import annotations
@@ -22,7 +27,16 @@ from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.picture import decode_keyframe
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
-from codec.bitstream.walk import Damaged, EndPacket, FramePacket, KeyframePacket, Truncated, walk_packets
+from codec.bitstream.walk import (
+    Damaged,
+    Duplicate,
+    EndPacket,
+    FramePacket,
+    KeyframePacket,
+    Overclaim,
+    Truncated,
+    walk_packets,
+)
 from codec.errors import BitstreamError, DecodeWarning
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import atomic_output
@@ -43,12 +57,42 @@ def stream_model(header: StreamHeader, name: str) -> FaceModel:
     return model
 
 
+class ConcealedFrames:
+    """The frame numbers a decode concealed, held as merged ranges.
+
+    Memory grows with the number of separate gaps, not with their length.  ``len`` is the
+    number of frames; iterating gives the frame numbers in order; ``spans`` the ranges.
+    """
+
+    def __init__(self):
+        self.spans: list[range] = []
+        self._count = 0
+
+    def add(self, number: int) -> None:
+        """Record a concealed frame (numbers come in increasing order)."""
+        if self.spans and self.spans[-1].stop == number:
+            self.spans[-1] = range(self.spans[-1].start, number + 1)
+        else:
+            self.spans.append(range(number, number + 1))
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[int]:
+        for span in self.spans:
+            yield from span
+
+    def __repr__(self) -> str:
+        return f"ConcealedFrames({self.spans})"
+
+
 class Decoder:
     """Decode a .fcb stream (a path, ``-`` or a binary stream) frame by frame.
 
     ``info`` gives the Y4M parameters to write the frames with; after iteration,
-    ``concealed`` lists the frame numbers that were concealed and ``frame_count`` the number
-    of frames delivered.
+    ``concealed`` holds the frame numbers that were concealed (:class:`ConcealedFrames`) and
+    ``frame_count`` the number of frames delivered.
     """
 
     def __init__(self, source: str | os.PathLike | BinaryIO):
@@ -56,7 +100,7 @@ class Decoder:
         self.name = self._reader.name
         self.header = self._reader.header
         self.info: StreamInfo = self.header.stream_info()
-        self.concealed: list[int] = []
+        self.concealed = ConcealedFrames()
         self.frame_count = 0
         self._model = stream_model(self.header, self.name) if self.header.mode == Mode.MODEL else None
         if self._model is not None:
@@ -81,8 +125,8 @@ class Decoder:
         if len(frames):
             span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
             self._warn(f"{span} {why}; concealed by repeating the previous frame")
-        for number in frames:  # one at a time: a claimed gap of 2^28 frames costs nothing up front
-            self.concealed.append(number)
+        for number in frames:  # one at a time, as the frames are taken
+            self.concealed.add(number)
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
@@ -112,8 +156,19 @@ class Decoder:
         else:
             yield self._deliver(self._picture)
 
+    def _stop(self, claim: Overclaim) -> None:
+        """Warn that decoding stops at a packet that claims too many missing frames (§6 step 11)."""
+        frames, packets = claim.frames, "packet" if claim.coded == 1 else "packets"
+        self._warn(
+            f"the {claim.packet.type_name} packet at offset {claim.packet.offset} claims frames "
+            f"{frames[0]}-{frames[-1]} missing, but {claim.coded} FRAME {packets} let a stream conceal at most "
+            f"{claim.bound} frames (spec §6 step 11); decoding stops after frame {self.frame_count - 1}"
+        )
+
     def __iter__(self) -> Iterator[Frame]:
         declared = None
+        overclaim: Overclaim | None = None
+        repeated = -1  # the frame whose duplicates were last reported
         try:
             for event in walk_packets(self._reader):
                 if isinstance(event, Truncated):
@@ -132,6 +187,14 @@ class Decoder:
                     yield from self._conceal(event.missing, "missing before a keyframe")
                 elif isinstance(event, FramePacket):
                     yield from self._frame(event)
+                elif isinstance(event, Duplicate):
+                    if event.number != repeated:  # one warning per repeated frame
+                        repeated = event.number
+                        self._warn(f"FRAME packet at offset {event.packet.offset} repeats frame {event.number}: dropped, "
+                                   "as are any more copies")
+                elif isinstance(event, Overclaim):
+                    overclaim = event
+                    break
                 elif isinstance(event, EndPacket):
                     declared = event.frame_count
                     if self._keyframe is not None:
@@ -141,7 +204,9 @@ class Decoder:
                 # Unknown packet types are skipped, as the spec's versioning rules ask.
             if self._keyframe is None:
                 raise BitstreamError(f"{self.name}: the stream has no keyframe")
-            if declared is None:
+            if overclaim is not None:
+                self._stop(overclaim)
+            elif declared is None:
                 self._warn(f"the stream ends without an END packet (truncated?) after frame {self.frame_count - 1}")
             elif declared < self.frame_count:
                 self._warn(f"the END packet declares {declared} frames but {self.frame_count} were coded")

@@ -115,3 +115,17 @@ def test_cleanroom_parser_agrees_on_randomly_damaged_streams():
         except cleanroom.Reject:
             theirs = "refused"
         assert json.loads(json.dumps(ours)) == json.loads(json.dumps(theirs))
+
+
+def test_the_duplicates_case_carries_retransmitted_packets():
+    """model_duplicates sends FRAME packets 4, 9 and 19 again in place: six packets that the old
+    frame-number rule read as frames 256 on (the decode then had 6 x 256 more frames)."""
+    import io
+
+    from codec.eval.packet_listing import inspect_packets
+
+    data = (REPO / "conformance" / "cases" / "model_duplicates" / "stream.fcb").read_bytes()
+    rows = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]
+    assert [r["frame"] for r in rows if r.get("duplicate")] == [4, 4, 4, 9, 19, 19]
+    assert [r["frame"] for r in rows if not r.get("duplicate")] == list(range(20))
+    assert json.loads((REPO / "conformance" / "cases" / "model_duplicates" / "test.json").read_text())["frames"] == 20

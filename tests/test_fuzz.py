@@ -1,9 +1,11 @@
 """Fuzzing the .fcb parser and decoder (issue 8): every input ends in a CodecError or in a decode
 (concealment with a DecodeWarning) — never another exception, a hang or a memory blow-up.
 
-Hypothesis drives the mutators of tools/fuzz_decoder.py (random bytes, bit flips, truncations,
+Hypothesis drives the mutators of tools/fuzz_streams.py (random bytes, bit flips, truncations,
 oversized lengths, absurd header fields, unknown packet types, repeated, missing and shuffled
-frame numbers) over small FREEZE and MODEL seed streams.  derandomize=True keeps CI
+frame numbers, huge END counts and keyframe numbers) over small FREEZE and MODEL seed streams,
+through the checks of tools/fuzz_decoder.py (output within spec §6 step 11's bound, FRAME
+packets sent again in place changing nothing).  derandomize=True keeps CI
 deterministic; the example counts keep the whole file near a minute on a shared core.  The long
 run is ``python tools/fuzz_decoder.py``.  The regression tests at the end pin the bugs the fuzzer
 found.
@@ -11,10 +13,12 @@ found.
 
 from __future__ import annotations
 
-import importlib.util
 import io
+import json
 import random
 import resource
+import subprocess
+import sys
 import warnings
 from fractions import Fraction
 from pathlib import Path
@@ -34,14 +38,16 @@ from codec.errors import BitstreamError, CodecError, DecodeWarning
 from codec.frame import StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("fuzz_decoder", REPO / "tools" / "fuzz_decoder.py")
-fuzz = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fuzz)
+BIN = Path(sys.executable).parent
+if str(REPO / "tools") not in sys.path:
+    sys.path.insert(0, str(REPO / "tools"))
+import fuzz_decoder as fuzz  # noqa: E402  (tools/fuzz_decoder.py: the harness)
+import fuzz_streams as streams  # noqa: E402  (tools/fuzz_streams.py: seeds and mutations)
 
-FREEZE16 = fuzz.freeze_stream(16, 16, 3)
-FREEZE32 = fuzz.freeze_stream(32, 32, 5)
-MODEL32 = fuzz.model_stream(32, 32, 4)
-MODEL32_REKEY = fuzz.model_stream(32, 32, 5, rekey_at=3)
+FREEZE16 = streams.freeze_stream(16, 16, 3)
+FREEZE32 = streams.freeze_stream(32, 32, 5)
+MODEL32 = streams.model_stream(32, 32, 4)
+MODEL32_REKEY = streams.model_stream(32, 32, 5, rekey_at=3)
 
 FAST = dict(derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 
@@ -50,7 +56,7 @@ def _mutated(seed: bytes, rng_seed: int, rounds: int) -> bytes:
     rng = random.Random(rng_seed)
     data = seed
     for _ in range(rounds):
-        data = fuzz.mutate(rng, data)
+        data = streams.mutate(rng, data)
     return data
 
 
@@ -117,19 +123,66 @@ def test_truncation_and_bit_flips_everywhere(seed, data):
         assert any(issubclass(w.category, DecodeWarning) for w in caught)
 
 
+def expected_frames(lsbs: list[int], count: int) -> tuple[int, int, bool]:
+    """(frames output, frames concealed, stopped) for FRAME packets with these low bytes after a
+    keyframe for frame 0, then END ``count``: spec §5 (duplicates dropped) and §6 steps 5, 7 and
+    11 (at most 256 + 16 n frames concealed, n the FRAME packets numbered), worked by hand."""
+    last, coded, concealed = -1, 0, 0
+    for lsb in lsbs:
+        if last >= 0 and lsb == last % 256:
+            continue
+        number = last + 1 + (lsb - last - 1) % 256
+        coded += 1
+        if concealed + number - last - 1 > 256 + 16 * coded:
+            return last + 1, concealed, True
+        concealed, last = concealed + number - last - 1, number
+    gap = max(0, count - last - 1)
+    if concealed + gap > 256 + 16 * coded:
+        return last + 1, concealed, True
+    return last + 1 + gap, concealed + gap, False
+
+
 @settings(max_examples=200, **FAST)
 @given(st.lists(st.integers(0, 255), min_size=1, max_size=12), st.integers(1, 300))
 def test_repeated_missing_and_shuffled_frame_numbers(lsbs, count):
-    """FRAME packets with any low bytes and any END count: frames come out in order, with gaps concealed."""
-    packets = fuzz.split_packets(FREEZE16)
+    """FRAME packets with any low bytes and any END count: frames come out in order, a packet
+    repeating the frame just numbered is dropped, gaps are concealed up to the bound of spec §6
+    step 11, past which decoding stops with a warning."""
+    packets = streams.split_packets(FREEZE16)
     head, frames = packets[:2], [(PacketType.FRAME, bytes([b])) for b in lsbs]
-    data = fuzz.join_packets(head + frames + [(PacketType.END, end_payload(count))])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DecodeWarning)
+    data = streams.join_packets(head + frames + [(PacketType.END, end_payload(count))])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DecodeWarning)
         decoder = Decoder(io.BytesIO(data))
         out = sum(1 for _ in decoder)
-    assert out == decoder.frame_count >= count
-    assert len(decoder.concealed) == len(set(decoder.concealed))
+    want_out, want_concealed, stopped = expected_frames(lsbs, count)
+    assert out == decoder.frame_count == want_out
+    assert len(decoder.concealed) == want_concealed == len(set(decoder.concealed))
+    assert any("decoding stops" in str(w.message) for w in caught) == stopped
+
+
+@settings(max_examples=150, **FAST)
+@given(st.sampled_from([FREEZE16, FREEZE32, MODEL32]), st.integers(0, 2**32), st.integers(0, 3))
+def test_frame_packets_sent_again_change_nothing(seed, rng_seed, rounds):
+    """A retransmission (1-300 copies of FRAME packets, in place) of a mutated stream traces, and
+    for FREEZE decodes, exactly as the stream without it."""
+    rng = random.Random(rng_seed)
+    assert fuzz.duplicate_case(rng, _mutated(seed, rng_seed, rounds), decode=seed is not MODEL32) in ("ok", "skipped")
+
+
+@settings(max_examples=150, **FAST)
+@given(st.integers(0, (1 << 28) - 1), st.integers(0, (1 << 28) - 1), st.integers(0, 4), st.booleans())
+def test_end_counts_and_keyframe_numbers_keep_the_output_bounded(end_count, key_number, frames_before, rekey):
+    """Any END count and any later keyframe number below 2^28: the whole decode stays within what
+    spec §6 step 11 lets the stream's bytes claim (decode_case asserts it), and ends."""
+    packets = streams.split_packets(FREEZE16)
+    middle = [(PacketType.FRAME, bytes([i])) for i in range(frames_before)]
+    if rekey:
+        middle.append((PacketType.KEYFRAME, Keyframe(key_number, Keyframe.from_payload(packets[1][1], "s").image).to_payload()))
+        middle.append((PacketType.FRAME, bytes([key_number % 256])))
+    data = streams.join_packets(packets[:2] + middle + [(PacketType.END, end_payload(end_count))])
+    outcome, frames = fuzz.decode_case(data, max_frames=None)
+    assert outcome == "ok" and frames <= fuzz.output_bound(data)
 
 
 @settings(max_examples=200, **FAST)
@@ -141,8 +194,8 @@ def test_header_fields_any_value(width, height, fps_num, fps_den, siting, mode):
     payload[2:4], payload[4:6] = width.to_bytes(2, "little"), height.to_bytes(2, "little")
     payload[6:10], payload[10:14] = fps_num.to_bytes(4, "little"), fps_den.to_bytes(4, "little")
     payload[18], payload[19] = siting, mode
-    packets = fuzz.split_packets(FREEZE16)
-    data = fuzz.join_packets([(PacketType.HEADER, bytes(payload))] + packets[1:])
+    packets = streams.split_packets(FREEZE16)
+    data = streams.join_packets([(PacketType.HEADER, bytes(payload))] + packets[1:])
     valid = (2 <= width <= 4096 and 2 <= height <= 4096 and width % 2 == 0 and height % 2 == 0
              and fps_num and fps_den and siting <= 3 and mode == 0)
     outcome, _ = fuzz.decode_case(data)
@@ -180,26 +233,42 @@ def test_cli_decode_of_fuzzed_streams_fails_in_one_line(tmp_path_factory, rng_se
 
 # --------------------------------------------------------------------------- regressions
 def _freeze_with(*packets: bytes) -> bytes:
-    head = fuzz.split_packets(FREEZE16)[:2]
-    return fuzz.join_packets(head) + b"".join(packets)
+    head = streams.split_packets(FREEZE16)[:2]
+    return streams.join_packets(head) + b"".join(packets)
 
 
-def test_a_huge_gap_costs_nothing_until_its_frames_are_taken():
-    """A KEYFRAME at frame 2^28 - 1, or an END claiming 2^28 - 1 frames, is legal: the concealed
-    frames are produced one at a time (once, concealed.extend(range(...)) allocated all of them
-    first: a MemoryError)."""
-    image = Keyframe.from_payload(fuzz.split_packets(FREEZE16)[1][1], "seed").image
+def test_claims_of_2_28_frames_stop_decoding():
+    """A KEYFRAME at frame 2^28 - 1, or an END claiming 2^28 - 1 frames, is legal syntax, but a
+    decoder does not conceal what a tiny stream cannot justify (spec §6 step 11): it stops there
+    with a warning, in small memory.  (Without the bound the decoder concealed them all, one at a time,
+    keeping every number: 40 MB per million frames, and 100 GB of output for a 16x16 stream.)"""
+    image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
     late_key = build_packet(PacketType.KEYFRAME, Keyframe((1 << 28) - 1, image).to_payload())
-    for data in (_freeze_with(build_packet(PacketType.END, end_payload((1 << 28) - 1))),
-                 _freeze_with(late_key, build_packet(PacketType.FRAME, b"\xff"), build_packet(PacketType.END, end_payload(1 << 27)))):
+    one_frame = build_packet(PacketType.FRAME, b"\x00")
+    for data, delivered in ((_freeze_with(one_frame, build_packet(PacketType.END, end_payload((1 << 28) - 1))), 1),
+                            (_freeze_with(one_frame, late_key, build_packet(PacketType.FRAME, b"\xff")), 1)):
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        with pytest.warns(DecodeWarning):
+        with pytest.warns(DecodeWarning, match=r"claims frames 1-268435\d+ missing, but 1 FRAME packet let a stream "
+                                               r"conceal at most 272 frames .*decoding stops after frame 0"):
             decoder = Decoder(io.BytesIO(data))
-            frames = iter(decoder)
-            for _ in range(100):
-                next(frames)
-        assert decoder.concealed == list(range(100))
+            assert sum(1 for _ in decoder) == delivered == decoder.frame_count
+        assert not decoder.concealed
         assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 100 * 1024  # KiB: under 100 MB
+
+
+def test_a_gap_within_the_bound_is_concealed_lazily():
+    """A keyframe 255 frames on, after one frame: within 256 + 16 x 1, so concealed — one frame at
+    a time as they are taken, and recorded as one range."""
+    image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
+    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
+                        build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload(257)))
+    with pytest.warns(DecodeWarning, match="frames 1-255 missing before a keyframe"):
+        decoder = Decoder(io.BytesIO(data))
+        frames = iter(decoder)
+        for _ in range(100):
+            next(frames)
+        assert list(decoder.concealed) == list(range(1, 100)) and decoder.concealed.spans == [range(1, 100)]
+        assert sum(1 for _ in frames) == 157 and decoder.frame_count == 257 and len(decoder.concealed) == 255
 
 
 @pytest.mark.parametrize("varint", [b"\x80\x80\x80\x80\x00", b"\xff\xff\xff\xff\x7f", b"\x80\x80\x80\x80\x80\x01"])
@@ -207,7 +276,7 @@ def test_payload_varints_over_4_bytes_are_refused(varint):
     """spec §1: a reader accepts at most 4 varint bytes (values below 2^28) — in payloads too."""
     with pytest.raises(BitstreamError, match="longer than 4 bytes"):
         parse_end(varint, "s")
-    image = Keyframe.from_payload(fuzz.split_packets(FREEZE16)[1][1], "seed").image
+    image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
     with pytest.raises(BitstreamError, match="longer than 4 bytes"):
         Keyframe.from_payload(varint + b"\x01" + bytes([len(image)]) + image + b"\x00", "s")
     with pytest.raises(BitstreamError, match="longer than 4 bytes"):
@@ -222,21 +291,21 @@ def test_keyframe_picture_size_is_checked_before_decoding():
     """The picture's size is read from its WebP header and refused before decoding: a 466 kB
     WebP of 16383x16383 grey took about 1 GB (peak RSS, measured) to decode before its size was
     refused.  Here a small WebP with its VP8 frame size patched stands for it."""
-    image = bytearray(Keyframe.from_payload(fuzz.split_packets(FREEZE16)[1][1], "seed").image)
+    image = bytearray(Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image)
     assert image[12:16] == b"VP8 " and image[23:26] == b"\x9d\x01\x2a"
     image[26:30] = (0x3FFF).to_bytes(2, "little") * 2
-    packets = fuzz.split_packets(FREEZE16)
+    packets = streams.split_packets(FREEZE16)
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, bytes(image)).to_payload())
     with pytest.raises(BitstreamError, match="16383x16383"):
-        list(Decoder(io.BytesIO(fuzz.join_packets(packets))))
+        list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 
 def test_a_keyframe_picture_that_is_not_webp_is_refused():
     ok, png = cv2.imencode(".png", np.zeros((24, 16), np.uint8))
-    packets = fuzz.split_packets(FREEZE16)
+    packets = streams.split_packets(FREEZE16)
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, png.tobytes()).to_payload())
     with pytest.raises(BitstreamError, match="not a WebP"):
-        list(Decoder(io.BytesIO(fuzz.join_packets(packets))))
+        list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 
 def test_a_damaged_header_typed_packet_mid_stream_is_discarded():
@@ -245,17 +314,70 @@ def test_a_damaged_header_typed_packet_mid_stream_is_discarded():
     does it.  The stream header was already read undamaged, so it is discarded like any damaged
     packet (spec §6 step 6), as the parameter trace does.  (Found by tools/loss_sim.py --damage
     corrupt.)"""
-    packets = fuzz.split_packets(FREEZE32)
+    packets = streams.split_packets(FREEZE32)
     frames = [i for i, (t, _) in enumerate(packets) if t == PacketType.FRAME]
-    head = fuzz.join_packets(packets[: frames[2]])
-    bad = fuzz.raw_packet(PacketType.HEADER, bytes([len(packets[0][1])]), packets[0][1], good_crc=False)
-    data = head + bad + fuzz.join_packets(packets[frames[2]:])[len(SIGNATURE):]
+    head = streams.join_packets(packets[: frames[2]])
+    bad = streams.raw_packet(PacketType.HEADER, bytes([len(packets[0][1])]), packets[0][1], good_crc=False)
+    data = head + bad + streams.join_packets(packets[frames[2]:])[len(SIGNATURE):]
     with pytest.warns(DecodeWarning, match="damaged HEADER packet"):
         decoder = Decoder(io.BytesIO(data))
         assert len(list(decoder)) == 5 and not decoder.concealed
     assert len(head) in stream_trace(io.BytesIO(data))["damaged"]
     # The bit flip itself: FRAME head -> type 0x01; the framing after it is lost, the frames before it kept.
-    flipped = bytearray(fuzz.join_packets(packets))
+    flipped = bytearray(streams.join_packets(packets))
     flipped[len(head)] = PacketType.HEADER
     with pytest.warns(DecodeWarning):
         assert len(list(Decoder(io.BytesIO(bytes(flipped))))) >= 2
+
+
+def _limits():
+    """For a child process: 1 GiB of address space and 1 MiB per written file."""
+    resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+
+
+def test_fc_decode_of_a_tiny_stream_claiming_2_28_frames_stops_in_small_memory(tmp_path):
+    """The 16x16 stream of one frame whose END declares 2^28 - 1 frames (about 130 bytes): fc-decode,
+    under 1 GiB of address space and 1 MiB per file, writes the one frame, warns in one line naming
+    the file, and exits 0 at once.  (It wrote until 100 GB or a MemoryError.)"""
+    stream = tmp_path / "claims.fcb"
+    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
+    assert len(stream.read_bytes()) < 200
+    out = tmp_path / "out.y4m"
+    run = subprocess.run([str(BIN / "fc-decode"), str(stream), "-o", str(out), "--quiet"], preexec_fn=_limits,
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "claims.fcb" in lines[0] and "decoding stops after frame 0" in lines[0]
+    assert out.read_bytes().count(b"FRAME\n") == 1
+
+
+def test_a_packet_repeated_300_times_is_one_frame(tmp_path):
+    """One FRAME packet of a 100-frame stream sent 300 more times in a row (a retransmitting link):
+    the copies are dropped, 100 frames come out, none concealed.  (They became 76,900 frames.)"""
+    from codec.cli import inspect_main
+
+    packets = streams.split_packets(streams.freeze_stream(16, 16, 100))
+    frames = [i for i, (t, _) in enumerate(packets) if t == PacketType.FRAME]
+    repeated = packets[: frames[10] + 1] + [packets[frames[10]]] * 300 + packets[frames[10] + 1 :]
+    data = streams.join_packets(repeated)
+    first_copy = len(streams.join_packets(packets[: frames[10] + 1]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        decoder = Decoder(io.BytesIO(data))
+        assert sum(1 for _ in decoder) == 100 and not decoder.concealed
+    assert [str(w.message) for w in caught] == [
+        f"<stream>: FRAME packet at offset {first_copy} repeats frame 10: dropped, as are any more copies"]
+    trace = stream_trace(io.BytesIO(data))
+    assert [f["frame"] for f in trace["frames"]] == list(range(100)) and trace["frame_count"] == 100
+    stream = tmp_path / "repeated.fcb"
+    stream.write_bytes(data)
+    import contextlib
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert inspect_main([str(stream)]) == 0
+    rows = [row for row in map(json.loads, out.getvalue().splitlines()) if row["type"] == "frame"]
+    assert sum(r.get("duplicate", False) for r in rows) == 300
+    assert {r["frame"] for r in rows if r.get("duplicate")} == {10}
+    assert [r["frame"] for r in rows if not r.get("duplicate")] == list(range(100))

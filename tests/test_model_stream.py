@@ -323,3 +323,41 @@ def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
     # Frame 3 is predicted from the levels the decoder kept: frame 1's, as the decoder does (§6 step 5).
     assert frame_rows[3]["intra"] is False and "undecodable" not in frame_rows[3]
     assert frame_rows[3]["pose"][3] - frame_rows[1]["pose"][3] == pytest.approx(0.75)  # one step: frame 3 - frame 2
+
+
+def test_report_measures_a_truncated_stream_as_the_decoder_shows_it(tmp_path, capsys):
+    """A stream cut inside frame 12's packet (as ``head -c`` cuts it): fc-decode gives frames 0-11
+    with a warning, and fc-report now reports those 12 frames, where it refused the stream
+    ("truncated packet", exit 2)."""
+    from codec.cli import decode_main, report_main
+
+    data, _ = model_stream("suzie_qcif_120f", [[0, 0, 0, 0.1 * i, 0] for i in range(20)])
+    cut = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][12]["offset"] + 2
+    stream = tmp_path / "cut.fcb"
+    stream.write_bytes(data[:cut])
+    assert decode_main([str(stream), "-o", str(tmp_path / "cut.y4m"), "--quiet"]) == 0
+    assert "truncated packet" in capsys.readouterr().err
+    with Y4MReader(tmp_path / "cut.y4m") as reader:
+        decoded = sum(1 for _ in reader)
+    assert decoded == 12
+    assert report_main([str(clip_path("suzie_qcif_120f")), str(stream), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["frames"] == report["frames_compared"] == len(report["per_frame"]) == decoded
+    assert report["bytes"]["total"] == [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][12]["offset"]
+    assert all(row["bits"] > 0 for row in report["per_frame"])
+
+
+def test_a_zero_quantiser_step_is_refused_naming_the_file(tmp_path, capsys):
+    from codec.cli import decode_main, inspect_main
+
+    data, _ = model_stream("suzie_qcif_120f", [np.zeros(5)])
+    reader = FcbReader(io.BytesIO(data))
+    header = dataclasses.replace(reader.header, translation_step_mpx=0)
+    stream = tmp_path / "zero_step.fcb"
+    stream.write_bytes(SIGNATURE + build_packet(PacketType.HEADER, header.to_payload()) + data[reader.header_bytes:])
+    for main, args in ((decode_main, ["-o", str(tmp_path / "out.y4m")]), (inspect_main, [])):
+        assert main([str(stream), *args]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert lines[-1].endswith("zero_step.fcb: MODEL stream with a zero quantiser step")
+        assert len(lines) == 1 and "Traceback" not in lines[0]
+    assert not (tmp_path / "out.y4m").exists()

@@ -25,7 +25,8 @@ Map of the code onto the specification:
           others are skipped by their length (§6 step 9).
 * §3      ``parse_header`` and the checks that make a header unusable.
 * §4, §4.2 ``parse_keyframe`` and the fit's bit-level offsets.
-* §5      full frame number from frame_lsb.
+* §5      full frame number from frame_lsb; a FRAME whose frame_lsb is that
+          of the frame just numbered is a duplicate and is discarded.
 * §5.1    ``parse_model_params`` and the level prediction L = values (intra)
           or L' + values; L' is kept over lost frames (§6 step 5) and reset
           to zero by an undamaged keyframe (§5.1, §6 step 5a).
@@ -371,6 +372,8 @@ def parse_stream(data):
                 lsb = r.uint(1)
             except BadSyntax as e:
                 raise Reject(f"FRAME at {start}: {e}") from None
+            if prev_frame >= 0 and lsb == prev_frame & 0xFF:
+                continue                    # §5: a duplicate (retransmission)
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
             prev_frame = number
             entry = {"frame": number, "intra": None, "pose": None,

@@ -6,23 +6,26 @@ DecodeWarning concealment where damaged) — never another exception, a hang, or
     python tools/fuzz_decoder.py --json                             # summary as JSON
 
 A seeded mutation loop (atheris is not used: it does not build for this Python here).  Each case
-takes a seed stream — small FREEZE streams (16x16, 32x32), a small MODEL stream (a 32x32
-synthetic keyframe with the face model fitted rigidly) and the conformance streams except the
-4096x4096 one — and applies one to four mutations: random bytes, bit flips, byte overwrites,
-truncations, inserted or deleted runs, and packet-level edits with the CRCs recomputed so the
-damage reaches the parsers (oversized or overlong length fields, absurd header dimensions and
-fields, unknown packet types, dropped / duplicated / swapped / repeated FRAME packets, shuffled
-frame numbers, huge keyframe frame numbers and END counts, random parameter bits).
+takes a seed stream and applies one to four mutations (both from tools/fuzz_streams.py): small
+FREEZE and MODEL streams and the conformance streams; random bytes, bit flips, truncations,
+inserted or deleted runs, and packet-level edits with the CRCs recomputed so the damage reaches
+the parsers (length fields, header fields, unknown types, dropped, repeated and shuffled FRAME
+packets, huge keyframe frame numbers and END counts, random parameter bits).
 
 Two layers are fuzzed:
 
 * ``trace``: the parameter layer (:func:`codec.bitstream.param_trace.stream_trace`: framing, header, keyframe
   fit, Exp-Golomb parameters and prediction) — fast, every case;
-* ``decode``: the full :class:`codec.Decoder` (WebP keyframe, face animation, concealment),
-  consuming at most ``--max-frames`` frames of a stream (a stream may legitimately claim up to
-  2^28 - 1 frames; the cap is counted as ``capped``).  MODEL decodes render pictures and are
-  slow, so only ``--model-share`` of the cases that pick a MODEL seed are fully decoded; the
-  rest go through the trace layer only.  Both counts are printed.
+* ``decode``: the full :class:`codec.Decoder` (WebP keyframe, face animation, concealment).
+  FREEZE decodes run to the end; MODEL decodes render pictures and are slow, so they consume at
+  most ``--max-frames`` frames (counted as ``capped``), and only ``--model-share`` of the cases
+  that pick a MODEL seed are fully decoded; the rest go through the trace layer only.  Every
+  decode checks that it outputs no more frames than spec §6 step 11 lets a stream of its size
+  claim (END counts and keyframe numbers up to 2^28 - 1 included).
+
+A fifth of the cases also run the *duplicate* check: the stream with some FRAME packets sent
+again in place (1 to 300 copies, a retransmission) must trace, and for FREEZE decode, exactly
+as the stream without them.
 
 A *crash* is any exception other than a :class:`codec.errors.CodecError`; a *hang* is a case
 over ``--case-timeout`` seconds (SIGALRM).  ``--max-memory-mb`` sets RLIMIT_AS so a blow-up
@@ -42,296 +45,42 @@ import sys
 import time
 import traceback
 import warnings
-from fractions import Fraction
 from pathlib import Path
 
-import numpy as np
+TOOLS = Path(__file__).resolve().parent
+for path in (TOOLS.parent, TOOLS):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
+from fuzz_streams import join_packets, mutate, repeat_frame_packets, seed_streams, seed_weights, split_packets  # noqa: E402
 
-from codec.bitstream.container import build_packet, crc_size, packet_crc, read_packets  # noqa: E402
-from codec.bitstream.packets import Keyframe, StreamHeader  # noqa: E402
 from codec.bitstream.param_trace import stream_trace  # noqa: E402
-from codec.bitstream.picture import encode_keyframe  # noqa: E402
-from codec.bitstream.syntax import SIGNATURE, Mode, PacketType  # noqa: E402
-from codec.bitstream.writer import FcbWriter  # noqa: E402
+from codec.bitstream.walk import conceal_bound  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
-from codec.encoder import ModelStreamEncoder, quantiser_for_quality  # noqa: E402
 from codec.errors import CodecError  # noqa: E402
-from codec.face.fit import KeyframeFit  # noqa: E402
-from codec.face.model import default_model  # noqa: E402
-from codec.frame import Frame, StreamInfo  # noqa: E402
 
-CONFORMANCE = REPO / "conformance" / "cases"
-
-
-# ----------------------------------------------------------------------------- seed streams
-def synthetic_frame(w: int, h: int, seed: int = 0) -> Frame:
-    """A gradient with a dark ellipse (a 'face') and a little noise: something WebP must code."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:h, 0:w]
-    y = 60 + 120 * (xx + yy) / max(1, w + h - 2)
-    y -= 50 * (((xx - w / 2) / (0.3 * w)) ** 2 + ((yy - h / 2) / (0.4 * h)) ** 2 < 1)
-    y = np.clip(y + rng.normal(0, 3, y.shape), 0, 255).astype(np.uint8)
-    return Frame(y, np.full((h // 2, w // 2), 110, np.uint8), np.full((h // 2, w // 2), 150, np.uint8))
-
-
-def freeze_stream(w: int = 16, h: int = 16, frames: int = 3, quality: int = 30) -> bytes:
-    buf = io.BytesIO()
-    writer = FcbWriter(buf)
-    writer.header(StreamHeader.for_stream(StreamInfo(w, h, Fraction(25), (1, 1), "420jpeg"), Mode.FREEZE))
-    writer.keyframe(Keyframe(0, encode_keyframe(synthetic_frame(w, h), quality)))
-    for _ in range(frames):
-        writer.frame(writer.frames_written)
-    writer.end()
-    return buf.getvalue()
-
-
-def model_stream(w: int = 32, h: int = 32, frames: int = 4, intra_period: int = 2, quality: int = 30,
-                 rekey_at: int | None = None) -> bytes:
-    """A small MODEL stream: a synthetic keyframe, the face model fitted rigidly (about w/2 wide)."""
-    model = default_model()
-    extent = float(np.ptp(model.vertices[:, 0]))
-    fit = KeyframeFit.rigid(model, 0.5 * w / extent, 0.01, np.array([w / 2, h / 2]))
-    buf = io.BytesIO()
-    writer = FcbWriter(buf)
-    enc = ModelStreamEncoder(writer, StreamInfo(w, h, Fraction(25), (1, 1), "420jpeg"), model,
-                             quantiser_for_quality(50), quality, intra_period)
-    fit = enc.keyframe(0, synthetic_frame(w, h), fit)
-    rng = np.random.default_rng(1)
-    for i in range(frames):
-        if i == rekey_at:
-            enc.keyframe(i, synthetic_frame(w, h, 1), fit)
-        pose = np.array([0.05, -0.08, 0.03, 0.8, -0.5]) * np.sin(i / 2) + rng.normal(0, 0.01, 5)
-        coeffs = rng.normal(0, 0.3, (4, 4))
-        enc.frame(i, pose, coeffs)
-    writer.end()
-    return buf.getvalue()
-
-
-def seed_streams(conformance: bool = True) -> dict[str, bytes]:
-    """name -> seed stream bytes.  Names starting with ``model`` are MODEL streams."""
-    seeds = {
-        "freeze16": freeze_stream(16, 16, 3),
-        "freeze32": freeze_stream(32, 32, 5),
-        "model32": model_stream(32, 32, 4),
-        "model32_rekey": model_stream(32, 32, 5, rekey_at=3),
-    }
-    if conformance and CONFORMANCE.exists():
-        for folder in sorted(CONFORMANCE.iterdir()):
-            path = folder / "stream.fcb"
-            if path.exists() and folder.name != "largest":  # 4096x4096: a legitimately big decode
-                data = path.read_bytes()
-                mode = "model" if is_model(data) else "freeze"
-                seeds[f"{mode}:conf/{folder.name}"] = data
-    return seeds
-
-
-def seed_weights(names: list[str]) -> list[float]:
-    """How often each seed is picked: the small built streams most (they are fast), the
-    conformance streams (up to 3000 packets, QCIF MODEL renders) 10 % of the cases together."""
-    small = [n for n in names if ":" not in n or n.endswith("/smallest")]
-    conf = [n for n in names if n not in small]
-    freeze = [n for n in small if not n.startswith("model")]
-    model = [n for n in small if n.startswith("model")]
-    w = {n: 0.55 / len(freeze) for n in freeze}
-    w.update({n: 0.35 / len(model) for n in model})
-    w.update({n: 0.10 / len(conf) for n in conf})
-    return [w[n] for n in names]
-
-
-def is_model(data: bytes) -> bool:
-    """Whether a (good) stream's HEADER says MODEL (payload byte 19)."""
-    return len(data) > 25 and data[4] == PacketType.HEADER and data[6 + 19] == Mode.MODEL
-
-
-# ----------------------------------------------------------------------------- packets
-def split_packets(data: bytes) -> list[tuple[int, bytes]]:
-    """(type, payload) of each well-framed packet after the signature, as the container reads
-    them (whatever head form a packet uses); stops at the first one that does not frame."""
-    out = []
-    try:
-        for packet in read_packets(io.BytesIO(data[len(SIGNATURE):]), "seed"):
-            out.append((int(packet.type), packet.payload))
-    except CodecError:
-        pass
-    return out
-
-
-def join_packets(packets: list[tuple[int, bytes]]) -> bytes:
-    return SIGNATURE + b"".join(build_packet(t, p) for t, p in packets)
-
-
-def raw_packet(ptype: int, length_bytes: bytes, payload: bytes, good_crc: bool = True) -> bytes:
-    body = bytes([ptype & 0xFF]) + length_bytes + payload
-    crc = packet_crc(ptype, body) if good_crc else 0
-    return body + crc.to_bytes(crc_size(ptype), "little")
-
-
-def leb128(value: int) -> bytes:
-    out = bytearray()
-    while True:
-        b, value = value & 0x7F, value >> 7
-        out.append(b | (0x80 if value else 0))
-        if not value:
-            return bytes(out)
-
-
-ABSURD_U16 = (0, 1, 2, 3, 4094, 4095, 4096, 4097, 4098, 8192, 32768, 65534, 65535)
-INTERESTING_VARINTS = (0, 1, 255, 256, 1 << 21, (1 << 24) - 1, 1 << 24, (1 << 24) + 1, (1 << 28) - 1, 1 << 28, 1 << 35, 1 << 63)
-
-
-# ----------------------------------------------------------------------------- mutations
-def _bytes_mutation(rng: random.Random, data: bytes) -> bytes:
-    d = bytearray(data)
-    kind = rng.randrange(8)
-    if kind == 0 and d:  # bit flips
-        for _ in range(rng.randint(1, 8)):
-            i = rng.randrange(len(d))
-            d[i] ^= 1 << rng.randrange(8)
-    elif kind == 1 and d:  # byte overwrite
-        for _ in range(rng.randint(1, 4)):
-            d[rng.randrange(len(d))] = rng.choice((0, 1, 0x7F, 0x80, 0xFF, rng.randrange(256)))
-    elif kind == 2:  # truncation
-        d = d[: rng.randrange(len(d) + 1)]
-    elif kind == 3:  # insert random run
-        i = rng.randrange(len(d) + 1)
-        d[i:i] = rng.randbytes(rng.randint(1, 16))
-    elif kind == 4 and d:  # delete run
-        i = rng.randrange(len(d))
-        del d[i : i + rng.randint(1, 16)]
-    elif kind == 5 and len(d) > 8:  # duplicate a run
-        i = rng.randrange(len(d))
-        d[i:i] = d[i : i + rng.randint(1, 32)]
-    elif kind == 6:  # random tail
-        d += rng.randbytes(rng.randint(1, 64))
-    else:  # random bytes after the signature
-        d = bytearray(SIGNATURE + rng.randbytes(rng.randint(0, 64))) if rng.random() < 0.5 else bytearray(rng.randbytes(rng.randint(0, 64)))
-    return bytes(d)
-
-
-def _set(payload: bytes, offset: int, value: bytes) -> bytes:
-    if len(payload) < offset + len(value):
-        return payload
-    return payload[:offset] + value + payload[offset + len(value) :]
-
-
-def _header_mutation(rng: random.Random, payload: bytes) -> bytes:
-    field = rng.randrange(10)
-    u16 = lambda v: int(v).to_bytes(2, "little")  # noqa: E731
-    if field == 0:
-        return _set(payload, 2, u16(rng.choice(ABSURD_U16)))  # width
-    if field == 1:
-        return _set(payload, 4, u16(rng.choice(ABSURD_U16)))  # height
-    if field == 2:
-        return _set(payload, 6 + 4 * rng.randrange(2), rng.choice((0, 1, 0xFFFFFFFF)).to_bytes(4, "little"))  # fps
-    if field == 3:
-        return _set(payload, 18, bytes([rng.choice((0, 3, 4, 255))]))  # chroma siting
-    if field == 4:
-        return _set(payload, 19, bytes([rng.choice((0, 1, 2, 255))]))  # mode
-    if field == 5:
-        return _set(payload, 0, bytes([rng.choice((0, 1, 2, 255)), rng.randrange(256)]))  # version
-    if field == 6:
-        return _set(payload, 20, bytes([rng.choice((0, 1, 200, 255))]))  # model_id length
-    if field == 7 and len(payload) >= 6:  # quantiser steps (the last 6 bytes)
-        i = len(payload) - 2 * rng.randint(1, 3)
-        return _set(payload, i, u16(rng.choice((0, 1, 65535))))
-    if field == 8:
-        return payload[: rng.randrange(len(payload) + 1)]
-    return payload + rng.randbytes(rng.randint(1, 8))  # compatible trailing bytes
-
-
-def _payload_mutation(rng: random.Random, ptype: int, payload: bytes) -> bytes:
-    if ptype == PacketType.HEADER:
-        return _header_mutation(rng, payload)
-    if ptype == PacketType.END:
-        v = rng.choice(INTERESTING_VARINTS)
-        return leb128(v) if rng.random() < 0.8 else rng.randbytes(rng.randint(0, 6))
-    if ptype == PacketType.KEYFRAME and rng.random() < 0.4:
-        kind = rng.randrange(4)
-        try:
-            from codec.bitstream.packets import Keyframe as K
-
-            kf = K.from_payload(payload, "seed")
-        except CodecError:
-            return _bytes_mutation(rng, payload)
-        if kind == 0:
-            return K(rng.choice(INTERESTING_VARINTS[:9]), kf.image, kf.fit).to_payload()
-        if kind == 1:
-            return K(kf.frame_number, _bytes_mutation(rng, kf.image), kf.fit).to_payload()
-        if kind == 2:
-            return K(kf.frame_number, kf.image, _bytes_mutation(rng, kf.fit)).to_payload()
-        return leb128(kf.frame_number) + b"\x01" + leb128(rng.choice(INTERESTING_VARINTS)) + kf.image
-    if ptype == PacketType.FRAME and payload and rng.random() < 0.5:
-        if rng.random() < 0.5:
-            return bytes([rng.randrange(256)]) + payload[1:]  # frame_lsb
-        return payload[:1] + rng.randbytes(rng.randint(0, 12))  # random parameter bits
-    return _bytes_mutation(rng, payload)
-
-
-def _packet_mutation(rng: random.Random, data: bytes) -> bytes:
-    packets = split_packets(data)
-    if not packets:
-        return _bytes_mutation(rng, data)
-    kind = rng.randrange(11)
-    frames = [i for i, (t, _) in enumerate(packets) if t == PacketType.FRAME]
-    if kind == 0:  # mutate one payload, CRC recomputed
-        i = rng.randrange(len(packets))
-        t, p = packets[i]
-        packets[i] = (t, _payload_mutation(rng, t, p))
-    elif kind == 1 and len(packets) > 1:  # drop packets
-        for _ in range(rng.randint(1, 3)):
-            if packets:
-                del packets[rng.randrange(len(packets))]
-    elif kind == 2:  # duplicate a packet (repeated frame numbers, repeated HEADER / KEYFRAME)
-        i = rng.randrange(len(packets))
-        packets.insert(rng.randrange(i, len(packets) + 1), packets[i])
-    elif kind == 3 and len(packets) > 1:  # swap two packets
-        i, j = rng.randrange(len(packets)), rng.randrange(len(packets))
-        packets[i], packets[j] = packets[j], packets[i]
-    elif kind == 4:  # unknown packet type
-        t = rng.choice((0x00, 0x04, 0x0E, 0x10, 0x7E, 0x80, 0xFF))
-        packets.insert(rng.randrange(len(packets) + 1), (t, rng.randbytes(rng.randint(0, 40))))
-    elif kind == 5 and frames:  # shuffle frame numbers
-        for i in rng.sample(frames, min(len(frames), rng.randint(1, 4))):
-            t, p = packets[i]
-            packets[i] = (t, bytes([rng.randrange(256)]) + p[1:])
-    elif kind == 6:  # change a packet's type
-        i = rng.randrange(len(packets))
-        packets[i] = (rng.choice((1, 2, 3, 15, rng.randrange(256))), packets[i][1])
-    elif kind == 7:  # oversized or overlong length field
-        i = rng.randrange(len(packets))
-        t, p = packets[i]
-        length = rng.choice((leb128(rng.choice(INTERESTING_VARINTS[:10])), b"\x80\x80\x80\x80\x00", b"\xff\xff\xff\xff\x0f",
-                             b"\xff\xff\xff\x7f", b"\x80\x80\x80\x88\x00", leb128(len(p) + rng.randint(1, 100))))
-        head = join_packets(packets[:i])
-        return head + raw_packet(t, length, p, rng.random() < 0.5) + join_packets(packets[i + 1 :])[len(SIGNATURE) :]
-    elif kind == 8:  # a damaged CRC
-        i = rng.randrange(len(packets))
-        t, p = packets[i]
-        return join_packets(packets[:i]) + raw_packet(t, leb128(len(p)), p, False) + join_packets(packets[i + 1 :])[len(SIGNATURE) :]
-    elif kind == 9:  # cut the stream at a packet boundary
-        del packets[rng.randrange(len(packets) + 1) :]
-    else:  # move a packet (keyframe after frames, END first, ...)
-        p = packets.pop(rng.randrange(len(packets)))
-        packets.insert(rng.randrange(len(packets) + 1), p)
-    return join_packets(packets)
-
-
-def mutate(rng: random.Random, data: bytes) -> bytes:
-    for _ in range(rng.choice((1, 1, 1, 2, 2, 3, 4))):
-        data = _packet_mutation(rng, data) if rng.random() < 0.65 else _bytes_mutation(rng, data)
-    return data
+#: Share of the cases that also run the duplicate check (it costs two more traces, and for
+#: FREEZE two more decodes).
+DUPLICATE_SHARE = 0.2
+#: Fewest bytes a FRAME packet takes (short head, frame_lsb, CRC-8: spec §2.1, §5).
+MIN_FRAME_PACKET = 3
 
 
 # ----------------------------------------------------------------------------- harness
-def decode_case(data: bytes, max_frames: int = 64) -> tuple[str, int]:
-    """Fully decode ``data``; returns (outcome, frames): outcome 'ok', 'capped' or 'error'.
+def output_bound(data: bytes) -> int:
+    """Most frames a decoder may output for ``data`` (spec §6 step 11): its FRAME packets, at
+    most one per MIN_FRAME_PACKET bytes, and the frames it may conceal for them."""
+    coded = len(data) // MIN_FRAME_PACKET
+    return coded + conceal_bound(coded)
 
-    Raises whatever the decoder raises other than a CodecError (a crash)."""
-    n = 0
+
+def decode_case(data: bytes, max_frames: int | None = 64) -> tuple[str, int]:
+    """Decode ``data``, at most ``max_frames`` frames (None: all); returns (outcome, frames):
+    outcome 'ok', 'capped' or 'error'.
+
+    Raises whatever the decoder raises other than a CodecError (a crash), and AssertionError for
+    a frame of the wrong size or more frames than :func:`output_bound`."""
+    n, bound = 0, output_bound(data)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # DecodeWarning concealment is an allowed outcome
         try:
@@ -340,7 +89,8 @@ def decode_case(data: bytes, max_frames: int = 64) -> tuple[str, int]:
                 assert frame.y.shape == (decoder.header.height, decoder.header.width), "frame of the wrong size"
                 assert frame.u.shape == (decoder.header.height // 2, decoder.header.width // 2), "chroma of the wrong size"
                 n += 1
-                if n >= max_frames:
+                assert n <= bound, f"more than the {bound} frames spec §6 step 11 lets {len(data)} bytes claim"
+                if max_frames is not None and n >= max_frames:
                     return "capped", n
         except CodecError:
             return "error", n
@@ -353,6 +103,32 @@ def trace_case(data: bytes) -> str:
         stream_trace(io.BytesIO(data))
     except CodecError:
         return "error"
+    return "ok"
+
+
+def _parsed(data: bytes, decode: bool):
+    """The trace of ``data`` and, with ``decode``, the frames and concealed frames of its decode;
+    'error' where either refuses the stream."""
+    try:
+        trace = stream_trace(io.BytesIO(data))
+        if not decode:
+            return trace
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            decoder = Decoder(io.BytesIO(data))
+            return trace, sum(1 for _ in decoder), list(decoder.concealed)
+    except CodecError:
+        return "error"
+
+
+def duplicate_case(rng: random.Random, data: bytes, decode: bool) -> str:
+    """'ok' when ``data`` with FRAME packets sent again in place (:func:`repeat_frame_packets`)
+    parses, and with ``decode`` decodes, as without them; 'skipped' without FRAME packets.
+    Raises AssertionError where they differ."""
+    repeated = repeat_frame_packets(rng, data)
+    if repeated is None:
+        return "skipped"
+    assert _parsed(join_packets(split_packets(data)), decode) == _parsed(repeated, decode), "a retransmitted packet changed the output"
     return "ok"
 
 
@@ -375,7 +151,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--model-share", type=float, default=0.1,
                     help="share of MODEL-seed cases that are fully decoded (the rest: trace only); default %(default)s")
-    ap.add_argument("--max-frames", type=int, default=64, help="frames consumed per decode (default %(default)s)")
+    ap.add_argument("--max-frames", type=int, default=64, help="frames consumed per MODEL decode (default %(default)s)")
     ap.add_argument("--case-timeout", type=int, default=20, help="seconds before a case counts as a hang")
     ap.add_argument("--max-memory-mb", type=int, default=3072, help="RLIMIT_AS for the run (0: none)")
     ap.add_argument("--crash-dir", default="/tmp/fcb_fuzz_crashes")
@@ -394,7 +170,7 @@ def main(argv=None) -> int:
     crash_dir = Path(args.crash_dir)
     stats = {"cases": 0, "trace_cases": 0, "decode_cases": 0, "freeze_decodes": 0, "model_decodes": 0,
              "decode_ok": 0, "decode_capped": 0, "decode_error": 0, "trace_ok": 0, "trace_error": 0,
-             "frames": 0, "crashes": 0, "hangs": 0}
+             "frames": 0, "duplicate_checks": 0, "crashes": 0, "hangs": 0}
     crash_kinds: dict[str, int] = {}
     start = last_report = time.perf_counter()
     while stats["cases"] < args.cases and (args.seconds is None or time.perf_counter() - start < args.seconds):
@@ -406,8 +182,10 @@ def main(argv=None) -> int:
         try:
             stats["trace_" + trace_case(data)] += 1
             stats["trace_cases"] += 1
+            if rng.random() < DUPLICATE_SHARE and duplicate_case(rng, data, decode=not model) == "ok":
+                stats["duplicate_checks"] += 1
             if full:
-                outcome, n = decode_case(data, args.max_frames)
+                outcome, n = decode_case(data, args.max_frames if model else None)
                 stats["decode_" + outcome] += 1
                 stats["decode_cases"] += 1
                 stats["model_decodes" if model else "freeze_decodes"] += 1
@@ -448,7 +226,7 @@ def main(argv=None) -> int:
               f"{summary['trace_cases']} parameter-layer traces ({stats['trace_error']} CodecError), "
               f"{summary['decode_cases']} full decodes ({stats['freeze_decodes']} FREEZE, {stats['model_decodes']} MODEL; "
               f"{stats['decode_ok']} ok, {stats['decode_capped']} capped at {args.max_frames} frames, {stats['decode_error']} CodecError), "
-              f"{stats['frames']} frames; crashes {stats['crashes']}, hangs {stats['hangs']}; "
+              f"{stats['frames']} frames, {stats['duplicate_checks']} duplicate checks; crashes {stats['crashes']}, hangs {stats['hangs']}; "
               f"peak RSS {summary['peak_rss_mb']} MB (RLIMIT_AS {args.max_memory_mb} MB)")
         for k, v in crash_kinds.items():
             print(f"  {v} x {k}")

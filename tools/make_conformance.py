@@ -123,6 +123,16 @@ def without_packets(data: bytes, rows: list[dict]) -> bytes:
     return out + data[pos:]
 
 
+def repeated(data: bytes, copies: dict[int, int]) -> bytes:
+    """``data`` with the packet at each offset followed by that many copies of itself."""
+    out, pos = b"", 0
+    for r in packets(data):
+        packet = data[r["offset"] : r["offset"] + r["size"]]
+        out += data[pos : r["offset"]] + packet * (1 + copies.get(r["offset"], 0))
+        pos = r["offset"] + r["size"]
+    return out + data[pos:]
+
+
 def flip(data: bytes, offsets: list[int]) -> bytes:
     d = bytearray(data)
     for o in offsets:
@@ -165,6 +175,10 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     desync = bytes(desync[: rows[12]["offset"]]) + garbage + bytes(desync[rows[12]["offset"]:])
     cases["model_desync"] = (desync, "MODEL stream with a FRAME head whose length is damaged and 27 bytes of garbage "
                              "between packets: the reader resynchronises (spec §6 step 6)", MODEL_LIMITS)
+    cases["model_duplicates"] = (repeated(big, {rows[4]["offset"]: 3, rows[9]["offset"]: 1, rows[19]["offset"]: 2}),
+                                 "MODEL stream with FRAME packets 4 (3 more times), 9 (once more) and 19 (twice more) "
+                                 "repeated in place, as a retransmitting link delivers them: the duplicates are dropped "
+                                 "(spec §5)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)
@@ -207,7 +221,7 @@ def main() -> int:
                 writer.write(frame)
                 frames.append(frame)
         (folder / "expected.y4m.zst").write_bytes(zstandard.ZstdCompressor(level=19).compress(y4m.getvalue()))
-        test = {"description": description, "frames": len(frames), "concealed": decoder.concealed,
+        test = {"description": description, "frames": len(frames), "concealed": list(decoder.concealed),
                 "md5": frame_md5s(frames), "limits": limits}
         (folder / "test.json").write_text(json.dumps(test, indent=1) + "\n")
         size = sum(p.stat().st_size for p in folder.iterdir())

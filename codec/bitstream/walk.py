@@ -13,13 +13,19 @@ Events, in stream order:
 * :class:`KeyframePacket`, :class:`FramePacket`, :class:`EndPacket`: an intact packet of that
   type, with the frames the stream shows missing before it (``missing``, a range: frames a
   decoder conceals, spec §6 steps 5, 5a and 7);
+* :class:`Duplicate`: an intact FRAME packet that repeats the frame just numbered (a
+  retransmission, §5): dropped;
+* :class:`Overclaim`: the next packet's ``missing`` frames would take the concealed frames past
+  the bound of §6 step 11; a reader that outputs frames stops here (the walk goes on, for
+  readers that list packets);
 * :class:`Damaged`: a packet that is not intact (§6 steps 2 and 6);
 * :class:`Skipped`: an intact packet of another type (a repeated HEADER, or a type this version
   does not define: §6 steps 3 and 9);
 * :class:`Truncated`: the stream ends inside a packet, or damage has no intact packet after it
   (§6 step 8): the last event.
 
-The walk ends after the END packet, or where the stream ends without one.
+The walk ends after the END packet, or where the stream ends without one.  It holds a few
+counters, whatever the stream's length: the gaps are ranges, produced lazily.
 """
 
 from __future__ import annotations
@@ -37,12 +43,30 @@ __all__ = [
     "KeyframePacket",
     "FramePacket",
     "EndPacket",
+    "Duplicate",
+    "Overclaim",
     "Damaged",
     "Skipped",
     "Truncated",
     "Event",
     "walk_packets",
+    "CONCEAL_ALLOWANCE",
+    "CONCEAL_PER_FRAME",
+    "conceal_bound",
 ]
+
+#: The bound on concealment of spec §6 step 11: a decoder conceals at most
+#: CONCEAL_ALLOWANCE + CONCEAL_PER_FRAME x n frames in all, n the FRAME packets numbered so far.
+#: 256 is one cycle of frame_lsb, the longest loss that FRAME packets alone can show (§5);
+CONCEAL_ALLOWANCE = 256
+#: 16 lets a sustained loss of 16 packets in 17 (94 %) still be concealed, while a stream of B
+#: bytes (at least 3 a FRAME packet) makes a decoder output at most about 256 + 6 B frames.
+CONCEAL_PER_FRAME = 16
+
+
+def conceal_bound(coded: int) -> int:
+    """The most frames a stream of ``coded`` numbered FRAME packets may have concealed (§6 step 11)."""
+    return CONCEAL_ALLOWANCE + CONCEAL_PER_FRAME * coded
 
 
 @dataclass(frozen=True)
@@ -77,6 +101,32 @@ class EndPacket:
 
 
 @dataclass(frozen=True)
+class Duplicate:
+    """An intact FRAME packet whose frame_lsb is that of the frame just numbered (``number``):
+    a retransmission, dropped (§5)."""
+
+    packet: RawPacket
+    number: int
+    params: bytes
+
+
+@dataclass(frozen=True)
+class Overclaim:
+    """The packet that follows (``packet``) shows ``frames`` missing, more than the stream may
+    make a decoder conceal: with ``coded`` FRAME packets numbered and ``concealed`` frames
+    already missing, at most :attr:`bound` frames in all (§6 step 11)."""
+
+    packet: RawPacket
+    frames: range
+    coded: int
+    concealed: int
+
+    @property
+    def bound(self) -> int:
+        return conceal_bound(self.coded)
+
+
+@dataclass(frozen=True)
 class Damaged:
     """A packet that is not intact: discarded (§6 step 6)."""
 
@@ -98,17 +148,19 @@ class Truncated:
     message: str
 
 
-Event = Union[KeyframePacket, FramePacket, EndPacket, Damaged, Skipped, Truncated]
+Event = Union[KeyframePacket, FramePacket, EndPacket, Duplicate, Overclaim, Damaged, Skipped, Truncated]
 
 
 def walk_packets(reader: FcbReader) -> Iterator[Event]:
     """The events of the packets after the HEADER of an opened stream (module docstring).
 
     The frame-number counter ``last`` of spec §5 starts at −1: a KEYFRAME sets it to
-    max(last, frame_number − 1), a FRAME to its full frame number.
+    max(last, frame_number − 1), a FRAME to its full frame number; a FRAME whose frame_lsb is
+    that of ``last`` (once a frame is numbered) is a duplicate and leaves it.
     """
     name = reader.name
     last = -1
+    coded = concealed = 0  # FRAME packets numbered, and frames shown missing, so far
     packets = iter(reader)
     while True:
         try:
@@ -120,20 +172,29 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
             return
         if not packet.crc_ok:
             yield Damaged(packet)
-        elif packet.type == PacketType.KEYFRAME:
+            continue
+        if packet.type == PacketType.KEYFRAME:
             keyframe = Keyframe.from_payload(packet.payload, name)
-            missing = range(last + 1, keyframe.frame_number)
+            event: Event = KeyframePacket(packet, keyframe, range(last + 1, keyframe.frame_number))
             last = max(last, keyframe.frame_number - 1)
-            yield KeyframePacket(packet, keyframe, missing)
         elif packet.type == PacketType.FRAME:
             frame = FrameParams.from_payload(packet.payload, name)
+            if last >= 0 and frame.frame_lsb == last % 256:
+                yield Duplicate(packet, last, frame.params)
+                continue
             number = next_frame_number(last, frame.frame_lsb)
-            missing = range(last + 1, number)
-            last = number
-            yield FramePacket(packet, number, frame.params, missing)
+            event = FramePacket(packet, number, frame.params, range(last + 1, number))
+            last, coded = number, coded + 1
         elif packet.type == PacketType.END:
             frame_count = parse_end(packet.payload, name)
-            yield EndPacket(packet, frame_count, range(last + 1, frame_count))
-            return
+            event = EndPacket(packet, frame_count, range(last + 1, frame_count))
         else:
             yield Skipped(packet)
+            continue
+        if concealed + len(event.missing) > conceal_bound(coded):
+            yield Overclaim(packet, event.missing, coded, concealed)
+        else:
+            concealed += len(event.missing)
+        yield event
+        if isinstance(event, EndPacket):
+            return

@@ -11,7 +11,16 @@ from codec.bitstream.container import RawPacket
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
-from codec.bitstream.walk import EndPacket, FramePacket, KeyframePacket, Skipped, Truncated, walk_packets
+from codec.bitstream.walk import (
+    Duplicate,
+    EndPacket,
+    FramePacket,
+    KeyframePacket,
+    Overclaim,
+    Skipped,
+    Truncated,
+    walk_packets,
+)
 from codec.decoder import stream_model
 from codec.errors import BitstreamError
 from codec.face.fit import KeyframeFit
@@ -62,8 +71,10 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     pose and contour coefficients (predicted inter packets resolved against the previous frame),
     or, where the parameters do not parse and the decoder conceals the frame, ``undecodable``
     and why; KEYFRAME rows the fit's scale, roll and origin.  A damaged packet is listed with
-    ``crc_ok`` false and no decoded fields; a stream cut inside a packet ends the listing with a
-    row of type ``error``.
+    ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
+    with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
+    listing with a row of type ``error``.  Every packet is listed, also after a packet that makes
+    the decoder stop for claiming too many missing frames.
     """
     with FcbReader(path) as reader:
         yield _row(reader.header_packet, _header_fields(reader))
@@ -75,6 +86,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
             if isinstance(event, Truncated):
                 yield {"type": "error", "message": event.message}
                 return
+            if isinstance(event, Overclaim):
+                continue  # the packet it names is the next event
             fields: dict = {}
             if isinstance(event, KeyframePacket):
                 kf = event.keyframe
@@ -91,6 +104,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                 fields = {"frame": event.number, "params_bytes": len(event.params)}
                 if quantiser is not None:
                     fields.update(_params_fields(levels, quantiser, event.params, name))
+            elif isinstance(event, Duplicate):
+                fields = {"frame": event.number, "params_bytes": len(event.params), "duplicate": True}
             elif isinstance(event, EndPacket):
                 fields = {"frame_count": event.frame_count}
             elif isinstance(event, Skipped):

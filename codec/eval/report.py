@@ -32,7 +32,7 @@ from codec.bitstream.packets import Keyframe
 from codec.bitstream.params import decode_fit, params_bits
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
-from codec.bitstream.walk import FramePacket, KeyframePacket, Truncated, walk_packets
+from codec.bitstream.walk import EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
 from codec.eval.metrics import mse, psnr_from_mse, ssim
@@ -45,7 +45,11 @@ COMPONENTS = ("header", "keyframe", "pose", "contours", "overhead")
 
 @dataclass
 class StreamBreakdown:
-    """Bytes by component of a .fcb stream, and the bits of each frame packet in order."""
+    """Bytes by component of a .fcb stream as the decoder reads it, and the bits of each frame.
+
+    ``frames`` counts the frames the decoder shows, coded and concealed; ``frame_bits[n]`` is
+    the size in bits of the FRAME packet that coded frame n (0 for a concealed frame).
+    """
 
     frames: int
     fps: float
@@ -55,35 +59,40 @@ class StreamBreakdown:
 
 
 def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
-    """Walk a .fcb stream (without decoding pictures) and count its bytes by component."""
+    """Walk a .fcb stream as the decoder does (without decoding pictures) and count its bytes
+    by component.
+
+    The walk stops where the decoder stops: where the stream is cut (the bytes of the cut
+    packet are not counted) or at a packet that claims more missing frames than a decoder
+    conceals (spec §6 step 11).  Damaged and duplicated packets count as overhead.
+    """
     counts: Counter[str] = Counter({c: 0 for c in COMPONENTS})
     frame_bits: list[int] = []
     after_keyframe = 0
     seen_keyframe = False
     with FcbReader(path) as reader:
         counts["header"] += reader.header_bytes
-        frames = 0
         for event in walk_packets(reader):
-            if isinstance(event, Truncated):
-                raise BitstreamError(event.message)
+            if isinstance(event, (Truncated, Overclaim)):
+                break
             packet = event.packet
             if seen_keyframe:
                 after_keyframe += packet.size
+            if isinstance(event, (KeyframePacket, FramePacket, EndPacket)):
+                frame_bits.extend(0 for _ in event.missing)  # within the bound of §6 step 11
             if isinstance(event, KeyframePacket):
                 seen_keyframe = True
                 image_and_fit = len(event.keyframe.image) + len(event.keyframe.fit)
                 counts["keyframe"] += image_and_fit
                 counts["overhead"] += packet.size - image_and_fit
-            elif packet.type == PacketType.FRAME:
-                frames += 1
+            elif isinstance(event, FramePacket):
                 frame_bits.append(packet.size * 8)
-                params = event.params if isinstance(event, FramePacket) else b""
-                split = _params_split(reader.header.mode, params, reader.name)
+                split = _params_split(reader.header.mode, event.params, reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
             else:
                 counts["overhead"] += packet.size
-        return StreamBreakdown(frames, float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
+        return StreamBreakdown(len(frame_bits), float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
 
 
 def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:
@@ -218,7 +227,7 @@ def measure(
         "face_box": list(box) if box is not None else None,
         "face_box_source": box_source if box is not None else None,
         "face_psnr_y": mean("face_psnr_y") if box is not None else None,
-        "concealed_frames": concealed,
+        "concealed_frames": list(concealed),
         "per_frame": per_frame,
     }
 
