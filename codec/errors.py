@@ -32,3 +32,15 @@ class CodecWarning(UserWarning):
 
 class DecodeWarning(CodecWarning):
     """A damaged, missing or unexpected packet was concealed or skipped while decoding."""
+
+
+#: Longest header value quoted whole in an error: any valid one fits ("4294967295:4294967295").
+MAX_QUOTED = 24
+
+
+def quoted(value: str) -> str:
+    """``value`` for an error message, cut after :data:`MAX_QUOTED` characters (a header line
+    may hold 4,096)."""
+    if len(value) <= MAX_QUOTED:
+        return value
+    return f"{value[:MAX_QUOTED]}... ({len(value)} characters)"

@@ -19,7 +19,7 @@ from codec.bitstream.syntax import (
     Mode,
     parse_payload,
 )
-from codec.errors import BitstreamError, Y4MError
+from codec.errors import BitstreamError, Y4MError, quoted
 from codec.frame import StreamInfo, check_dimensions
 
 
@@ -39,13 +39,13 @@ def codable_info(info: StreamInfo, source: str) -> StreamInfo:
     """
     fps, aspect = info.fps, info.aspect
     if max(fps.numerator, fps.denominator) > MAX_RATE_TERM:
-        raise Y4MError(f"{source}: frame rate {fps.numerator}:{fps.denominator} has a term over "
+        raise Y4MError(f"{source}: frame rate {quoted(f'{fps.numerator}:{fps.denominator}')} has a term over "
                        f"{MAX_RATE_TERM} (the .fcb header's u32)")
     if max(aspect) > MAX_ASPECT_TERM:
         common = math.gcd(*aspect) or 1
         reduced = (aspect[0] // common, aspect[1] // common)
         if max(reduced) > MAX_ASPECT_TERM:
-            raise Y4MError(f"{source}: pixel aspect {aspect[0]}:{aspect[1]} has a term over "
+            raise Y4MError(f"{source}: pixel aspect {quoted(f'{aspect[0]}:{aspect[1]}')} has a term over "
                            f"{MAX_ASPECT_TERM} (the .fcb header's u16)")
         return replace(info, aspect=reduced)
     return info

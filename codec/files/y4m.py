@@ -23,7 +23,7 @@ from typing import BinaryIO, Iterator
 import cv2
 import numpy as np
 
-from codec.errors import CodecWarning, Y4MError
+from codec.errors import CodecWarning, Y4MError, quoted
 from codec.files.atomic import open_input
 from codec.frame import CHROMA_420_SITINGS, MAX_SIDE, Frame, StreamInfo, check_dimensions
 
@@ -45,24 +45,12 @@ class Y4MWarning(CodecWarning):
 
 #: Most digits of a frame side worth reading: six, well past MAX_SIDE's four (leading zeros aside).
 MAX_SIDE_DIGITS = 6
-#: Longest header value quoted whole in an error: any valid one fits ("4294967295:4294967295").
-MAX_QUOTED = 24
-
-
-def _quoted(value: str) -> str:
-    """``value`` for an error message, cut after :data:`MAX_QUOTED` characters (a header line
-    may hold 4,096)."""
-    if len(value) <= MAX_QUOTED:
-        return value
-    return f"{value[:MAX_QUOTED]}... ({len(value)} characters)"
-
-
 def _parse_ratio(token: str, what: str, source: str) -> tuple[int, int]:
     try:
         num, den = token.split(":")
         return int(num), int(den)
     except ValueError:
-        raise Y4MError(f"{source}: bad {what} '{_quoted(token)}' in the Y4M header") from None
+        raise Y4MError(f"{source}: bad {what} '{quoted(token)}' in the Y4M header") from None
 
 
 def _read_line(stream: BinaryIO, source: str, what: str) -> tuple[bytes, bool] | None:
@@ -93,7 +81,7 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
     extra = []
     for tok in tokens:
         key, val = tok[0], tok[1:]
-        shown = _quoted(val)
+        shown = quoted(val)
         if key == "W" or key == "H":
             if not val.isdigit():
                 raise Y4MError(f"{source}: bad frame {'width' if key == 'W' else 'height'} '{shown}'")
@@ -125,11 +113,11 @@ def parse_stream_header(line: bytes, source: str = "input") -> tuple[StreamInfo,
         raise Y4MError(f"{source}: the Y4M header has no frame rate (F is required)")
     check_dimensions(width, height, source)
     if interlace not in ("p", "?"):
-        raise Y4MError(f"{source}: interlaced input (I{_quoted(interlace)}) is not supported; deinterlace first")
+        raise Y4MError(f"{source}: interlaced input (I{quoted(interlace)}) is not supported; deinterlace first")
     if chroma not in CHROMA_420 + CHROMA_CONVERTED:
         if "p" in chroma and chroma.split("p")[-1].isdigit():
-            raise Y4MError(f"{source}: {_quoted(chroma)} has more than 8 bits per sample; only 8-bit input is supported")
-        raise Y4MError(f"{source}: unsupported colour space C{_quoted(chroma)}; use 4:2:0 (C420jpeg)")
+            raise Y4MError(f"{source}: {quoted(chroma)} has more than 8 bits per sample; only 8-bit input is supported")
+        raise Y4MError(f"{source}: unsupported colour space C{quoted(chroma)}; use 4:2:0 (C420jpeg)")
     out_chroma = chroma if chroma in CHROMA_420 else "420jpeg"
     return StreamInfo(width, height, fps, aspect, out_chroma, extra), chroma
 
