@@ -1,4 +1,4 @@
-"""Bad encoder input (issue 8): each row gives the input, the mode, and the expected outcome —
+"""Bad encoder input: each row gives the input, the mode, and the expected outcome —
 exit status, a message on stderr, whether the output file exists — through codec.cli.encode_main.
 
 tests/test_cli_errors.py and tests/test_y4m.py already cover bad magic, empty input, interlaced,

@@ -1,4 +1,4 @@
-"""Fuzzing the .fcb parser and decoder (issue 8): every input ends in a CodecError or in a decode
+"""Fuzzing the .fcb parser and decoder: every input ends in a CodecError or in a decode
 (concealment with a DecodeWarning) — never another exception, a hang or a memory blow-up.
 
 Hypothesis drives the mutators of tools/fuzz_streams.py (random bytes, bit flips, truncations,

@@ -9,10 +9,10 @@ from codec.bitstream.container import RawPacket, read_packets, read_signature
 from codec.bitstream.packets import StreamHeader
 from codec.bitstream.syntax import SIGNATURE, PacketType
 from codec.errors import BitstreamError
-from codec.files.atomic import open_input
+from codec.files.atomic import InputFile
 
 
-class FcbReader:
+class FcbReader(InputFile):
     """Opens a .fcb stream (a path, ``-`` for standard input, or a binary stream).
 
     The signature and the HEADER packet are read at once, so ``header`` is available and a
@@ -21,7 +21,7 @@ class FcbReader:
     """
 
     def __init__(self, source: str | os.PathLike | BinaryIO):
-        self.name, self._stream, self._owns = open_input(source, BitstreamError)
+        super().__init__(source, BitstreamError)
         try:
             read_signature(self._stream, self.name)
             self._packets = read_packets(self._stream, self.name)
@@ -47,12 +47,3 @@ class FcbReader:
     def __iter__(self) -> Iterator[RawPacket]:
         return self._packets
 
-    def close(self) -> None:
-        if self._owns:
-            self._stream.close()
-
-    def __enter__(self) -> "FcbReader":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -43,6 +43,25 @@ def open_input(source: str | os.PathLike | BinaryIO, error: type[CodecError]) ->
         raise error(f"{source}: cannot open: {exc.strerror}") from None
 
 
+class InputFile:
+    """Base of the readers: ``name`` and the binary ``stream`` of a path, ``-`` or an open stream
+    (see :func:`open_input`), closed on :meth:`close` or at the end of a ``with`` block only when
+    the reader opened it itself."""
+
+    def __init__(self, source: str | os.PathLike | BinaryIO, error: type[CodecError]):
+        self.name, self._stream, self._owns = open_input(source, error)
+
+    def close(self) -> None:
+        if self._owns:
+            self._stream.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def check_stdout() -> None:
     """Raise :class:`CodecError` when standard output is closed (``>&-``).
 

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from codec.errors import CodecWarning, Y4MError, quoted
-from codec.files.atomic import open_input
+from codec.files.atomic import InputFile
 from codec.frame import CHROMA_420_SITINGS, MAX_SIDE, Frame, StreamInfo, check_dimensions
 
 MAGIC = b"YUV4MPEG2"
@@ -132,7 +132,7 @@ def _plane_shapes(chroma: str, width: int, height: int) -> list[tuple[int, int]]
     return [(height, width)] + [(height // 2, width // 2)] * 2
 
 
-class Y4MReader:
+class Y4MReader(InputFile):
     """Iterate over the frames of a Y4M file or stream, holding one frame at a time.
 
     >>> with Y4MReader("clip.y4m") as reader:      # doctest: +SKIP
@@ -144,7 +144,7 @@ class Y4MReader:
     """
 
     def __init__(self, path: str | os.PathLike | BinaryIO):
-        self.name, self._stream, self._owns = open_input(path, Y4MError)
+        super().__init__(path, Y4MError)
         try:
             got = _read_line(self._stream, self.name, "the stream header")
             if got is None:
@@ -217,15 +217,6 @@ class Y4MReader:
             return Frame(planes[0], u, v)
         return Frame(*planes)
 
-    def close(self) -> None:
-        if self._owns:
-            self._stream.close()
-
-    def __enter__(self) -> "Y4MReader":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def format_stream_header(info: StreamInfo) -> bytes:
