@@ -187,7 +187,8 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_quality,
         default=DEFAULT_QUALITY,
         metavar="Q",
-        help="WebP quality of the keyframe picture, 1-100 (default %(default)s)",
+        help="quality of the keyframe picture, 1-100, mapped to AV1 CRF round(63 (100 - Q) / 99) "
+        "(default %(default)s: CRF 51)",
     )
     p.add_argument(
         "--pose-search",

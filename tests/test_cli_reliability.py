@@ -65,11 +65,11 @@ def test_a_signal_during_an_encode_leaves_no_output(tmp_path, sig):
 
 
 def _large_stream(folder: Path) -> bytes:
-    """A FREEZE stream of three frames whose keyframe (random 256x256 at WebP quality 100, about
-    90 kB) outgrows the 64 KiB the stream reader asks of stdin at a time, so that the decoder
+    """A FREEZE stream of three frames whose keyframe (random 384x384 at keyframe quality 100, about
+    100 kB) outgrows the 64 KiB the stream reader asks of stdin at a time, so that the decoder
     has read its header, and opened its output, while it waits for the rest."""
     clip = folder / "noise.y4m"
-    clip.write_bytes(y4m_bytes(256, 256, 3))
+    clip.write_bytes(y4m_bytes(384, 384, 3))
     assert encode_main([str(clip), str(folder / "s.fcb"), "--mode", "freeze", "--keyframe-quality", "100", "--quiet"]) == 0
     clip.unlink()
     stream = (folder / "s.fcb").read_bytes()

@@ -32,10 +32,11 @@ from hypothesis import strategies as st
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
 from codec.bitstream.param_trace import stream_trace
+from codec.bitstream.picture import encode_keyframe
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
 from codec.errors import BitstreamError, CodecError, DecodeWarning
-from codec.frame import StreamInfo
+from codec.frame import Frame, StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -287,24 +288,26 @@ def test_payload_varints_over_4_bytes_are_refused(varint):
     assert parse_end(b"\xff\xff\xff\x7f", "s") == (1 << 28) - 1
 
 
-def test_keyframe_picture_size_is_checked_before_decoding():
-    """The picture's size is read from its WebP header and refused before decoding: a 466 kB
-    WebP of 16383x16383 grey took about 1 GB (peak RSS, measured) to decode before its size was
-    refused.  Here a small WebP with its VP8 frame size patched stands for it."""
-    image = bytearray(Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image)
-    assert image[12:16] == b"VP8 " and image[23:26] == b"\x9d\x01\x2a"
-    image[26:30] = (0x3FFF).to_bytes(2, "little") * 2
+@pytest.mark.parametrize("side, message", [
+    # A picture larger than the stream's frame is refused by the AV1 decoder's frame-size limit
+    # before it is allocated (a small packet must not make the decoder decode a huge frame).
+    ((64, 64), "not one decodable AV1 frame"),
+    ((8, 16), "is 16x8 yuv420p, expected 16x16"),
+])
+def test_a_keyframe_picture_of_another_size_is_refused(side, message):
+    h, w = side
+    other = encode_keyframe(Frame(np.zeros((h, w), np.uint8), np.zeros((h // 2, w // 2), np.uint8), np.zeros((h // 2, w // 2), np.uint8)))
     packets = streams.split_packets(FREEZE16)
-    packets[1] = (PacketType.KEYFRAME, Keyframe(0, bytes(image)).to_payload())
-    with pytest.raises(BitstreamError, match="16383x16383"):
+    packets[1] = (PacketType.KEYFRAME, Keyframe(0, other).to_payload())
+    with pytest.raises(BitstreamError, match=message):
         list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 
-def test_a_keyframe_picture_that_is_not_webp_is_refused():
+def test_a_keyframe_picture_that_is_not_av1_is_refused():
     ok, png = cv2.imencode(".png", np.zeros((24, 16), np.uint8))
     packets = streams.split_packets(FREEZE16)
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, png.tobytes()).to_payload())
-    with pytest.raises(BitstreamError, match="not a WebP"):
+    with pytest.raises(BitstreamError, match="not one decodable AV1 frame"):
         list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 

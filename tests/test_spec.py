@@ -126,19 +126,19 @@ def spec_hex_dump() -> bytes:
 
 def test_worked_example_parses_as_stated(tmp_path):
     data = spec_hex_dump()
-    assert len(data) == 122
+    assert len(data) == 93
     path = tmp_path / "example.fcb"
     path.write_bytes(data)
     rows = list(inspect_packets(path))
     assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
         (4, "header", 41, True),
-        (45, "keyframe", 64, True),
-        (109, "frame", 3, True),
-        (112, "frame", 3, True),
-        (115, "end", 7, True),
+        (45, "keyframe", 35, True),
+        (80, "frame", 3, True),
+        (83, "frame", 3, True),
+        (86, "end", 7, True),
     ]
     assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
-    assert rows[1]["image_bytes"] == 54 and rows[4]["frame_count"] == 2
+    assert rows[1]["image_bytes"] == 25 and rows[4]["frame_count"] == 2
 
 
 def test_worked_example_is_what_the_encoder_writes(tmp_path):
@@ -150,19 +150,29 @@ def test_worked_example_is_what_the_encoder_writes(tmp_path):
     assert out.read_bytes() == spec_hex_dump()
 
 
-def test_a_colour_keyframe_picture_is_taken_to_grey_as_section_4_1_says():
-    """§4.1: grey = (4899 R + 9617 G + 1868 B + 8192) >> 14 of libwebp's RGB decoding.  A WebP of
-    unequal R, G and B (a writer need not send grey) shows the rule; it is not the channel mean."""
-    import cv2
+def test_the_keyframe_picture_is_the_av1_frame_planes_as_section_4_1_says():
+    """§4.1: the decoded AV1 planes are the keyframe's planes, with no colour conversion: a
+    lossless-quality picture of distinct Y, U and V comes back close to each plane, the chroma
+    not mixed into luma (as a mosaic or an RGB round trip would)."""
+    from codec.bitstream.picture import decode_keyframe, encode_keyframe
+    from codec.frame import Frame
 
-    from codec.bitstream.picture import decode_keyframe
+    yy, xx = np.mgrid[0:32, 0:48]
+    frame = Frame((2 * xx + yy).astype(np.uint8), np.full((16, 24), 40, np.uint8), np.full((16, 24), 220, np.uint8))
+    data = encode_keyframe(frame, 100)
+    assert data[:1] == b"\x0a"  # a sequence header OBU first: no temporal delimiter
+    decoded = decode_keyframe(data, 48, 32)
+    for got, want in zip(decoded.planes, frame.planes):
+        assert np.abs(got.astype(int) - want).max() <= 2
 
-    rng = np.random.default_rng(5)
-    bgr = rng.integers(0, 256, (24, 16, 3), dtype=np.uint8)  # the mosaic of a 16x16 frame
-    ok, webp = cv2.imencode(".webp", bgr, [cv2.IMWRITE_WEBP_QUALITY, 90])
-    assert ok
-    b, g, r = (c.astype(np.int64) for c in np.moveaxis(cv2.imdecode(webp, cv2.IMREAD_COLOR), 2, 0))
-    grey = (4899 * r + 9617 * g + 1868 * b + 8192) >> 14
-    frame = decode_keyframe(webp.tobytes(), 16, 16)
-    assert np.array_equal(np.concatenate([frame.y, np.concatenate([frame.u, frame.v], axis=1)]), grey)
-    assert not np.array_equal(grey, (r + g + b + 1) // 3)
+
+def test_a_two_pixel_wide_picture_is_coded_four_wide():
+    """§4.1: a 2x2 picture travels as a 4x2 AV1 frame (SVT-AV1 fails on some 2x2 frames)."""
+    from codec.bitstream.picture import decode_keyframe, encode_keyframe
+    from codec.frame import Frame
+
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        frame = Frame(*(rng.integers(0, 256, shape).astype(np.uint8) for shape in ((2, 2), (1, 1), (1, 1))))
+        decoded = decode_keyframe(encode_keyframe(frame, 100), 2, 2)
+        assert [p.shape for p in decoded.planes] == [(2, 2), (1, 1), (1, 1)]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Clean-room parser of the .fcb bitstream, version 1.0.
+"""Clean-room parser of the .fcb bitstream, version 2.0.
 
 Written from spec/bitstream.md and spec/conformance.md alone (no code of the
 ``codec`` package was read or imported), to show that the written
@@ -40,7 +40,7 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
 * Exit 2 only for: bad signature; a first packet that is not an undamaged,
   complete HEADER; a HEADER failing §3 (version_major, size, frame rate,
   chroma_siting, mode; short payload; non-ASCII model_id); and, anywhere in
-  the stream, an undamaged KEYFRAME with image_codec != 1 or a malformed
+  the stream, an undamaged KEYFRAME with image_codec != 2 or a malformed
   undamaged KEYFRAME, FRAME or END payload (too short, a bit string that
   runs out, an Exp-Golomb code with more than 24 leading zeros, a varint
   over 4 bytes).
@@ -181,7 +181,7 @@ class Bytes:
 def parse_header(payload):
     r = Bytes(payload)
     major, minor = r.uint(1), r.uint(1)
-    if major != 1:
+    if major != 2:
         raise Reject(f"unsupported version_major {major}")
     width, height = r.uint(2), r.uint(2)
     fps = [r.uint(4), r.uint(4)]
@@ -222,7 +222,7 @@ def parse_keyframe(payload, mode):
     r = Bytes(payload)
     frame = r.varint()
     image_codec = r.uint(1)
-    if image_codec != 1:                    # §4: 1 (WebP) is the only codec
+    if image_codec != 2:                    # §4: 2 (AV1) is the only codec
         raise Reject(f"keyframe uses unknown image codec {image_codec}")
     image = r.varbytes()
     fit_raw = r.varbytes()

@@ -16,7 +16,7 @@ Two layers are fuzzed:
 
 * ``trace``: the parameter layer (:func:`codec.bitstream.param_trace.stream_trace`: framing, header, keyframe
   fit, Exp-Golomb parameters and prediction) — fast, every case;
-* ``decode``: the full :class:`codec.Decoder` (WebP keyframe, face animation, concealment).
+* ``decode``: the full :class:`codec.Decoder` (AV1 keyframe, face animation, concealment).
   FREEZE decodes run to the end; MODEL decodes render pictures and are slow, so they consume at
   most ``--max-frames`` frames (counted as ``capped``), and only ``--model-share`` of the cases
   that pick a MODEL seed are fully decoded; the rest go through the trace layer only.  Every

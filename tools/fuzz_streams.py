@@ -36,7 +36,7 @@ CONFORMANCE = Path(__file__).resolve().parents[1] / "conformance" / "cases"
 
 # ----------------------------------------------------------------------------- seed streams
 def synthetic_frame(w: int, h: int, seed: int = 0) -> Frame:
-    """A gradient with a dark ellipse (a 'face') and a little noise: something WebP must code."""
+    """A gradient with a dark ellipse (a 'face') and a little noise: something the keyframe codec must code."""
     rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:h, 0:w]
     y = 60 + 120 * (xx + yy) / max(1, w + h - 2)

@@ -47,7 +47,7 @@ CASES = REPO / "conformance" / "cases"
 MODEL = default_model()
 
 #: Limits for pictures rendered through the face model (floating-point warp), and for pictures
-#: that are the keyframe itself (WebP decoding is exact).
+#: that are the keyframe itself (AV1 decoding is exact, spec §4.1).
 MODEL_LIMITS = {"rmse": 0.5, "peak": 24}
 EXACT_LIMITS = {"rmse": 0.0, "peak": 0}
 

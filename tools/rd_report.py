@@ -129,7 +129,7 @@ def main(argv=None) -> int:
         f"Python {platform.python_version()}.",
         "",
         "How it is measured (codec/eval/compare.py): fc is swept over `codec.eval.compare.FC_SWEEP`: one curve per mode "
-        "(fc-freeze: keyframe only, over keyframe WebP quality Q; fc-model: the model-based mode, over Q at the "
+        "(fc-freeze: keyframe only, over keyframe quality Q; fc-model: the model-based mode, over Q at the "
         "default parameter quality q), plus each mode's point at `codec.encode`'s defaults "
         f"({', '.join(f'{k}={v}' for k, v in defaults.items())}), marked (default) and ★. Each peer encodes the clip with one "
         "keyframe (GOP longer than the clip, no scene-cut keyframes) over a CRF sweep up to its maximum. "

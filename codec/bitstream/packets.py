@@ -168,7 +168,7 @@ class Keyframe:
     frame_number: int
     image: bytes
     fit: bytes = b""
-    image_codec: ImageCodec = ImageCodec.WEBP
+    image_codec: ImageCodec = ImageCodec.AV1
 
     def to_payload(self) -> bytes:
         return KeyframePayload.build(

@@ -1,91 +1,113 @@
-"""Keyframe picture coding: a 4:2:0 frame as one lossy WebP image, through OpenCV.
+"""Keyframe picture coding: a 4:2:0 frame as one AV1 intra frame (``image_codec`` 2, spec §4.1).
 
-The three planes travel as a single grey picture of W x 3H/2 samples: Y on top, and below it
-U (left half) and V (right half), each W/2 x H/2 — the layout of an I420 buffer with the chroma
-rows placed side by side.  Coding the planes as grey samples keeps chroma without any colour
-conversion (an RGB round trip clips out-of-gamut YUV: 30.8 dB on akiyo's U plane before any
-coding loss), and WebP spends almost nothing on the flat chroma of a grey picture.
+The frame's Y, U and V planes are coded directly as an AV1 8-bit 4:2:0 key frame — no mosaic, no
+colour conversion — by SVT-AV1 and decoded by dav1d, both through PyAV (``av`` 18.x, whose wheel
+bundles them).  The picture bytes are the frame's OBUs in AV1's low-overhead format (a sequence
+header OBU and a frame OBU, spec §4.1), without the temporal delimiter that the encoder puts
+first: a decoder does not need it, and it is two bytes of every keyframe.
+
+AV1 decoding is specified exactly (integer arithmetic), so every conforming AV1 decoder gives
+the same samples: conformance checks keyframe pictures by MD5.
 """
 
 from __future__ import annotations
 
-import cv2
+import os
+from fractions import Fraction
+
 import numpy as np
 
 from codec.errors import BitstreamError
 from codec.frame import Frame
 
-#: Default WebP quality (1-100) of the keyframe.  Low, by measurement: in model mode the
-#: face-region PSNR is bounded by the animation, not the keyframe — on the shared QCIF clips it
-#: moves by under 0.2 dB between qualities 5 and 80, while the keyframe's bytes triple
-#: (results/report.md).
-DEFAULT_QUALITY = 5
+# SVT-AV1 prints a banner on standard error for every encoder it opens unless its log level
+# (environment variable SVT_LOG, read when an encoder opens) is 1, errors only.
+os.environ.setdefault("SVT_LOG", "1")
+
+import av  # noqa: E402  (after SVT_LOG, which SVT-AV1 reads)
+
+#: Default keyframe quality (1-100, :func:`crf_for_quality`): 20 is CRF 51.  Chosen by
+#: measurement (``tools/clip_table.py`` at qualities 1, 12, 20, 30; README): face PSNR on suzie
+#: 21.31 / 21.68 / 21.84 / 21.84 dB for a keyframe picture of 127 / 298 / 409 / 606 bytes, so 20
+#: is where the face stops gaining; foreman's face PSNR moves by under 0.4 dB and not with the
+#: quality.  The pose search needs it too: it renders from the decoded keyframe, and at 12 it
+#: no longer beats the tracked pose on the synthetic clip of tests/test_refine.py.
+DEFAULT_QUALITY = 20
+
+#: SVT-AV1 preset (0 slowest - 13 fastest): 4 codes suzie's frame 0 in 300 bytes (32 ms), preset
+#: 8 in 389 bytes (13 ms), preset 12 in 651 bytes (8 ms), all at CRF 56: keyframes are rare, the
+#: bytes count.
+PRESET = 4
+
+#: The largest AV1 CRF (quantiser index scale of SVT-AV1), the coarsest.
+MAX_CRF = 63
+
+#: Narrowest AV1 frame a keyframe picture is coded in, luma samples (spec §4.1): a 2-pixel-wide
+#: picture is coded 4 wide, its columns repeated, because SVT-AV1 4.3 fails ("Cannot allocate
+#: memory") on 21 of 48 random 2x2 pictures (uniform samples, 4 CRFs), and on none of 48 at 4x2,
+#: 2x4 or any larger size tried up to 64x64 (tests/test_spec.py codes random 2x2 pictures).
+MIN_CODED_WIDTH = 4
+
+#: The OBU header of a temporal delimiter (obu_type 2, has_size_field) and its zero size.
+TEMPORAL_DELIMITER = b"\x12\x00"
 
 
-def frame_to_mosaic(frame: Frame) -> np.ndarray:
-    """The (3H/2, W) grey mosaic of a 4:2:0 frame: Y above, U and V side by side below."""
-    return np.concatenate([frame.y, np.concatenate([frame.u, frame.v], axis=1)], axis=0)
+def crf_for_quality(quality: int) -> int:
+    """The SVT-AV1 CRF of ``--keyframe-quality`` 1-100: linear, 1 is CRF 63 (coarsest), 100 CRF 0.
+
+    ``round(63 (100 - quality) / 99)``: every 11 quality points are 7 CRF steps.
+    """
+    if not 1 <= quality <= 100:
+        raise ValueError(f"keyframe quality {quality} is outside 1-100")
+    return round(MAX_CRF * (100 - quality) / 99)
 
 
-def mosaic_to_frame(mosaic: np.ndarray, width: int, height: int) -> Frame:
-    """Split a (3H/2, W) grey mosaic back into Y, U and V planes."""
-    y = mosaic[:height]
-    chroma = mosaic[height:]
-    return Frame(y.copy(), chroma[:, : width // 2].copy(), chroma[:, width // 2 :].copy())
+def coded_width(width: int) -> int:
+    """The width of the AV1 frame that codes a picture ``width`` samples wide (spec §4.1)."""
+    return max(width, MIN_CODED_WIDTH)
 
 
 def encode_keyframe(frame: Frame, quality: int = DEFAULT_QUALITY) -> bytes:
-    """The frame as WebP bytes at ``quality`` (1-100)."""
-    if not 1 <= quality <= 100:
-        raise ValueError(f"keyframe quality {quality} is outside 1-100")
-    ok, buf = cv2.imencode(".webp", frame_to_mosaic(frame), [cv2.IMWRITE_WEBP_QUALITY, int(quality)])
-    if not ok:
-        raise RuntimeError("OpenCV failed to encode the keyframe as WebP")
-    return buf.tobytes()
-
-
-def webp_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a WebP file's header (simple lossy, lossless or extended), else None."""
-    if len(data) < 30 or data[:4] != b"RIFF" or data[8:12] != b"WEBP":
-        return None
-    chunk = data[12:16]
-    if chunk == b"VP8 " and data[23:26] == b"\x9d\x01\x2a":
-        return int.from_bytes(data[26:28], "little") & 0x3FFF, int.from_bytes(data[28:30], "little") & 0x3FFF
-    if chunk == b"VP8L" and data[20] == 0x2F:
-        bits = int.from_bytes(data[21:25], "little")
-        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1
-    if chunk == b"VP8X":
-        return int.from_bytes(data[24:27], "little") + 1, int.from_bytes(data[27:30], "little") + 1
-    return None
-
-
-def check_keyframe_picture(data: bytes, width: int, height: int, name: str) -> None:
-    """Refuse a keyframe picture that is not WebP or not the W x 3H/2 mosaic, before decoding it
-    (a 466 kB WebP can declare 16383x16383 and take 1 GB to decode)."""
-    size = webp_size(data)
-    if size is None:
-        raise BitstreamError(f"{name}: the keyframe picture is not a WebP image")
-    if size != (width, height * 3 // 2):
-        raise BitstreamError(
-            f"{name}: the keyframe picture is {size[0]}x{size[1]}, "
-            f"expected {width}x{height * 3 // 2} for a {width}x{height} frame"
-        )
+    """The frame as AV1 OBUs (sequence header, frame) at ``quality`` (1-100)."""
+    crf = crf_for_quality(quality)
+    height, width = frame.y.shape[0], coded_width(frame.y.shape[1])
+    context = av.CodecContext.create("libsvtav1", "w")
+    context.width, context.height, context.pix_fmt = width, height, "yuv420p"
+    context.time_base = Fraction(1, 1)
+    # tune=1: PSNR tuning (the codec's measure); one thread: the same bytes on every machine.
+    context.options = {"crf": str(crf), "preset": str(PRESET), "svtav1-params": "tune=1:lp=1"}
+    picture = av.VideoFrame(width, height, "yuv420p")
+    for plane, samples in zip(picture.planes, frame.planes):
+        rows = np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)
+        rows[: samples.shape[0], : samples.shape[1]] = samples
+        rows[:, samples.shape[1] :] = samples[:, -1:]  # the columns past a narrow picture
+    data = b"".join(bytes(p) for p in [*context.encode(picture), *context.encode(None)])
+    return data.removeprefix(TEMPORAL_DELIMITER)
 
 
 def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream") -> Frame:
-    """Decode WebP bytes to a 4:2:0 frame, checking the picture is the mosaic of ``width`` x ``height``.
+    """Decode AV1 OBUs to a 4:2:0 frame, checking the AV1 frame is 8-bit 4:2:0 of
+    :func:`coded_width` x ``height`` (then cut to ``width``).
 
-    The grey samples are those of spec §4.1: libwebp's RGB decoding taken to BT.601 luma,
-    ``(4899 R + 9617 G + 1868 B + 8192) >> 14``, which is what OpenCV's grey decoding of a WebP
-    image computes.
+    The decoder refuses a picture of more samples than that before it allocates it (dav1d's
+    frame size limit), so a small packet cannot make it decode a huge frame.
     """
-    check_keyframe_picture(data, width, height, name)
-    grey = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE) if data else None
-    if grey is None:
-        raise BitstreamError(f"{name}: the keyframe picture cannot be decoded")
-    if grey.shape != (height * 3 // 2, width):
+    coded = coded_width(width)
+    context = av.CodecContext.create("libdav1d", "r")
+    context.options = {"max_pixels": str(coded * height)}
+    try:
+        pictures = [*context.decode(av.Packet(data)), *context.decode(None)] if data else []
+    except av.FFmpegError:
+        pictures = []
+    if len(pictures) != 1:
+        raise BitstreamError(f"{name}: the keyframe picture is not one decodable AV1 frame")
+    picture = pictures[0]
+    if (picture.width, picture.height) != (coded, height) or picture.format.name != "yuv420p":
         raise BitstreamError(
-            f"{name}: the keyframe picture is {grey.shape[1]}x{grey.shape[0]}, "
-            f"expected {width}x{height * 3 // 2} for a {width}x{height} frame"
+            f"{name}: the keyframe picture is {picture.width}x{picture.height} {picture.format.name}, "
+            f"expected {coded}x{height} yuv420p"
         )
-    return mosaic_to_frame(grey, width, height)
+    sizes = ((height, width), (height // 2, width // 2), (height // 2, width // 2))
+    planes = [np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)[:h, :w].copy()
+              for plane, (h, w) in zip(picture.planes, sizes)]
+    return Frame(*planes)

@@ -43,7 +43,7 @@ from codec.errors import BitstreamError
 SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
-VERSION_MAJOR = 1
+VERSION_MAJOR = 2
 VERSION_MINOR = 0
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
@@ -78,7 +78,7 @@ class ChromaSiting(enum.IntEnum):
 class ImageCodec(enum.IntEnum):
     """How the keyframe picture is coded."""
 
-    WEBP = 1  #: a lossy WebP image of the frame, converted to 4:2:0 on decoding
+    AV1 = 2  #: an AV1 intra frame of the 4:2:0 planes (spec §4.1); 1 was version 1's WebP mosaic
 
 
 #: A type byte with bit 7 set is a *short FRAME* head: a FRAME packet whose payload length is

@@ -59,7 +59,7 @@ from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import kbit_per_s
 
 #: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Model mode is swept
-#: over the keyframe's WebP quality (the keyframe is most of its rate) at the default --quality;
+#: over the keyframe's quality (the keyframe is most of its rate) at the default --quality;
 #: add ``{"mode": "model", "quality": q}`` entries for a parameter-quality sweep.
 FC_SWEEP: list[dict] = [{"mode": "freeze", "keyframe_quality": q} for q in (5, 15, 30, 45, 60, 75, 90)] + [
     {"mode": "model", "keyframe_quality": q} for q in (5, 10, 20, 40, 60, 80)
