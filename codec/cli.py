@@ -22,7 +22,8 @@ from typing import Callable, Sequence
 
 from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.decoder import decode_to_file
-from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
+from codec.bitstream.syntax import MAX_GROUP_FRAMES
+from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, PACKET_MS, encode
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.errors import CodecError
 from codec.eval.compare import add_compare_arguments, print_compare, run_compare
@@ -172,6 +173,13 @@ def encode_parser() -> argparse.ArgumentParser:
         help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
         "frames (default %(default)s)",
     )
+    p.add_argument(
+        "--frames-per-packet",
+        type=_int_in(1, MAX_GROUP_FRAMES),
+        metavar="N",
+        help=f"frames grouped in one FRAME packet, 1-{MAX_GROUP_FRAMES} (default: {PACKET_MS} ms of frames, "
+        "3 at 30 fps); a lost packet loses its frames",
+    )
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
     p.add_argument(
         "--fallback",
@@ -216,6 +224,7 @@ def _encode(args: argparse.Namespace) -> int:
         keyframe_quality=args.keyframe_quality,
         quality=args.quality,
         intra_period=args.intra_period,
+        frames_per_packet=args.frames_per_packet,
         init=init,
         fallback_freeze=args.fallback == "freeze",
         trace=args.trace,

@@ -137,23 +137,26 @@ class Decoder:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
-    def _render(self, params: bytes) -> Frame:
-        if self._model is None:
-            return self._keyframe
-        levels = self._params.decode(params, self.name)
-        return self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
-
     def _frame(self, event: FramePacket) -> Iterator[Frame]:
-        """The frames a FRAME packet shows: the lost ones before it, concealed, then its own."""
+        """The frames a FRAME packet shows: the lost ones before it, concealed, then its group's."""
         if self._keyframe is None:
             raise BitstreamError(f"{self.name}: frame packet at offset {event.packet.offset} comes before any keyframe")
         yield from self._conceal(event.missing, "missing")
+        if self._model is None:
+            for _ in event.numbers:
+                self._picture = self._keyframe
+                yield self._deliver(self._picture)
+            return
         try:
-            self._picture = self._render(event.params)
+            group = self._params.decode(event.params, len(event.numbers), self.name)
         except BitstreamError as exc:
-            self._warn(f"{self._unnamed(exc)} in frame {event.number}")
-            yield from self._conceal(range(event.number, event.number + 1), "undecodable")
-        else:
+            span = event.numbers
+            self._warn(f"{self._unnamed(exc)} in frames {span[0]}-{span[-1]}" if len(span) > 1
+                       else f"{self._unnamed(exc)} in frame {span[0]}")
+            yield from self._conceal(span, "undecodable")
+            return
+        for levels in group:
+            self._picture = self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
             yield self._deliver(self._picture)
 
     def _stop(self, claim: Overclaim) -> None:
@@ -168,7 +171,7 @@ class Decoder:
     def __iter__(self) -> Iterator[Frame]:
         declared = None
         overclaim: Overclaim | None = None
-        repeated = -1  # the frame whose duplicates were last reported
+        repeated = range(0)  # the group whose duplicates were last reported
         try:
             for event in walk_packets(self._reader):
                 if isinstance(event, Truncated):
@@ -188,9 +191,10 @@ class Decoder:
                 elif isinstance(event, FramePacket):
                     yield from self._frame(event)
                 elif isinstance(event, Duplicate):
-                    if event.number != repeated:  # one warning per repeated frame
-                        repeated = event.number
-                        self._warn(f"FRAME packet at offset {event.packet.offset} repeats frame {event.number}: dropped, "
+                    if event.numbers != repeated:  # one warning per repeated group
+                        repeated = event.numbers
+                        first = event.numbers[0]
+                        self._warn(f"FRAME packet at offset {event.packet.offset} repeats frame {first}: dropped, "
                                    "as are any more copies")
                 elif isinstance(event, Overclaim):
                     overclaim = event

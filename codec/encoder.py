@@ -27,7 +27,7 @@ import numpy as np
 from codec.bitstream.packets import Keyframe, StreamHeader, codable_info
 from codec.bitstream.params import Quantiser, encode_fit, quantised_fit
 from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
-from codec.bitstream.syntax import Mode
+from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
@@ -45,6 +45,12 @@ MODES = ("model", "freeze")
 DEFAULT_PARAM_QUALITY = 50
 #: Default distance between intra-coded FRAME packets, in frames.
 DEFAULT_INTRA_PERIOD = 20
+#: Default length of a FRAME packet's group, in milliseconds of frames (:func:`packet_frames`):
+#: 3 frames at 30 fps.  Measured with tools/loss_sim.py and tools/clip_table.py (README,
+#: "Framing"): per frame, grouping saves the head, frame number and CRC of two packets in three
+#: and the padding of each frame's bit string, while 10 % lost packets still cost the face
+#: under 1 dB; Opus packs its frames per 20-120 ms alike.
+PACKET_MS = 100
 #: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
 
@@ -65,6 +71,14 @@ def quantiser_for_quality(quality: int) -> Quantiser:
         translation_step_mpx=min(65535, max(1, round(750 * f))),
         contour_step_mpx=min(65535, max(1, round(1500 * f))),
     )
+
+
+def packet_frames(fps: float, frames_per_packet: int | None = None) -> int:
+    """Frames per FRAME packet: ``frames_per_packet``, or by default PACKET_MS of frames (at
+    least 1, at most MAX_GROUP_FRAMES)."""
+    if frames_per_packet is not None:
+        return frames_per_packet
+    return int(min(MAX_GROUP_FRAMES, max(1, round(fps * PACKET_MS / 1000))))
 
 
 def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
@@ -223,6 +237,7 @@ def encode(
     keyframe_quality: int = DEFAULT_QUALITY,
     quality: int = DEFAULT_PARAM_QUALITY,
     intra_period: int = DEFAULT_INTRA_PERIOD,
+    frames_per_packet: int | None = None,
     init: dict | None = None,
     fallback_freeze: bool = False,
     trace: str | os.PathLike | None = None,
@@ -240,7 +255,8 @@ def encode(
     input with the tracked features drawn on it.  Both need model mode (``freeze`` with either
     raises ``ValueError``); after a fallback to freeze neither is written, and the warning says
     so.  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
-    file named for two of them raises :class:`codec.errors.CodecError`.  ``search_rounds`` is the pose
+    file named for two of them raises :class:`codec.errors.CodecError`.  ``frames_per_packet``
+    groups frames into FRAME packets (default :func:`packet_frames`).  ``search_rounds`` is the pose
     search by synthesis (:mod:`codec.encoding.pose_search`): at most that many quantiser-step moves per frame,
     or ``None`` to code the tracked pose as measured.
     """
@@ -274,7 +290,7 @@ def encode(
                 warnings.warn(f"{name}: {exc}; sending a freeze stream instead{unwritten}", CodecWarning, stacklevel=2)
                 tracker = None
         outputs = stack.enter_context(OutputFiles())
-        writer = FcbWriter(outputs.open(out))
+        writer = FcbWriter(outputs.open(out), packet_frames(float(info.fps), frames_per_packet))
         trace_file = outputs.open(trace, encoding="utf-8") if trace is not None and tracker is not None else None
         overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None and tracker is not None else None
         bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))

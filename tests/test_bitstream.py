@@ -12,7 +12,7 @@ from codec.bitstream.container import build_packet, crc8, read_packets, read_sig
 from codec.bitstream.packets import (
     MAX_ASPECT_TERM,
     MAX_RATE_TERM,
-    FrameParams,
+    FrameGroup,
     Keyframe,
     StreamHeader,
     codable_info,
@@ -146,7 +146,9 @@ def test_keyframe_and_frame_payloads():
         Keyframe.from_payload(b"\x00\x07\x00\x00", "t")
     with pytest.raises(BitstreamError, match="malformed keyframe"):
         Keyframe.from_payload(b"\x00\x01\x09ab", "t")
-    assert FrameParams.from_payload(FrameParams(7, b"xy").to_payload(), "t") == FrameParams(7, b"xy")
+    assert FrameGroup.from_payload(FrameGroup(7, 3, b"xy").to_payload(), "t") == FrameGroup(7, 3, b"xy")
+    with pytest.raises(BitstreamError, match="frame_count 0"):
+        FrameGroup.from_payload(b"\x07\x00", "t")
 
 
 @pytest.mark.parametrize(

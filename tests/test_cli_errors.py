@@ -121,7 +121,7 @@ def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
 def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
     data = bytearray(good_stream.read_bytes())
     rows_end = len(data) - 7  # END packet: 7 bytes; the last FRAME packet's CRC sits before it
-    data[rows_end - 2] ^= 0x40  # frame_lsb of the last frame
+    data[rows_end - 3] ^= 0x40  # frame_lsb of the last group: frame 4 alone (25 fps: 2 frames a packet)
     bad = damaged(good_stream, bytes(data))
     out = tmp_path / "out.y4m"
     assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
@@ -132,12 +132,13 @@ def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
 
 def test_truncated_after_keyframe_keeps_the_frames(tmp_path, capsys, good_stream):
     data = good_stream.read_bytes()
-    bad = damaged(good_stream, data[:-7 - 4 - 2])  # cut the END packet and the last frame, mid-packet
+    # Cut the END packet, the last group (frame 4) and the group of frames 2-3 mid-packet.
+    bad = damaged(good_stream, data[:-7 - 4 - 2])
     out = tmp_path / "out.y4m"
     assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "truncated" in err
-    assert out.read_bytes().count(b"FRAME\n") == 3
+    assert out.read_bytes().count(b"FRAME\n") == 2
 
 
 def test_inspect_marks_damage(capsys, good_stream):

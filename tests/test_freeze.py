@@ -112,8 +112,9 @@ def test_inspect_lists_every_packet(freeze_runs, name, capsys):
     assert inspect_main([str(fcb)]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     frames = CLIPS[name][2]
-    assert [r["type"] for r in rows] == ["header", "keyframe"] + ["frame"] * frames + ["end"]
-    assert [r["frame"] for r in rows if r["type"] == "frame"] == list(range(frames))
+    groups = [r for r in rows if r["type"] == "frame"]
+    assert [r["type"] for r in rows] == ["header", "keyframe"] + ["frame"] * len(groups) + ["end"]
+    assert [r["frame"] + i for r in groups for i in range(r["frames"])] == list(range(frames))
     offset = 4
     for r in rows:
         assert r["offset"] == offset and r["crc_ok"]

@@ -150,7 +150,7 @@ def test_repeated_missing_and_shuffled_frame_numbers(lsbs, count):
     repeating the frame just numbered is dropped, gaps are concealed up to the bound of spec §6
     step 11, past which decoding stops with a warning."""
     packets = streams.split_packets(FREEZE16)
-    head, frames = packets[:2], [(PacketType.FRAME, bytes([b])) for b in lsbs]
+    head, frames = packets[:2], [(PacketType.FRAME, bytes([b, 1])) for b in lsbs]
     data = streams.join_packets(head + frames + [(PacketType.END, end_payload(count))])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DecodeWarning)
@@ -177,10 +177,10 @@ def test_end_counts_and_keyframe_numbers_keep_the_output_bounded(end_count, key_
     """Any END count and any later keyframe number below 2^28: the whole decode stays within what
     spec §6 step 11 lets the stream's bytes claim (decode_case asserts it), and ends."""
     packets = streams.split_packets(FREEZE16)
-    middle = [(PacketType.FRAME, bytes([i])) for i in range(frames_before)]
+    middle = [(PacketType.FRAME, bytes([i, 1])) for i in range(frames_before)]
     if rekey:
         middle.append((PacketType.KEYFRAME, Keyframe(key_number, Keyframe.from_payload(packets[1][1], "s").image).to_payload()))
-        middle.append((PacketType.FRAME, bytes([key_number % 256])))
+        middle.append((PacketType.FRAME, bytes([key_number % 256, 1])))
     data = streams.join_packets(packets[:2] + middle + [(PacketType.END, end_payload(end_count))])
     outcome, frames = fuzz.decode_case(data, max_frames=None)
     assert outcome == "ok" and frames <= fuzz.output_bound(data)
@@ -245,9 +245,9 @@ def test_claims_of_2_28_frames_stop_decoding():
     keeping every number: 40 MB per million frames, and 100 GB of output for a 16x16 stream.)"""
     image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
     late_key = build_packet(PacketType.KEYFRAME, Keyframe((1 << 28) - 1, image).to_payload())
-    one_frame = build_packet(PacketType.FRAME, b"\x00")
+    one_frame = build_packet(PacketType.FRAME, b"\x00\x01")
     for data, delivered in ((_freeze_with(one_frame, build_packet(PacketType.END, end_payload((1 << 28) - 1))), 1),
-                            (_freeze_with(one_frame, late_key, build_packet(PacketType.FRAME, b"\xff")), 1)):
+                            (_freeze_with(one_frame, late_key, build_packet(PacketType.FRAME, b"\xff\x01")), 1)):
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         with pytest.warns(DecodeWarning, match=r"claims frames 1-268435\d+ missing, but 1 FRAME packet let a stream "
                                                r"conceal at most 272 frames .*decoding stops after frame 0"):
@@ -261,8 +261,8 @@ def test_a_gap_within_the_bound_is_concealed_lazily():
     """A keyframe 255 frames on, after one frame: within 256 + 16 x 1, so concealed — one frame at
     a time as they are taken, and recorded as one range."""
     image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
-    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
-                        build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload(257)))
+    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
+                        build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload(257)))
     with pytest.warns(DecodeWarning, match="frames 1-255 missing before a keyframe"):
         decoder = Decoder(io.BytesIO(data))
         frames = iter(decoder)
@@ -282,7 +282,7 @@ def test_payload_varints_over_4_bytes_are_refused(varint):
         Keyframe.from_payload(varint + b"\x01" + bytes([len(image)]) + image + b"\x00", "s")
     with pytest.raises(BitstreamError, match="longer than 4 bytes"):
         Keyframe.from_payload(b"\x00\x01" + varint + image, "s")
-    bad_end = _freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, varint))
+    bad_end = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, varint))
     with pytest.raises(BitstreamError):
         stream_trace(io.BytesIO(bad_end))
     assert parse_end(b"\xff\xff\xff\x7f", "s") == (1 << 28) - 1
@@ -344,7 +344,7 @@ def test_fc_decode_of_a_tiny_stream_claiming_2_28_frames_stops_in_small_memory(t
     under 1 GiB of address space and 1 MiB per file, writes the one frame, warns in one line naming
     the file, and exits 0 at once.  (It wrote until 100 GB or a MemoryError.)"""
     stream = tmp_path / "claims.fcb"
-    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
+    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
     assert len(stream.read_bytes()) < 200
     out = tmp_path / "out.y4m"
     run = subprocess.run([str(BIN / "fc-decode"), str(stream), "-o", str(out), "--quiet"], preexec_fn=_limits,

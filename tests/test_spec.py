@@ -38,7 +38,7 @@ TABLES = {
     "5. FRAME payload": syntax.FramePayload,
     "5.2 END payload": syntax.EndPayload,
     "4.2 Keyframe fit (MODEL mode)": syntax.FitPayload,
-    "5.1 MODEL parameters": syntax.ModelParams,
+    "5.1 MODEL parameters": syntax.ModelFrame,
 }
 
 FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32", "<h": "i16"}
@@ -126,19 +126,18 @@ def spec_hex_dump() -> bytes:
 
 def test_worked_example_parses_as_stated(tmp_path):
     data = spec_hex_dump()
-    assert len(data) == 93
+    assert len(data) == 91
     path = tmp_path / "example.fcb"
     path.write_bytes(data)
     rows = list(inspect_packets(path))
     assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
         (4, "header", 41, True),
         (45, "keyframe", 35, True),
-        (80, "frame", 3, True),
-        (83, "frame", 3, True),
-        (86, "end", 7, True),
+        (80, "frame", 4, True),
+        (84, "end", 7, True),
     ]
     assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
-    assert rows[1]["image_bytes"] == 25 and rows[4]["frame_count"] == 2
+    assert rows[1]["image_bytes"] == 25 and rows[2]["frames"] == 2 and rows[3]["frame_count"] == 2
 
 
 def test_worked_example_is_what_the_encoder_writes(tmp_path):

@@ -25,9 +25,12 @@ Map of the code onto the specification:
           others are skipped by their length (§6 step 9).
 * §3      ``parse_header`` and the checks that make a header unusable.
 * §4, §4.2 ``parse_keyframe`` and the fit's bit-level offsets.
-* §5      full frame number from frame_lsb; a FRAME whose frame_lsb is that
-          of the frame just numbered is a duplicate and is discarded.
-* §5.1    ``parse_model_params`` and the level prediction L = values (intra)
+* §5      a FRAME packet codes frame_count consecutive frames; the full
+          number of its first from frame_lsb; a FRAME whose frame_lsb is that
+          of the first frame of the group just numbered (since the last
+          KEYFRAME) is a duplicate and is discarded.
+* §5.1    ``parse_model_frame`` (the frames' bit strings back to back) and
+          the level prediction L = values (intra)
           or L' + values; L' is kept over lost frames (§6 step 5) and reset
           to zero by an undamaged keyframe (§5.1, §6 step 5a).
 * §6      ``parse_stream``: the decoding process, damaged packets (CRC
@@ -245,9 +248,9 @@ def parse_keyframe(payload, mode):
 
 
 # ------------------------------------------------------------------ §5.1
-def parse_model_params(params):
-    """Returns (intra, pose values[5], contour values[4][4]) as coded."""
-    bits = BitReader(params)
+def parse_model_frame(bits):
+    """One frame's fields from the group's bit string: (intra, pose values[5],
+    contour values[4][4]) as coded."""
     intra = bits.u1()
     pose = [bits.se() for _ in range(N_POSE)]
     contours = []
@@ -335,6 +338,7 @@ def parse_stream(data):
     trace = {"header": header, "keyframes": [], "frames": [], "damaged": [],
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
+    group_start = None                      # §5: first frame of the last FRAME group
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
     while pos < len(data):
         start = pos
@@ -365,34 +369,39 @@ def parse_stream(data):
             # keyframe's own frame": frame numbering continues from
             # frame_number - 1 unless FRAME packets already went further.
             prev_frame = max(prev_frame, kf["frame"] - 1)
+            group_start = None              # §5: duplicates are looked for after it
             levels = [0] * len(levels)      # L' ← 0 after a keyframe
         elif ptype == T_FRAME:
             r = Bytes(payload)
             try:
-                lsb = r.uint(1)
+                lsb, count = r.uint(1), r.uint(1)
             except BadSyntax as e:
                 raise Reject(f"FRAME at {start}: {e}") from None
-            if prev_frame >= 0 and lsb == prev_frame & 0xFF:
+            if count == 0:                  # §5: frame_count 1 to 255
+                raise Reject(f"FRAME at {start}: frame_count 0")
+            if group_start is not None and lsb == group_start & 0xFF:
                 continue                    # §5: a duplicate (retransmission)
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
-            prev_frame = number
-            entry = {"frame": number, "intra": None, "pose": None,
-                     "contours": None}
-            if mode == MODE_MODEL:
-                try:
-                    intra, pose, contours = parse_model_params(r.rest())
-                except BadSyntax as e:
-                    raise Reject(f"FRAME at {start}: {e}") from None
-                values = pose + [c for g in contours for c in g]
-                if not intra:
-                    values = [a + b for a, b in zip(levels, values)]
-                levels = values
-                entry["intra"] = bool(intra)
-                entry["pose"] = values[:N_POSE]
-                entry["contours"] = [values[N_POSE + N_COEFFS * g:
-                                            N_POSE + N_COEFFS * (g + 1)]
-                                     for g in range(N_GROUPS)]
-            trace["frames"].append(entry)
+            group_start, prev_frame = number, number + count - 1
+            bits = BitReader(r.rest())
+            for i in range(count):          # §5.1: the frames' bit strings follow each other
+                entry = {"frame": number + i, "intra": None, "pose": None,
+                         "contours": None}
+                if mode == MODE_MODEL:
+                    try:
+                        intra, pose, contours = parse_model_frame(bits)
+                    except BadSyntax as e:
+                        raise Reject(f"FRAME at {start}: {e}") from None
+                    values = pose + [c for g in contours for c in g]
+                    if not intra:
+                        values = [a + b for a, b in zip(levels, values)]
+                    levels = values
+                    entry["intra"] = bool(intra)
+                    entry["pose"] = values[:N_POSE]
+                    entry["contours"] = [values[N_POSE + N_COEFFS * g:
+                                                N_POSE + N_COEFFS * (g + 1)]
+                                         for g in range(N_GROUPS)]
+                trace["frames"].append(entry)
         elif ptype == T_END:
             try:
                 trace["frame_count"] = Bytes(payload).varint()

@@ -83,12 +83,12 @@ def motion(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: int = 10,
-                 rekey_at: int | None = None, poses=None, coeffs=None) -> bytes:
+                 rekey_at: int | None = None, poses=None, coeffs=None, frames_per_packet: int = 1) -> bytes:
     frame, info, fit = suzie_keyframe()
     if poses is None:
         poses, coeffs = motion(n)
     buf = io.BytesIO()
-    writer = FcbWriter(buf)
+    writer = FcbWriter(buf, frames_per_packet)
     enc = ModelStreamEncoder(writer, info, MODEL, quantiser or quantiser_for_quality(50), intra_period=intra_period)
     enc.keyframe(0, frame, fit)
     for i in range(n):
@@ -179,6 +179,14 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                  "MODEL stream with FRAME packets 4 (3 more times), 9 (once more) and 19 (twice more) "
                                  "repeated in place, as a retransmitting link delivers them: the duplicates are dropped "
                                  "(spec §5)", MODEL_LIMITS)
+    grouped = model_stream(40, rekey_at=16, frames_per_packet=3)
+    cases["model_grouped"] = (grouped, "MODEL stream of 40 frames grouped 3 to a FRAME packet (spec §5), the group "
+                              "before a KEYFRAME at frame 16 ending early (15 alone)", MODEL_LIMITS)
+    groups = [r for r in packets(grouped) if r["type"] == "frame"]
+    lost = flip(without_packets(grouped, groups[2:3]), [groups[8]["offset"] + 2 - groups[2]["size"]])
+    cases["model_grouped_lost"] = (repeated(lost, {groups[10]["offset"] - groups[2]["size"]: 1}),
+                                   "the grouped stream with the group of frames 6-8 missing, that of 22-24 damaged "
+                                   "(concealed whole) and that of 28-30 repeated (dropped)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)

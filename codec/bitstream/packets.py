@@ -187,19 +187,23 @@ class Keyframe:
 
 
 @dataclass
-class FrameParams:
-    """A FRAME packet: the low 8 bits of the frame number and the coded parameters."""
+class FrameGroup:
+    """A FRAME packet: the low 8 bits of its first frame's number, how many consecutive frames
+    it codes, and their coded parameters (spec §5)."""
 
     frame_lsb: int
+    frame_count: int = 1
     params: bytes = b""
 
     def to_payload(self) -> bytes:
-        return FramePayload.build({"frame_lsb": self.frame_lsb, "params": self.params})
+        return FramePayload.build({"frame_lsb": self.frame_lsb, "frame_count": self.frame_count, "params": self.params})
 
     @classmethod
-    def from_payload(cls, payload: bytes, name: str) -> "FrameParams":
+    def from_payload(cls, payload: bytes, name: str) -> "FrameGroup":
         p = parse_payload(FramePayload, payload, name, "frame packet")
-        return cls(p.frame_lsb, bytes(p.params))
+        if p.frame_count == 0:
+            raise BitstreamError(f"{name}: frame packet codes no frame (frame_count 0)")
+        return cls(p.frame_lsb, p.frame_count, bytes(p.params))
 
 
 def end_payload(frame_count: int) -> bytes:

@@ -66,11 +66,13 @@ def stream_trace(path: str | os.PathLike) -> dict:
                 })
                 levels.reset()
             elif isinstance(event, FramePacket):
-                row = {"frame": event.number, "intra": None, "pose": None, "contours": None}
                 if model:
-                    frame = levels.decode(event.params, reader.name)
-                    row.update(intra=frame.intra, pose=frame.pose.tolist(), contours=frame.coeffs.tolist())
-                trace["frames"].append(row)
+                    group = levels.decode(event.params, len(event.numbers), reader.name)
+                    trace["frames"] += [{"frame": number, "intra": frame.intra, "pose": frame.pose.tolist(),
+                                         "contours": frame.coeffs.tolist()} for number, frame in zip(event.numbers, group)]
+                else:
+                    trace["frames"] += [{"frame": number, "intra": None, "pose": None, "contours": None}
+                                        for number in event.numbers]
             elif isinstance(event, EndPacket):
                 trace["frame_count"] = event.frame_count
                 trace["truncated"] = False

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from construct import bits2bytes
 
 from codec.bitstream.syntax import (
     COEFFS_PER_GROUP,
@@ -25,7 +26,8 @@ from codec.bitstream.syntax import (
     FIT_SCALE_STEP,
     POSE_PARAMS,
     FitPayload,
-    ModelParams,
+    ModelFrame,
+    ModelGroup,
     parse_payload,
 )
 from codec.errors import BitstreamError
@@ -71,9 +73,10 @@ class Quantiser:
         return q_pose * self.pose_steps, q_coef * self.contour_step
 
 
-def build_params(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray) -> bytes:
-    """The FRAME ``params`` bytes for already-predicted integer levels."""
-    return ModelParams.build(
+def frame_bits(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray) -> bytes:
+    """One frame's :data:`ModelFrame` bit string (one byte of value 0 or 1 a bit) for
+    already-predicted integer levels; :func:`pack_group` joins a packet's frames."""
+    return ModelFrame.build(
         {
             "intra": bool(intra),
             "pose": [int(v) for v in pose_levels],
@@ -85,19 +88,32 @@ def build_params(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray)
     )
 
 
+def pack_group(frames: list[bytes]) -> bytes:
+    """The FRAME ``params`` bytes of frames' bit strings: joined, padded with zeros to a byte."""
+    bits = b"".join(frames)
+    return bits2bytes(bits + bytes(-len(bits) % 8))
+
+
 class FrameLevels(NamedTuple):
-    """The levels of one FRAME packet's params: as coded, or after prediction (spec §5.1)."""
+    """The levels of one frame's params: as coded, or after prediction (spec §5.1)."""
 
     intra: bool
     pose: np.ndarray  #: (5,) int64: θx, θy, θz, Tx, Ty
     coeffs: np.ndarray  #: (G, 4) int64: c_dx, c_dy, c_sx, c_sy of each contour group
 
 
-def parse_params(data: bytes, name: str) -> FrameLevels:
-    """The levels as coded in FRAME ``params`` bytes (differences when not intra)."""
-    p = parse_payload(ModelParams, data, name, "frame parameters")
-    coeffs = np.array([c.coeffs if c.changed else [0] * COEFFS_PER_GROUP for c in p.contours], dtype=np.int64)
-    return FrameLevels(bool(p.intra), np.array(p.pose, dtype=np.int64), coeffs)
+def parse_group(data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
+    """The levels as coded in a FRAME packet's ``params`` bytes (differences when not intra),
+    one per frame of the group."""
+    frames = parse_payload(ModelGroup, data, name, "frame parameters", frame_count=frame_count)
+    return [
+        FrameLevels(
+            bool(p.intra),
+            np.array(p.pose, dtype=np.int64),
+            np.array([c.coeffs if c.changed else [0] * COEFFS_PER_GROUP for c in p.contours], dtype=np.int64),
+        )
+        for p in frames
+    ]
 
 
 def se_bits(k: int) -> int:
@@ -112,11 +128,12 @@ def se_lengths(k: np.ndarray) -> np.ndarray:
     return 2 * np.frexp(code_num + 1.0)[1] - 1  # frexp's exponent is the bit length
 
 
-def params_bits(data: bytes, name: str) -> dict[str, int]:
-    """Bits of FRAME ``params`` spent on the pose (with the intra flag), the contours, and padding."""
-    _, pose, coef = parse_params(data, name)
-    pose_bits = 1 + sum(se_bits(int(v)) for v in pose)
-    contour_bits = sum(1 + (sum(se_bits(int(v)) for v in c) if np.any(c) else 0) for c in coef)
+def params_bits(data: bytes, frame_count: int, name: str) -> dict[str, int]:
+    """Bits of a FRAME packet's ``params`` spent on the pose (with the intra flags), the
+    contours, and padding."""
+    frames = parse_group(data, frame_count, name)
+    pose_bits = sum(1 + sum(se_bits(int(v)) for v in f.pose) for f in frames)
+    contour_bits = sum(1 + (sum(se_bits(int(v)) for v in c) if np.any(c) else 0) for f in frames for c in f.coeffs)
     return {"pose": pose_bits, "contours": contour_bits, "padding": 8 * len(data) - pose_bits - contour_bits}
 
 
@@ -136,15 +153,17 @@ class ParamDecoder:
         """Forget the prediction state (at a new keyframe)."""
         self.levels = zero_levels()
 
-    def decode(self, data: bytes, name: str) -> FrameLevels:
-        """The levels after prediction of one FRAME packet's params.  Params that do not parse
-        raise :class:`BitstreamError` and leave the prediction state as it was."""
-        coded = parse_params(data, name)
-        pose, coeffs = coded.pose, coded.coeffs
-        if not coded.intra:
-            pose, coeffs = pose + self.levels[0], coeffs + self.levels[1]
-        self.levels = (pose, coeffs)
-        return FrameLevels(coded.intra, pose, coeffs)
+    def decode(self, data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
+        """The levels after prediction of each frame of one FRAME packet's params.  Params that
+        do not parse raise :class:`BitstreamError` and leave the prediction state as it was."""
+        decoded = []
+        for coded in parse_group(data, frame_count, name):
+            pose, coeffs = coded.pose, coded.coeffs
+            if not coded.intra:
+                pose, coeffs = pose + self.levels[0], coeffs + self.levels[1]
+            self.levels = (pose, coeffs)
+            decoded.append(FrameLevels(coded.intra, pose, coeffs))
+        return decoded
 
 
 def _clamped(value: float, step: float, lo: int, hi: int, what: str) -> int:

@@ -146,22 +146,32 @@ POSE_PARAMS = 5
 CONTOUR_GROUPS = 4
 COEFFS_PER_GROUP = 4
 
-#: FRAME ``params`` in MODEL mode: quantised pose and contour coefficients, absolute
+#: One frame's MODEL parameters, bit-level: quantised pose and contour coefficients, absolute
 #: (``intra``) or as residuals against the previous frame's values.
-ModelParams = Bitwise(Aligned(8, Struct(
+ModelFrame = Struct(
     "intra" / Flag,
     "pose" / Array(POSE_PARAMS, SeBits),
     "contours" / Array(CONTOUR_GROUPS, Struct(
         "changed" / Flag,
         "coeffs" / If(this.changed, Array(COEFFS_PER_GROUP, SeBits)),
     )),
-)))
+)
 
-#: FRAME payload: one per frame.  ``params`` is empty in FREEZE mode.
+#: FRAME ``params`` in MODEL mode: the ``frame_count`` frames' :data:`ModelFrame` bit strings
+#: one after another, with no padding between them, padded to a byte at the end.  Parse with
+#: ``ModelGroup.parse(data, frame_count=n)``.
+ModelGroup = Bitwise(Aligned(8, Array(this.frame_count, ModelFrame)))
+
+#: FRAME payload: a group of ``frame_count`` consecutive frames, the first numbered by
+#: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode.
 FramePayload = Struct(
     "frame_lsb" / Int8ul,
+    "frame_count" / Int8ul,
     "params" / GreedyBytes,
 )
+
+#: Most frames one FRAME packet codes: its u8 frame_count (0 is refused).
+MAX_GROUP_FRAMES = 255
 
 #: END payload: closes the stream.
 EndPayload = Struct(
@@ -177,10 +187,10 @@ PAYLOADS = {
 }
 
 
-def parse_payload(definition: Construct, data: bytes, name: str, what: str):
-    """``definition.parse(data)``; bytes that do not parse raise :class:`BitstreamError`
+def parse_payload(definition: Construct, data: bytes, name: str, what: str, **context):
+    """``definition.parse(data, **context)``; bytes that do not parse raise :class:`BitstreamError`
     "NAME: malformed WHAT" (spec §6 step 10)."""
     try:
-        return definition.parse(data)
+        return definition.parse(data, **context)
     except ConstructError:
         raise BitstreamError(f"{name}: malformed {what}") from None

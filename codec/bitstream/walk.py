@@ -13,7 +13,7 @@ Events, in stream order:
 * :class:`KeyframePacket`, :class:`FramePacket`, :class:`EndPacket`: an intact packet of that
   type, with the frames the stream shows missing before it (``missing``, a range: frames a
   decoder conceals, spec §6 steps 5, 5a and 7);
-* :class:`Duplicate`: an intact FRAME packet that repeats the frame just numbered (a
+* :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered (a
   retransmission, §5): dropped;
 * :class:`Overclaim`: the next packet's ``missing`` frames would take the concealed frames past
   the bound of §6 step 11; a reader that outputs frames stops here (the walk goes on, for
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Iterator, Union
 
 from codec.bitstream.container import RawPacket
-from codec.bitstream.packets import FrameParams, Keyframe, next_frame_number, parse_end
+from codec.bitstream.packets import FrameGroup, Keyframe, next_frame_number, parse_end
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import PacketType
 from codec.errors import BitstreamError
@@ -59,13 +59,14 @@ __all__ = [
 #: CONCEAL_ALLOWANCE + CONCEAL_PER_FRAME x n frames in all, n the FRAME packets numbered so far.
 #: 256 is one cycle of frame_lsb, the longest loss that FRAME packets alone can show (§5);
 CONCEAL_ALLOWANCE = 256
-#: 16 lets a sustained loss of 16 packets in 17 (94 %) still be concealed, while a stream of B
-#: bytes (at least 3 a FRAME packet) makes a decoder output at most about 256 + 6 B frames.
+#: 16 lets a sustained loss of 16 packets in 17 (94 %) of one-frame packets still be concealed,
+#: while the frames a stream makes a decoder conceal stay proportional to the frames it codes.
 CONCEAL_PER_FRAME = 16
 
 
 def conceal_bound(coded: int) -> int:
-    """The most frames a stream of ``coded`` numbered FRAME packets may have concealed (§6 step 11)."""
+    """The most frames a stream of ``coded`` numbered frames (in FRAME packets) may have
+    concealed (§6 step 11)."""
     return CONCEAL_ALLOWANCE + CONCEAL_PER_FRAME * coded
 
 
@@ -81,11 +82,11 @@ class KeyframePacket:
 
 @dataclass(frozen=True)
 class FramePacket:
-    """An intact FRAME: its full frame number (§5), its ``params`` bytes, and the frames before
-    it that were lost (``missing``)."""
+    """An intact FRAME: the full frame numbers of its group (§5), its ``params`` bytes, and the
+    frames before it that were lost (``missing``)."""
 
     packet: RawPacket
-    number: int
+    numbers: range
     params: bytes
     missing: range
 
@@ -102,11 +103,11 @@ class EndPacket:
 
 @dataclass(frozen=True)
 class Duplicate:
-    """An intact FRAME packet whose frame_lsb is that of the frame just numbered (``number``):
-    a retransmission, dropped (§5)."""
+    """An intact FRAME packet whose frame_lsb is that of the first frame of the group just
+    numbered (``numbers``): a retransmission, dropped (§5)."""
 
     packet: RawPacket
-    number: int
+    numbers: range
     params: bytes
 
 
@@ -155,12 +156,14 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
     """The events of the packets after the HEADER of an opened stream (module docstring).
 
     The frame-number counter ``last`` of spec §5 starts at −1: a KEYFRAME sets it to
-    max(last, frame_number − 1), a FRAME to its full frame number; a FRAME whose frame_lsb is
-    that of ``last`` (once a frame is numbered) is a duplicate and leaves it.
+    max(last, frame_number − 1), a FRAME to the last frame number of its group; a FRAME whose
+    frame_lsb is that of the first frame of the group numbered last (since the last KEYFRAME) is
+    a duplicate and leaves it.
     """
     name = reader.name
     last = -1
-    coded = concealed = 0  # FRAME packets numbered, and frames shown missing, so far
+    group = range(0)  # the frames of the FRAME packet numbered last
+    coded = concealed = 0  # frames numbered in FRAME packets, and frames shown missing, so far
     packets = iter(reader)
     while True:
         try:
@@ -176,15 +179,16 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
         if packet.type == PacketType.KEYFRAME:
             keyframe = Keyframe.from_payload(packet.payload, name)
             event: Event = KeyframePacket(packet, keyframe, range(last + 1, keyframe.frame_number))
-            last = max(last, keyframe.frame_number - 1)
+            last, group = max(last, keyframe.frame_number - 1), range(0)
         elif packet.type == PacketType.FRAME:
-            frame = FrameParams.from_payload(packet.payload, name)
-            if last >= 0 and frame.frame_lsb == last % 256:
-                yield Duplicate(packet, last, frame.params)
+            frame = FrameGroup.from_payload(packet.payload, name)
+            if group and frame.frame_lsb == group[0] % 256:
+                yield Duplicate(packet, group, frame.params)
                 continue
             number = next_frame_number(last, frame.frame_lsb)
-            event = FramePacket(packet, number, frame.params, range(last + 1, number))
-            last, coded = number, coded + 1
+            group = range(number, number + frame.frame_count)
+            event = FramePacket(packet, group, frame.params, range(last + 1, number))
+            last, coded = group[-1], coded + len(group)
         elif packet.type == PacketType.END:
             frame_count = parse_end(packet.payload, name)
             event = EndPacket(packet, frame_count, range(last + 1, frame_count))

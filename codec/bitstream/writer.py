@@ -6,22 +6,30 @@ from collections import Counter
 from typing import BinaryIO
 
 from codec.bitstream.container import build_packet
-from codec.bitstream.packets import FrameParams, Keyframe, StreamHeader, end_payload
-from codec.bitstream.syntax import SIGNATURE, PacketType
+from codec.bitstream.packets import FrameGroup, Keyframe, StreamHeader, end_payload
+from codec.bitstream.params import pack_group
+from codec.bitstream.syntax import MAX_GROUP_FRAMES, SIGNATURE, PacketType
 
 
 class FcbWriter:
     """Writes the signature and packets of one stream to a binary stream, in order.
 
-    ``bytes_by_component`` counts what was written under the names the report uses:
-    ``header`` (signature and header packet), ``keyframe`` (picture and fit bytes),
-    ``params`` (frame parameters) and ``overhead`` (framing, CRCs, frame numbers, end packet).
+    Frames are grouped ``frames_per_packet`` to a FRAME packet (spec §5); a keyframe or the end
+    of the stream closes the group early.  ``bytes_by_component`` counts what was written under
+    the names the report uses: ``header`` (signature and header packet), ``keyframe`` (picture
+    and fit bytes), ``params`` (frame parameters, with the padding of each packet's bit string)
+    and ``overhead`` (framing, CRCs, frame numbers and counts, end packet).
     """
 
-    def __init__(self, stream: BinaryIO):
+    def __init__(self, stream: BinaryIO, frames_per_packet: int = 1):
+        if not 1 <= frames_per_packet <= MAX_GROUP_FRAMES:
+            raise ValueError(f"frames_per_packet {frames_per_packet} is outside 1-{MAX_GROUP_FRAMES}")
         self._stream = stream
+        self.frames_per_packet = frames_per_packet
         self.bytes_by_component: Counter[str] = Counter()
         self.frames_written = 0
+        self._group: list[bytes] = []  # bit strings of the frames not yet written
+        self._group_start = 0
 
     def _packet(self, ptype: PacketType, payload: bytes) -> int:
         data = build_packet(ptype, payload)
@@ -33,18 +41,37 @@ class FcbWriter:
         self.bytes_by_component["header"] += len(SIGNATURE) + self._packet(PacketType.HEADER, header.to_payload())
 
     def keyframe(self, keyframe: Keyframe) -> None:
+        self.flush()
         size = self._packet(PacketType.KEYFRAME, keyframe.to_payload())
         content = len(keyframe.image) + len(keyframe.fit)
         self.bytes_by_component["keyframe"] += content
         self.bytes_by_component["overhead"] += size - content
 
-    def frame(self, frame_number: int, params: bytes = b"") -> None:
-        size = self._packet(PacketType.FRAME, FrameParams(frame_number % 256, params).to_payload())
+    def frame(self, frame_number: int, bits: bytes = b"") -> None:
+        """Add a frame to the current group: its number and, in MODEL mode, its parameters' bit
+        string (:func:`codec.bitstream.params.frame_bits`).  A frame that does not follow the
+        group's last one starts a new group."""
+        if self._group and frame_number != self._group_start + len(self._group):
+            self.flush()
+        if not self._group:
+            self._group_start = frame_number
+        self._group.append(bits)
+        self.frames_written += 1
+        if len(self._group) == self.frames_per_packet:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the frames grouped so far as one FRAME packet (nothing if there are none)."""
+        if not self._group:
+            return
+        params = pack_group(self._group) if any(self._group) else b""
+        size = self._packet(PacketType.FRAME, FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
         self.bytes_by_component["params"] += len(params)
         self.bytes_by_component["overhead"] += size - len(params)
-        self.frames_written += 1
+        self._group = []
 
     def end(self) -> None:
+        self.flush()
         self.bytes_by_component["overhead"] += self._packet(PacketType.END, end_payload(self.frames_written))
 
     @property

@@ -101,11 +101,12 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                     fields["fit"] = _fit_fields(decode_fit(kf.fit, name, len(model.vertices)))
                     levels.reset()
             elif isinstance(event, FramePacket):
-                fields = {"frame": event.number, "params_bytes": len(event.params)}
+                fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params)}
                 if quantiser is not None:
-                    fields.update(_params_fields(levels, quantiser, event.params, name))
+                    fields.update(_params_fields(levels, quantiser, event.params, len(event.numbers), name))
             elif isinstance(event, Duplicate):
-                fields = {"frame": event.number, "params_bytes": len(event.params), "duplicate": True}
+                fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params),
+                          "duplicate": True}
             elif isinstance(event, EndPacket):
                 fields = {"frame_count": event.frame_count}
             elif isinstance(event, Skipped):
@@ -113,11 +114,13 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
             yield _row(event.packet, fields)
 
 
-def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, name: str) -> dict:
-    """The decoded fields of a MODEL FRAME's params, or why the decoder conceals the frame."""
+def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, frame_count: int, name: str) -> dict:
+    """The decoded fields of a MODEL FRAME's params, a list with one entry per frame of the
+    group under ``intra``, ``pose`` and ``contour_coeffs``; or why the decoder conceals the group."""
     try:
-        frame = levels.decode(params, name)
+        group = levels.decode(params, frame_count, name)
     except BitstreamError as exc:
         return {"undecodable": str(exc).removeprefix(name + ": ")}
-    pose, coeffs = quantiser.dequantise(frame.pose, frame.coeffs)
-    return {"intra": frame.intra, "pose": _rounded(pose), "contour_coeffs": _rounded(coeffs)}
+    decoded = [quantiser.dequantise(frame.pose, frame.coeffs) for frame in group]
+    return {"intra": [frame.intra for frame in group], "pose": [_rounded(pose) for pose, _ in decoded],
+            "contour_coeffs": [_rounded(coeffs) for _, coeffs in decoded]}

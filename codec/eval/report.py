@@ -48,14 +48,15 @@ class StreamBreakdown:
     """Bytes by component of a .fcb stream as the decoder reads it, and the bits of each frame.
 
     ``frames`` counts the frames the decoder shows, coded and concealed; ``frame_bits[n]`` is
-    the size in bits of the FRAME packet that coded frame n (0 for a concealed frame).
+    the size in bits of the FRAME packet that coded frame n, shared out evenly over the frames
+    of its group (0 for a concealed frame).
     """
 
     frames: int
     fps: float
     bytes_by_component: dict[str, int]
     after_keyframe_bytes: int
-    frame_bits: list[int]
+    frame_bits: list[float]
 
 
 def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
@@ -67,7 +68,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
     conceals (spec §6 step 11).  Damaged and duplicated packets count as overhead.
     """
     counts: Counter[str] = Counter({c: 0 for c in COMPONENTS})
-    frame_bits: list[int] = []
+    frame_bits: list[float] = []
     after_keyframe = 0
     seen_keyframe = False
     with FcbReader(path) as reader:
@@ -86,8 +87,8 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
                 counts["keyframe"] += image_and_fit
                 counts["overhead"] += packet.size - image_and_fit
             elif isinstance(event, FramePacket):
-                frame_bits.append(packet.size * 8)
-                split = _params_split(reader.header.mode, event.params, reader.name)
+                frame_bits.extend(packet.size * 8 / len(event.numbers) for _ in event.numbers)
+                split = _params_split(reader.header.mode, event.params, len(event.numbers), reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
             else:
@@ -95,7 +96,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
         return StreamBreakdown(len(frame_bits), float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
 
 
-def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:
+def _params_split(mode: Mode, params: bytes, frame_count: int, name: str) -> dict[str, float]:
     """Bytes (multiples of 1/8) of pose and contours in one FRAME packet's params.
 
     FREEZE streams carry no parameters (a decoder ignores any); padding bits count as overhead.
@@ -103,7 +104,7 @@ def _params_split(mode: Mode, params: bytes, name: str) -> dict[str, float]:
     if mode != Mode.MODEL or not params:
         return {"pose": 0, "contours": 0}
     try:
-        bits = params_bits(params, name)
+        bits = params_bits(params, frame_count, name)
     except BitstreamError:
         return {"pose": 0, "contours": 0}
     return {"pose": bits["pose"] / 8, "contours": bits["contours"] / 8}
