@@ -181,11 +181,6 @@ def encode_parser() -> argparse.ArgumentParser:
         "3 at 30 fps); a lost packet loses its frames",
     )
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
-    p.add_argument(
-        "--fallback",
-        choices=("freeze",),
-        help="when no face is found, send a freeze stream with a warning instead of failing",
-    )
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
                    "(model mode)")
     p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
@@ -226,7 +221,6 @@ def _encode(args: argparse.Namespace) -> int:
         intra_period=args.intra_period,
         frames_per_packet=args.frames_per_packet,
         init=init,
-        fallback_freeze=args.fallback == "freeze",
         trace=args.trace,
         overlay=args.overlay,
         search_rounds=None if args.no_pose_search else args.pose_search,

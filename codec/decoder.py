@@ -2,7 +2,8 @@
 
 ``Decoder`` is the API behind ``fc-decode``: iterate it for frames, in frame-number order, one
 per coded frame.  FREEZE streams show the keyframe throughout; MODEL streams animate the face
-model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`).
+model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`), and
+show a scene keyframe (one with an empty fit) as it is until the next keyframe.
 
 A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
@@ -130,9 +131,11 @@ class Decoder:
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
-        """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a)."""
+        """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
+        keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
         self._keyframe = decode_keyframe(keyframe.image, self.header.width, self.header.height, self.name)
-        if self._model is not None:
+        self._animator = None
+        if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
@@ -142,7 +145,7 @@ class Decoder:
         if self._keyframe is None:
             raise BitstreamError(f"{self.name}: frame packet at offset {event.packet.offset} comes before any keyframe")
         yield from self._conceal(event.missing, "missing")
-        if self._model is None:
+        if self._animator is None:  # FREEZE, or a MODEL stream's scene: the picture as it is
             for _ in event.numbers:
                 self._picture = self._keyframe
                 yield self._deliver(self._picture)

@@ -7,8 +7,11 @@
   (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
   decoder will (:mod:`codec.encoding.pose_search`), and the FRAME packet carries the quantised pose and
   contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
-  encoder re-initialises and sends a new keyframe.
-* ``freeze``: the keyframe and one empty FRAME packet per frame: the baseline every other mode
+  encoder re-initialises and sends a new keyframe.  While there is no face — from the first
+  frame on, or once a lost face is not found again — it codes the scene: scene keyframes (an
+  empty fit) and FRAME packets without parameters, refreshed when the scene changes, and looks
+  for a face every half second (:mod:`codec.encoding.scene_policy`).
+* ``freeze``: the keyframe and FRAME packets without parameters: the baseline every other mode
   is measured against.
 """
 
@@ -18,7 +21,6 @@ import contextlib
 import json
 import os
 import time
-import warnings
 from dataclasses import dataclass, field
 from typing import BinaryIO, Iterable, Iterator
 
@@ -31,7 +33,8 @@ from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
-from codec.errors import AnalysisError, CodecWarning, Y4MError
+from codec.encoding.scene_policy import ScenePolicy
+from codec.errors import AnalysisError, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import OutputFiles
@@ -120,6 +123,18 @@ class ModelStreamEncoder:
             self.refiner = PoseRefiner(animator, self.params.quantiser.pose_steps, self.search_rounds)
         return fit
 
+    def scene_keyframe(self, number: int, frame: Frame) -> Frame:
+        """Send ``frame`` as a scene keyframe (an empty fit, spec §4.3); returns the picture as
+        the decoder will show it."""
+        picture = encode_keyframe(frame, self.keyframe_quality)
+        self.writer.keyframe(Keyframe(number, picture))
+        self.refiner = None
+        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0])
+
+    def scene_frame(self, number: int) -> None:
+        """Code a frame after a scene keyframe: no parameters, the decoder shows the scene."""
+        self.writer.frame(number)
+
     def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray,
               source: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use.
@@ -179,6 +194,7 @@ def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarr
     return {
         "frame": number,
         "keyframe": keyframe,
+        "mode": "face",
         "points5": np.round(analysis.points5, 3).tolist(),
         "pose": np.round(analysis.pose, 5).tolist(),
         "pose_coded": np.round(pose_hat, 5).tolist(),
@@ -186,6 +202,22 @@ def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarr
         "lost": bool(analysis.lost),
         "contours": {g: np.round(c, 3).tolist() for g, c in analysis.contours.items()},
     }
+
+
+def _scene_row(number: int, keyframe: bool) -> dict:
+    """The trace row of a frame coded as the scene: no face, nothing tracked."""
+    return {"frame": number, "keyframe": keyframe, "mode": "scene", "points5": None, "pose": None, "pose_coded": None,
+            "contour_coeffs_coded": None, "lost": True, "contours": None}
+
+
+def find_face(tracker, frame: Frame, first: bool) -> KeyframeFit | None:
+    """The face initialisation, the one place the encoder calls it: the fit to ``frame``
+    (``tracker.start`` on the first frame, which honours ``--init``; ``restart`` later), or
+    None when no face is found."""
+    try:
+        return tracker.start(frame) if first else tracker.restart(frame)
+    except AnalysisError:
+        return None
 
 
 def _encode_freeze(writer: FcbWriter, info: StreamInfo, first: Frame, frames: Iterator[Frame],
@@ -199,24 +231,55 @@ def _encode_freeze(writer: FcbWriter, info: StreamInfo, first: Frame, frames: It
         frame = next(frames, None)
 
 
-def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: Frame, frames: Iterator[Frame],
-                  bar, trace, overlay: Y4MWriter | None) -> int:
-    """Track and code every frame; returns the number of keyframes sent."""
+def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iterator[Frame],
+                  fps: float, bar, trace, overlay: Y4MWriter | None) -> int:
+    """Code every frame as the face (tracked, animated) or, while there is none, as the scene
+    (scene keyframes, :mod:`codec.encoding.scene_policy`); returns the number of keyframes sent."""
     from codec.analysis.overlay import draw_overlay
 
-    model = coder.model
-    fit = coder.keyframe(0, first, contour_only_fit(model, fit))
-    keyframes, number, frame, is_key = 1, 0, first, True
+    model, policy = coder.model, ScenePolicy(fps)
+
+    def face_keyframe(number: int, frame: Frame, found: KeyframeFit) -> KeyframeFit:
+        return coder.keyframe(number, frame, contour_only_fit(model, found))
+
+    def scene_frame(number: int, frame: Frame, is_key: bool) -> None:
+        if is_key:
+            policy.keyframe(number, frame, coder.scene_keyframe(number, frame))
+        coder.scene_frame(number)
+        if trace is not None:
+            trace.write(json.dumps(_scene_row(number, is_key)) + "\n")
+        if overlay is not None:
+            overlay.write(frame)
+
+    fit = find_face(tracker, first, first=True)
+    if fit is not None:
+        fit = face_keyframe(0, first, fit)
+    keyframes, number, frame, is_key, lost_for = 1, 0, first, True, 0
     while frame is not None:
-        analysis = tracker.track(frame)
-        if analysis.lost and not is_key:
-            try:
-                fit = coder.keyframe(number, frame, contour_only_fit(model, tracker.restart(frame)))
-            except AnalysisError:
-                pass  # no face here: code what the tracker holds and try again next frame
-            else:
+        if fit is None and not is_key and policy.face_check_due(number):
+            found = find_face(tracker, frame, first=False)
+            if found is not None:
+                fit, keyframes, is_key = face_keyframe(number, frame, found), keyframes + 1, True
+        if fit is None:
+            if not is_key and policy.stale(number, frame):
                 keyframes, is_key = keyframes + 1, True
+            scene_frame(number, frame, is_key)
+            bar.update()
+            number, frame, is_key = number + 1, next(frames, None), False
+            continue
+        analysis = tracker.track(frame)
+        lost_for = lost_for + 1 if analysis.lost else 0
+        if analysis.lost and not is_key:
+            found = find_face(tracker, frame, first=False)
+            if found is not None:
+                fit, keyframes, is_key, lost_for = face_keyframe(number, frame, found), keyframes + 1, True, 0
                 analysis = tracker.track(frame)
+            elif lost_for >= policy.lost_frames:  # the face is gone: code the scene from here
+                fit, keyframes, lost_for = None, keyframes + 1, 0
+                scene_frame(number, frame, True)
+                bar.update()
+                number, frame, is_key = number + 1, next(frames, None), False
+                continue
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
         if trace is not None:
@@ -239,7 +302,6 @@ def encode(
     intra_period: int = DEFAULT_INTRA_PERIOD,
     frames_per_packet: int | None = None,
     init: dict | None = None,
-    fallback_freeze: bool = False,
     trace: str | os.PathLike | None = None,
     overlay: str | os.PathLike | None = None,
     search_rounds: int | None = DEFAULT_ROUNDS,
@@ -249,12 +311,12 @@ def encode(
 
     ``out`` is a path or ``-``; a path appears only when the stream is complete.  In ``model``
     mode, ``init`` gives the initial feature points by hand (see
-    :func:`codec.analysis.face_tracker.load_init`); when no face is found the encoder raises
-    :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
-    ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
-    input with the tracked features drawn on it.  Both need model mode (``freeze`` with either
-    raises ``ValueError``); after a fallback to freeze neither is written, and the warning says
-    so.  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
+    :func:`codec.analysis.face_tracker.load_init`); frames without a face (from the first on,
+    or after the face is lost) are coded as the scene, with scene keyframes
+    (:mod:`codec.encoding.scene_policy`).  ``trace`` writes one JSON line per frame (mode,
+    points, pose, contours; null where the scene is coded); ``overlay`` writes the input with
+    the tracked features drawn on it.  Both need model mode (``freeze`` with either raises
+    ``ValueError``).  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
     file named for two of them raises :class:`codec.errors.CodecError`.  ``frames_per_packet``
     groups frames into FRAME packets (default :func:`packet_frames`).  ``search_rounds`` is the pose
     search by synthesis (:mod:`codec.encoding.pose_search`): at most that many quantiser-step moves per frame,
@@ -275,32 +337,22 @@ def encode(
         first = next(frames, None)
         if first is None:
             raise Y4MError(f"{name}: the input has no complete frame")
-        tracker = fit = None
-        if mode == "model":
-            from codec.analysis.face_tracker import FaceTracker
-
-            model = default_model()
-            tracker = FaceTracker(model, init=init)
-            try:
-                fit = tracker.start(first)
-            except AnalysisError as exc:
-                if not fallback_freeze:
-                    raise AnalysisError(f"{name}: {exc}") from None
-                unwritten = " (no trace or overlay: nothing is tracked)" if trace is not None or overlay is not None else ""
-                warnings.warn(f"{name}: {exc}; sending a freeze stream instead{unwritten}", CodecWarning, stacklevel=2)
-                tracker = None
         outputs = stack.enter_context(OutputFiles())
         writer = FcbWriter(outputs.open(out), packet_frames(float(info.fps), frames_per_packet))
-        trace_file = outputs.open(trace, encoding="utf-8") if trace is not None and tracker is not None else None
-        overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None and tracker is not None else None
+        trace_file = outputs.open(trace, encoding="utf-8") if trace is not None else None
+        overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None else None
         bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))
-        if tracker is None:
+        if mode == "freeze":
             _encode_freeze(writer, info, first, frames, keyframe_quality, bar)
             keyframes = 1
         else:
+            from codec.analysis.face_tracker import FaceTracker
+
+            model = default_model()
             coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
                                        DEFAULT_HYSTERESIS, search_rounds)
-            keyframes = _encode_model(coder, tracker, fit, first, frames, bar, trace_file, overlay_writer)
+            keyframes = _encode_model(coder, FaceTracker(model, init=init), first, frames, float(info.fps), bar,
+                                      trace_file, overlay_writer)
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),
                          time.perf_counter() - start, keyframes)

@@ -128,22 +128,19 @@ def decoded_frames(capsys, tmp_path, stream) -> int:
 
 @needs_tracker
 @pytest.mark.parametrize("kind", ["noise", "blank"])
-def test_a_face_free_clip_is_refused_in_model_mode(tmp_path, capsys, suzie, kind):
+def test_a_face_free_clip_is_coded_as_the_scene(tmp_path, capsys, suzie, kind):
+    """No face in any frame: a MODEL stream of scene keyframes (empty fits, spec §4.3) whose
+    frames carry no parameters; it decodes to the scene. (Version 1 refused such a clip.)"""
     info, _ = suzie
     frames = [noise_frame(i) for i in range(5)] if kind == "noise" else [grey_frame()] * 5
     src = write_clip(tmp_path / f"{kind}.y4m", frames, info)
-    assert_refused(*run(capsys, tmp_path, None, "--mode", "model", "--quiet", src=src), "no face found in frame 0")
-
-
-@needs_tracker
-def test_a_face_free_clip_falls_back_to_freeze_with_a_warning(tmp_path, capsys, suzie):
-    info, _ = suzie
-    src = write_clip(tmp_path / "noise.y4m", [noise_frame(i) for i in range(5)], info)
-    status, lines, out = run(capsys, tmp_path, None, "--mode", "model", "--fallback", "freeze", "--quiet", src=src)
-    assert status == 0 and out.exists()
-    assert len(lines) == 1 and "warning" in lines[0] and "no face found" in lines[0] and "freeze stream" in lines[0]
+    status, lines, out = run(capsys, tmp_path, None, "--mode", "model", "--quiet", src=src)
+    assert status == 0 and lines == []
     trace = stream_trace(out)
-    assert trace["header"]["mode"] == 0 and trace["frame_count"] == 5
+    assert trace["header"]["mode"] == 1 and trace["frame_count"] == 5
+    assert [k["frame"] for k in trace["keyframes"]] == [0] and trace["keyframes"][0]["fit"] is None
+    assert all(f["pose"] is None for f in trace["frames"])
+    assert decoded_frames(capsys, tmp_path, out) == 5
 
 
 @needs_tracker
@@ -156,8 +153,10 @@ def test_a_face_that_leaves_and_returns_is_rekeyed(tmp_path, capsys, suzie):
     assert status == 0 and out.exists() and not [line for line in lines if "warning" not in line]
     trace = stream_trace(out)
     assert trace["frame_count"] == 40 and len(trace["frames"]) == 40
-    keys = [k["frame"] for k in trace["keyframes"]]
-    assert keys[0] == 0 and len(keys) >= 2 and all(k >= 20 for k in keys[1:])
+    faces = [k["frame"] for k in trace["keyframes"] if k["fit"] is not None]
+    scenes = [k["frame"] for k in trace["keyframes"] if k["fit"] is None]
+    assert faces[0] == 0 and len(faces) >= 2 and all(k >= 20 for k in faces[1:])
+    assert all(10 <= k < 20 for k in scenes)  # the empty room, coded as the scene while the face is gone
     assert decoded_frames(capsys, tmp_path, out) == 40
 
 
@@ -196,3 +195,27 @@ def test_model_encoding_is_deterministic(tmp_path, capsys, name):
         assert encode_main([str(src), str(out), "--mode", "model", "--intra-period", "10", "--quiet"]) == 0
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]
+
+
+@needs_tracker
+def test_a_person_who_walks_in_appears_in_the_decoded_video(tmp_path):
+    """bowing_cif_300f has no face in frame 0: the clip is coded from a scene keyframe (the empty
+    room), switches to a face keyframe when the person is found, and the decoded video shows the
+    person there: far closer to the source than the empty room is.  (Version 1 refused the clip,
+    or with --fallback freeze coded the empty room throughout.)"""
+    from codec import Decoder, encode
+    from codec.eval.metrics import psnr
+
+    with Y4MReader(clip_path("bowing_cif_300f")) as reader:
+        info, frames = reader.info, [f for _, f in zip(range(100), reader)]
+    out = tmp_path / "bowing.fcb"
+    encode(frames, out, info=info)
+    trace = stream_trace(out)
+    keys = trace["keyframes"]
+    assert keys[0]["frame"] == 0 and keys[0]["fit"] is None
+    faces = [k["frame"] for k in keys if k["fit"] is not None]
+    assert faces and faces[0] < 80, faces  # the reference has a face from about frame 55
+    decoded = list(Decoder(out))
+    assert len(decoded) == 100
+    for n in faces:
+        assert psnr(decoded[n].y, frames[n].y) > psnr(frames[0].y, frames[n].y) + 6, n

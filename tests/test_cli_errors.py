@@ -172,12 +172,14 @@ def test_console_script_error_has_no_traceback(tmp_path):
     assert run.stderr == f"fc-encode: {bad}: not a YUV4MPEG2 stream (bad magic)\n"
 
 
-def test_no_face_is_an_error_or_a_freeze_stream_with_fallback(tmp_path, capsys, small_clip):
+def test_no_face_is_coded_as_the_scene(tmp_path, capsys, small_clip):
     out = tmp_path / "o.fcb"
-    check_refused(capsys, encode_main([str(small_clip), str(out)]), "small.y4m", "no face found", out)
-    assert encode_main([str(small_clip), str(out), "--fallback", "freeze", "--quiet"]) == 0
-    assert "sending a freeze stream instead" in capsys.readouterr().err
+    assert encode_main([str(small_clip), str(out), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
     assert decode_main([str(out), "-o", str(tmp_path / "o.y4m"), "--quiet"]) == 0
+    with pytest.raises(SystemExit):  # the option is gone: nothing falls back
+        encode_main([str(small_clip), str(out), "--fallback", "freeze"])
+    assert "unrecognized arguments: --fallback" in capsys.readouterr().err
 
 
 def test_help_explains_every_command():

@@ -3,6 +3,7 @@ symbolic links are followed, directories are refused, and no output may overwrit
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 import subprocess
@@ -134,7 +135,7 @@ def test_trace_and_overlay_need_model_mode(tmp_path, capsys, small_clip):
     assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--trace", str(trace)]) == 2
     check_one_line(capsys.readouterr().err, "--trace and --overlay need --mode model")
     assert not out.exists() and not trace.exists()
-    # A fallback to freeze (no face in random pixels) writes the stream and says the trace is not written.
-    assert encode_main([str(small_clip), str(out), "--fallback", "freeze", "--trace", str(trace), "--quiet"]) == 0
-    assert "no trace or overlay" in capsys.readouterr().err
-    assert out.exists() and not trace.exists()
+    # No face in random pixels: the scene is coded, and the trace says so frame by frame.
+    assert encode_main([str(small_clip), str(out), "--trace", str(trace), "--quiet"]) == 0
+    rows = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert rows and all(r["mode"] == "scene" and r["points5"] is None for r in rows)

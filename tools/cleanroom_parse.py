@@ -230,7 +230,7 @@ def parse_keyframe(payload, mode):
     image = r.varbytes()
     fit_raw = r.varbytes()
     fit = None
-    if mode == MODE_MODEL:
+    if mode == MODE_MODEL and fit_raw:      # §4.3: an empty fit is a scene keyframe
         f = Bytes(fit_raw)
         fit = {"scale_q": f.uint(2), "roll_q": f.int16(),
                "origin_x_q": f.int16(), "origin_y_q": f.int16()}
@@ -339,6 +339,7 @@ def parse_stream(data):
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
     group_start = None                      # §5: first frame of the last FRAME group
+    face = False                            # the last KEYFRAME has a face-model fit
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
     while pos < len(data):
         start = pos
@@ -371,6 +372,7 @@ def parse_stream(data):
             prev_frame = max(prev_frame, kf["frame"] - 1)
             group_start = None              # §5: duplicates are looked for after it
             levels = [0] * len(levels)      # L' ← 0 after a keyframe
+            face = kf["fit"] is not None    # §4.3: after a scene keyframe, no parameters
         elif ptype == T_FRAME:
             r = Bytes(payload)
             try:
@@ -387,7 +389,7 @@ def parse_stream(data):
             for i in range(count):          # §5.1: the frames' bit strings follow each other
                 entry = {"frame": number + i, "intra": None, "pose": None,
                          "contours": None}
-                if mode == MODE_MODEL:
+                if face:
                     try:
                         intra, pose, contours = parse_model_frame(bits)
                     except BadSyntax as e:

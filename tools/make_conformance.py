@@ -100,6 +100,27 @@ def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: in
     return buf.getvalue()
 
 
+def scene_stream(scene: Frame) -> bytes:
+    """A MODEL stream of 30 frames grouped 3 to a packet: a scene keyframe (``scene``) for frames
+    0-4, suzie's face for 5-14, the scene again for 15-19 and the face for 20-29 (spec §4.3)."""
+    frame, info, fit = suzie_keyframe()
+    poses, coeffs = motion(30)
+    buf = io.BytesIO()
+    writer = FcbWriter(buf, 3)
+    enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10)
+    for i in range(30):
+        if i in (0, 15):
+            enc.scene_keyframe(i, scene)
+        elif i in (5, 20):
+            enc.keyframe(i, frame, fit)
+        if i < 5 or 15 <= i < 20:
+            enc.scene_frame(i)
+        else:
+            enc.frame(i, poses[i], coeffs[i])
+    writer.end()
+    return buf.getvalue()
+
+
 def freeze_stream(frames: list[Frame], info: StreamInfo, quality: int = 60) -> bytes:
     buf = io.BytesIO()
     writer = FcbWriter(buf)
@@ -187,6 +208,9 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["model_grouped_lost"] = (repeated(lost, {groups[10]["offset"] - groups[2]["size"]: 1}),
                                    "the grouped stream with the group of frames 6-8 missing, that of 22-24 damaged "
                                    "(concealed whole) and that of 28-30 repeated (dropped)", MODEL_LIMITS)
+    cases["model_scene"] = (scene_stream(foreman[0]), "MODEL stream that starts with a scene keyframe (an empty fit: "
+                            "foreman's frame 0 shown as it is, spec §4.3), a face keyframe at frame 5, a scene keyframe "
+                            "at 15 and a face keyframe at 20; grouped 3 frames to a packet", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)

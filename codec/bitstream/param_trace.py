@@ -53,6 +53,7 @@ def stream_trace(path: str | os.PathLike) -> dict:
         model = reader.header.mode == Mode.MODEL
         trace = {"header": _header(reader), "keyframes": [], "frames": [], "damaged": [], "frame_count": None, "truncated": True}
         levels = ParamDecoder()
+        face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Damaged):
                 trace["damaged"].append(event.packet.offset)
@@ -62,11 +63,12 @@ def stream_trace(path: str | os.PathLike) -> dict:
                     "frame": kf.frame_number,
                     "image_codec": int(kf.image_codec),
                     "image_bytes": len(kf.image),
-                    "fit": _fit(kf.fit, reader.name) if model else None,
+                    "fit": _fit(kf.fit, reader.name) if model and kf.fit else None,
                 })
                 levels.reset()
+                face = model and bool(kf.fit)  # a scene keyframe (§4.3): frames carry no parameters
             elif isinstance(event, FramePacket):
-                if model:
+                if face:
                     group = levels.decode(event.params, len(event.numbers), reader.name)
                     trace["frames"] += [{"frame": number, "intra": frame.intra, "pose": frame.pose.tolist(),
                                          "contours": frame.coeffs.tolist()} for number, frame in zip(event.numbers, group)]

@@ -70,7 +70,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     malformed payload (each a :class:`BitstreamError`).  MODEL-mode FRAME rows give the decoded
     pose and contour coefficients (predicted inter packets resolved against the previous frame),
     or, where the parameters do not parse and the decoder conceals the frame, ``undecodable``
-    and why; KEYFRAME rows the fit's scale, roll and origin.  A damaged packet is listed with
+    and why; KEYFRAME rows the fit's scale, roll and origin, or ``scene`` true for a MODEL
+    keyframe without a fit (whose FRAME packets carry no parameters).  A damaged packet is listed with
     ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
     with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
     listing with a row of type ``error``.  Every packet is listed, also after a packet that makes
@@ -82,6 +83,7 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
         model = stream_model(h, name) if h.mode == Mode.MODEL else None
         quantiser = Quantiser.from_header(h, name) if model is not None else None
         levels = ParamDecoder()
+        face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Truncated):
                 yield {"type": "error", "message": event.message}
@@ -97,12 +99,15 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                     "image_bytes": len(kf.image),
                     "fit_bytes": len(kf.fit),
                 }
-                if model is not None:
+                face = model is not None and bool(kf.fit)
+                if face:
                     fields["fit"] = _fit_fields(decode_fit(kf.fit, name, len(model.vertices)))
                     levels.reset()
+                elif model is not None:
+                    fields["scene"] = True  # a scene keyframe (spec §4.3): shown as it is
             elif isinstance(event, FramePacket):
                 fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params)}
-                if quantiser is not None:
+                if face:
                     fields.update(_params_fields(levels, quantiser, event.params, len(event.numbers), name))
             elif isinstance(event, Duplicate):
                 fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params),

@@ -111,13 +111,15 @@ def _params_split(mode: Mode, params: bytes, frame_count: int, name: str) -> dic
 
 
 def stream_face_box(path: str | os.PathLike) -> tuple[int, int, int, int] | None:
-    """The bounding box of the face model's vertices in a MODEL stream's first keyframe, or None."""
+    """The bounding box of the face model's vertices in a MODEL stream's first keyframe with a
+    face (a fit), or None."""
     with FcbReader(path) as reader:
         if reader.header.mode != Mode.MODEL:
             return None
         for packet in reader:
-            if packet.type == PacketType.KEYFRAME and packet.crc_ok:
-                fit = decode_fit(Keyframe.from_payload(packet.payload, reader.name).fit, reader.name)
+            keyframe = Keyframe.from_payload(packet.payload, reader.name) if packet.type == PacketType.KEYFRAME and packet.crc_ok else None
+            if keyframe is not None and keyframe.fit:  # not a scene keyframe (spec §4.3)
+                fit = decode_fit(keyframe.fit, reader.name)
                 points = keyframe_points(stream_model(reader.header, reader.name), fit)
                 h, w = reader.header.height, reader.header.width
                 x0, y0 = np.clip(np.floor(points.min(axis=0)).astype(int), 0, [w - 1, h - 1])

@@ -1,0 +1,71 @@
+"""The encoder's scene coding policy: when a MODEL stream codes the scene instead of a face.
+
+Without a face to animate, the encoder sends *scene keyframes* (a KEYFRAME with an empty fit,
+spec §4.3): the decoder shows the picture as it is, and the FRAME packets after it carry no
+parameters.  :class:`ScenePolicy` decides three things, each from the frame rate so that the
+rules hold in seconds, not frames:
+
+* when to look for a face again (the face initialisation is slow: about 240 ms a CIF frame,
+  measured on bowing_cif_300f with ``codec.analysis.face_init.initial_points``);
+* when the scene has changed enough to send a new scene keyframe: the decoded keyframe's luma
+  PSNR against the current frame has fallen REFRESH_DB below the keyframe's own PSNR (its
+  coding noise), with hysteresis in time (no refresh sooner than MIN_REFRESH_SECONDS after
+  the last keyframe), so a person walking through the room refreshes it about once a second
+  and a still room never;
+* when a lost face is gone: the tracker has stayed lost, and the face initialisation found
+  nothing, for LOST_SECONDS.
+"""
+
+from __future__ import annotations
+
+from codec.eval.metrics import psnr
+from codec.frame import Frame
+
+#: How far (dB) the decoded scene keyframe's luma PSNR against the current frame may fall below
+#: its PSNR against its own source before the scene is re-sent: 6 dB is four times the coding
+#: noise's power, well above the 1-2 dB that sensor noise between frames of a still room adds
+#: (its noise is new every frame, the keyframe's error is not).
+REFRESH_DB = 6.0
+#: Least time between a scene keyframe and the next, seconds: the hysteresis that keeps a moving
+#: scene from making every frame a keyframe (a CIF scene keyframe is about 1.3 kB at the
+#: default quality, so this bounds scene coding to about 10 kbit/s while the scene moves).
+MIN_REFRESH_SECONDS = 1.0
+#: How often scene coding looks for a face, seconds: with the initialisation's 240 ms a CIF
+#: frame, every 0.5 s costs 16 ms a frame at 30 fps, and a face that appears is coded within
+#: half a second.
+FACE_CHECK_SECONDS = 0.5
+#: How long a lost face, not found again, is tracked on before the encoder switches to scene
+#: coding, seconds: long enough that a blink or one bad frame does not send a keyframe.
+LOST_SECONDS = 0.3
+
+
+def seconds_to_frames(seconds: float, fps: float) -> int:
+    """``seconds`` at ``fps`` as a whole number of frames, at least 1."""
+    return max(1, round(seconds * fps))
+
+
+class ScenePolicy:
+    """The scene coding decisions of one encode at ``fps`` frames per second (module docstring)."""
+
+    def __init__(self, fps: float):
+        self.refresh_frames = seconds_to_frames(MIN_REFRESH_SECONDS, fps)
+        self.check_frames = seconds_to_frames(FACE_CHECK_SECONDS, fps)
+        self.lost_frames = seconds_to_frames(LOST_SECONDS, fps)
+        self._picture: Frame | None = None
+        self._own_psnr = 0.0
+        self._since = 0
+
+    def keyframe(self, number: int, source: Frame, decoded: Frame) -> None:
+        """A scene keyframe was sent at frame ``number``: ``decoded`` is what the decoder shows."""
+        self._picture, self._since = decoded, number
+        self._own_psnr = psnr(decoded.y, source.y)
+
+    def face_check_due(self, number: int) -> bool:
+        """Whether to run the face initialisation on frame ``number`` of scene coding."""
+        return (number - self._since) % self.check_frames == 0
+
+    def stale(self, number: int, frame: Frame) -> bool:
+        """Whether frame ``number`` needs a new scene keyframe (REFRESH_DB, MIN_REFRESH_SECONDS)."""
+        if self._picture is None or number - self._since < self.refresh_frames:
+            return False
+        return psnr(self._picture.y, frame.y) < self._own_psnr - REFRESH_DB
