@@ -163,7 +163,7 @@ def encode_parser() -> argparse.ArgumentParser:
         default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
         help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
-        "and contours; default %(default)s (12 mrad, 0.75 px, 1.5 px)",
+        "and contours; default %(default)s (24 mrad, 1.5 px, 3 px)",
     )
     p.add_argument(
         "--intra-period",
@@ -178,7 +178,7 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_int_in(1, MAX_GROUP_FRAMES),
         metavar="N",
         help=f"frames grouped in one FRAME packet, 1-{MAX_GROUP_FRAMES} (default: {PACKET_MS} ms of frames, "
-        "3 at 30 fps); a lost packet loses its frames",
+        "6 at 30 fps); a lost packet loses its frames",
     )
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "

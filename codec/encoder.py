@@ -44,16 +44,23 @@ from codec.frame import Frame, StreamInfo, kbit_per_s
 from codec.synthesis.animator import FaceAnimator
 
 MODES = ("model", "freeze")
-#: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`).
-DEFAULT_PARAM_QUALITY = 50
-#: Default distance between intra-coded FRAME packets, in frames.
-DEFAULT_INTRA_PERIOD = 20
+#: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`):
+#: 25 is 24 mrad, 1.5 px and 3 px.  Measured as tools/clip_table.py measures (6-frame packets,
+#: suzie / foreman): from 50 to 25 the total falls from 2.08 / 2.57 to 1.93 / 2.34 kbit/s and
+#: the face PSNR moves from 22.16 / 20.75 to 21.84 / 20.76 dB: the coarser steps cost the face
+#: little, since the hysteresis and the pose search (which renders) choose the levels.
+DEFAULT_PARAM_QUALITY = 25
+#: Default distance between intra-coded frames, in frames: after a lost packet the inter
+#: prediction is wrong until the next intra frame.  tools/loss_sim.py (10 % of 200 ms packets
+#: dropped, 5 seeds, suzie / foreman): worst face-PSNR loss 0.75 / 0.48 dB at 10 against
+#: 1.21 / 0.57 dB at 20.
+DEFAULT_INTRA_PERIOD = 10
 #: Default length of a FRAME packet's group, in milliseconds of frames (:func:`packet_frames`):
-#: 3 frames at 30 fps.  Measured with tools/loss_sim.py and tools/clip_table.py (README,
-#: "Framing"): per frame, grouping saves the head, frame number and CRC of two packets in three
-#: and the padding of each frame's bit string, while 10 % lost packets still cost the face
-#: under 1 dB; Opus packs its frames per 20-120 ms alike.
-PACKET_MS = 100
+#: 6 frames at 30 fps.  Per frame, grouping saves the head, frame number, count and CRC of the
+#: other packets of the group and the padding of each frame's bit string: on suzie (quality 25)
+#: the steady state falls from 0.87 kbit/s at 3 frames a packet to 0.70 at 6, and 10 % lost
+#: packets still cost the face under 1 dB with DEFAULT_INTRA_PERIOD (README, "Framing").
+PACKET_MS = 200
 #: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
 
@@ -61,10 +68,9 @@ DEFAULT_HYSTERESIS = 0.5
 def quantiser_for_quality(quality: int) -> Quantiser:
     """Quantiser steps for ``--quality`` 0-100: each 25 points halve every step.
 
-    At the default 50: pose angles 12 mrad, translations 0.75 px, contour coefficients 1.5 px —
-    chosen by measurement: on the shared clips face-region PSNR is within 0.1 dB of that at
-    steps twelve times finer, and the parameter stream stays under 1 kbit/s at 30 fps even on
-    foreman's camera shake (README).
+    At 50: pose angles 12 mrad, translations 0.75 px, contour coefficients 1.5 px; on the shared
+    clips face-region PSNR there is within 0.1 dB of that at steps twelve times finer (README).
+    The default is DEFAULT_PARAM_QUALITY (25: twice those steps).
     """
     if not 0 <= quality <= 100:
         raise ValueError(f"quality {quality} is outside 0-100")

@@ -89,7 +89,7 @@ def test_truncated_last_frame_encodes_with_a_warning(tmp_path, capsys):
 @pytest.fixture
 def good_stream(tmp_path, small_clip) -> Path:
     out = tmp_path / "good.fcb"
-    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"]) == 0
+    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--frames-per-packet", "2", "--quiet"]) == 0
     return out
 
 
@@ -121,7 +121,7 @@ def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
 def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
     data = bytearray(good_stream.read_bytes())
     rows_end = len(data) - 7  # END packet: 7 bytes; the last FRAME packet's CRC sits before it
-    data[rows_end - 3] ^= 0x40  # frame_lsb of the last group: frame 4 alone (25 fps: 2 frames a packet)
+    data[rows_end - 3] ^= 0x40  # frame_lsb of the last group: frame 4 alone (2 frames a packet)
     bad = damaged(good_stream, bytes(data))
     out = tmp_path / "out.y4m"
     assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0

@@ -43,6 +43,7 @@ if str(REPO) not in sys.path:
 from codec.bitstream.container import read_packets, read_signature  # noqa: E402
 from codec.bitstream.syntax import SIGNATURE, PacketType  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
+from codec.encoder import DEFAULT_INTRA_PERIOD  # noqa: E402
 from codec.errors import CodecError, DecodeWarning  # noqa: E402
 from codec.eval.metrics import psnr  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
@@ -190,7 +191,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", help="the original .y4m of --stream")
     ap.add_argument("--rates", nargs="+", type=float, default=[0, 1, 5, 10, 20], help="loss rates in %%")
     ap.add_argument("--seeds", type=int, default=5, help="seeds per non-zero rate (default %(default)s)")
-    ap.add_argument("--intra-periods", nargs="+", type=int, default=[20], help="encoder --intra-period values (default: the encoder's 20)")
+    ap.add_argument("--intra-periods", nargs="+", type=int, default=[DEFAULT_INTRA_PERIOD],
+                    help="encoder --intra-period values (default: the encoder's %(default)s)")
     ap.add_argument("--damage", choices=("drop", "corrupt"), default="drop")
     ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
     args = ap.parse_args(argv)

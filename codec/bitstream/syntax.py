@@ -163,7 +163,7 @@ ModelFrame = Struct(
 ModelGroup = Bitwise(Aligned(8, Array(this.frame_count, ModelFrame)))
 
 #: FRAME payload: a group of ``frame_count`` consecutive frames, the first numbered by
-#: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode.
+#: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode and after a scene keyframe (§4.3).
 FramePayload = Struct(
     "frame_lsb" / Int8ul,
     "frame_count" / Int8ul,
