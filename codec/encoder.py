@@ -250,7 +250,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
 
     def scene_frame(number: int, frame: Frame, is_key: bool) -> None:
         if is_key:
-            policy.keyframe(number, frame, coder.scene_keyframe(number, frame))
+            policy.keyframe(number, coder.scene_keyframe(number, frame))
         coder.scene_frame(number)
         if trace is not None:
             trace.write(json.dumps(_scene_row(number, is_key)) + "\n")

@@ -8,10 +8,11 @@ rules hold in seconds, not frames:
 * when to look for a face again (the face initialisation is slow: about 240 ms a CIF frame,
   measured on bowing_cif_300f with ``codec.analysis.face_init.initial_points``);
 * when the scene has changed enough to send a new scene keyframe: the decoded keyframe's luma
-  PSNR against the current frame has fallen REFRESH_DB below the keyframe's own PSNR (its
-  coding noise), with hysteresis in time (no refresh sooner than MIN_REFRESH_SECONDS after
-  the last keyframe), so a person walking through the room refreshes it about once a second
-  and a still room never;
+  PSNR against the current frame has fallen REFRESH_DB below its PSNR against the first frame
+  after it (the picture's own noise: its coding error plus the frame-to-frame noise of a still
+  scene), with hysteresis in time (no refresh sooner than MIN_REFRESH_SECONDS after the last
+  keyframe), so a person walking through the room refreshes it about once a second and a
+  still room never;
 * when a lost face is gone: the tracker has stayed lost, and the face initialisation found
   nothing, for LOST_SECONDS.
 """
@@ -22,9 +23,9 @@ from codec.eval.metrics import psnr
 from codec.frame import Frame
 
 #: How far (dB) the decoded scene keyframe's luma PSNR against the current frame may fall below
-#: its PSNR against its own source before the scene is re-sent: 6 dB is four times the coding
-#: noise's power, well above the 1-2 dB that sensor noise between frames of a still room adds
-#: (its noise is new every frame, the keyframe's error is not).
+#: its PSNR against the first frame after it before the scene is re-sent: 6 dB is four times the
+#: power of the picture's own noise, which that first frame measures (coding error and sensor
+#: noise together, so a still room is not refreshed at any keyframe quality).
 REFRESH_DB = 6.0
 #: Least time between a scene keyframe and the next, seconds: the hysteresis that keeps a moving
 #: scene from making every frame a keyframe (a CIF scene keyframe is about 1.3 kB at the
@@ -52,20 +53,24 @@ class ScenePolicy:
         self.check_frames = seconds_to_frames(FACE_CHECK_SECONDS, fps)
         self.lost_frames = seconds_to_frames(LOST_SECONDS, fps)
         self._picture: Frame | None = None
-        self._own_psnr = 0.0
+        self._own_psnr: float | None = None
         self._since = 0
 
-    def keyframe(self, number: int, source: Frame, decoded: Frame) -> None:
+    def keyframe(self, number: int, decoded: Frame) -> None:
         """A scene keyframe was sent at frame ``number``: ``decoded`` is what the decoder shows."""
-        self._picture, self._since = decoded, number
-        self._own_psnr = psnr(decoded.y, source.y)
+        self._picture, self._since, self._own_psnr = decoded, number, None
 
     def face_check_due(self, number: int) -> bool:
         """Whether to run the face initialisation on frame ``number`` of scene coding."""
         return (number - self._since) % self.check_frames == 0
 
     def stale(self, number: int, frame: Frame) -> bool:
-        """Whether frame ``number`` needs a new scene keyframe (REFRESH_DB, MIN_REFRESH_SECONDS)."""
-        if self._picture is None or number - self._since < self.refresh_frames:
+        """Whether frame ``number`` needs a new scene keyframe (REFRESH_DB, MIN_REFRESH_SECONDS).
+        Call it for every frame after the keyframe: the first one measures the picture's noise."""
+        if self._picture is None:
             return False
-        return psnr(self._picture.y, frame.y) < self._own_psnr - REFRESH_DB
+        error = psnr(self._picture.y, frame.y)
+        if self._own_psnr is None:
+            self._own_psnr = error
+            return False
+        return number - self._since >= self.refresh_frames and error < self._own_psnr - REFRESH_DB
