@@ -22,7 +22,8 @@ from typing import Callable, Sequence
 
 from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.decoder import decode_to_file
-from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
+from codec.bitstream.syntax import MAX_GROUP_FRAMES
+from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, PACKET_MS, encode
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.errors import CodecError
 from codec.eval.compare import add_compare_arguments, print_compare, run_compare
@@ -162,7 +163,7 @@ def encode_parser() -> argparse.ArgumentParser:
         default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
         help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
-        "and contours; default %(default)s (12 mrad, 0.75 px, 1.5 px)",
+        "and contours; default %(default)s (24 mrad, 1.5 px, 3 px)",
     )
     p.add_argument(
         "--intra-period",
@@ -172,12 +173,14 @@ def encode_parser() -> argparse.ArgumentParser:
         help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
         "frames (default %(default)s)",
     )
-    p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
     p.add_argument(
-        "--fallback",
-        choices=("freeze",),
-        help="when no face is found, send a freeze stream with a warning instead of failing",
+        "--frames-per-packet",
+        type=_int_in(1, MAX_GROUP_FRAMES),
+        metavar="N",
+        help=f"frames grouped in one FRAME packet, 1-{MAX_GROUP_FRAMES} (default: {PACKET_MS} ms of frames, "
+        "6 at 30 fps); a lost packet loses its frames",
     )
+    p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
                    "(model mode)")
     p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
@@ -187,7 +190,8 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_quality,
         default=DEFAULT_QUALITY,
         metavar="Q",
-        help="WebP quality of the keyframe picture, 1-100 (default %(default)s)",
+        help="quality of the keyframe picture, 1-100, mapped to AV1 CRF round(63 (100 - Q) / 99) "
+        "(default %(default)s: CRF 51)",
     )
     p.add_argument(
         "--pose-search",
@@ -215,8 +219,8 @@ def _encode(args: argparse.Namespace) -> int:
         keyframe_quality=args.keyframe_quality,
         quality=args.quality,
         intra_period=args.intra_period,
+        frames_per_packet=args.frames_per_packet,
         init=init,
-        fallback_freeze=args.fallback == "freeze",
         trace=args.trace,
         overlay=args.overlay,
         search_rounds=None if args.no_pose_search else args.pose_search,

@@ -2,7 +2,8 @@
 
 ``Decoder`` is the API behind ``fc-decode``: iterate it for frames, in frame-number order, one
 per coded frame.  FREEZE streams show the keyframe throughout; MODEL streams animate the face
-model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`).
+model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`), and
+show a scene keyframe (one with an empty fit) as it is until the next keyframe.
 
 A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
@@ -130,30 +131,35 @@ class Decoder:
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
-        """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a)."""
+        """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
+        keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
         self._keyframe = decode_keyframe(keyframe.image, self.header.width, self.header.height, self.name)
-        if self._model is not None:
+        self._animator = None
+        if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
-    def _render(self, params: bytes) -> Frame:
-        if self._model is None:
-            return self._keyframe
-        levels = self._params.decode(params, self.name)
-        return self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
-
     def _frame(self, event: FramePacket) -> Iterator[Frame]:
-        """The frames a FRAME packet shows: the lost ones before it, concealed, then its own."""
+        """The frames a FRAME packet shows: the lost ones before it, concealed, then its group's."""
         if self._keyframe is None:
             raise BitstreamError(f"{self.name}: frame packet at offset {event.packet.offset} comes before any keyframe")
         yield from self._conceal(event.missing, "missing")
+        if self._animator is None:  # FREEZE, or a MODEL stream's scene: the picture as it is
+            for _ in event.numbers:
+                self._picture = self._keyframe
+                yield self._deliver(self._picture)
+            return
         try:
-            self._picture = self._render(event.params)
+            group = self._params.decode(event.params, len(event.numbers), self.name)
         except BitstreamError as exc:
-            self._warn(f"{self._unnamed(exc)} in frame {event.number}")
-            yield from self._conceal(range(event.number, event.number + 1), "undecodable")
-        else:
+            span = event.numbers
+            self._warn(f"{self._unnamed(exc)} in frames {span[0]}-{span[-1]}" if len(span) > 1
+                       else f"{self._unnamed(exc)} in frame {span[0]}")
+            yield from self._conceal(span, "undecodable")
+            return
+        for levels in group:
+            self._picture = self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
             yield self._deliver(self._picture)
 
     def _stop(self, claim: Overclaim) -> None:
@@ -168,7 +174,7 @@ class Decoder:
     def __iter__(self) -> Iterator[Frame]:
         declared = None
         overclaim: Overclaim | None = None
-        repeated = -1  # the frame whose duplicates were last reported
+        repeated = range(0)  # the group whose duplicates were last reported
         try:
             for event in walk_packets(self._reader):
                 if isinstance(event, Truncated):
@@ -188,9 +194,10 @@ class Decoder:
                 elif isinstance(event, FramePacket):
                     yield from self._frame(event)
                 elif isinstance(event, Duplicate):
-                    if event.number != repeated:  # one warning per repeated frame
-                        repeated = event.number
-                        self._warn(f"FRAME packet at offset {event.packet.offset} repeats frame {event.number}: dropped, "
+                    if event.numbers != repeated:  # one warning per repeated group
+                        repeated = event.numbers
+                        first = event.numbers[0]
+                        self._warn(f"FRAME packet at offset {event.packet.offset} repeats frame {first}: dropped, "
                                    "as are any more copies")
                 elif isinstance(event, Overclaim):
                     overclaim = event

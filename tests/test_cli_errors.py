@@ -89,7 +89,7 @@ def test_truncated_last_frame_encodes_with_a_warning(tmp_path, capsys):
 @pytest.fixture
 def good_stream(tmp_path, small_clip) -> Path:
     out = tmp_path / "good.fcb"
-    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"]) == 0
+    assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--frames-per-packet", "2", "--quiet"]) == 0
     return out
 
 
@@ -121,7 +121,7 @@ def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
 def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
     data = bytearray(good_stream.read_bytes())
     rows_end = len(data) - 7  # END packet: 7 bytes; the last FRAME packet's CRC sits before it
-    data[rows_end - 2] ^= 0x40  # frame_lsb of the last frame
+    data[rows_end - 3] ^= 0x40  # frame_lsb of the last group: frame 4 alone (2 frames a packet)
     bad = damaged(good_stream, bytes(data))
     out = tmp_path / "out.y4m"
     assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
@@ -132,12 +132,13 @@ def test_damaged_frame_packet_is_concealed(tmp_path, capsys, good_stream):
 
 def test_truncated_after_keyframe_keeps_the_frames(tmp_path, capsys, good_stream):
     data = good_stream.read_bytes()
-    bad = damaged(good_stream, data[:-7 - 4 - 2])  # cut the END packet and the last frame, mid-packet
+    # Cut the END packet, the last group (frame 4) and the group of frames 2-3 mid-packet.
+    bad = damaged(good_stream, data[:-7 - 4 - 2])
     out = tmp_path / "out.y4m"
     assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "truncated" in err
-    assert out.read_bytes().count(b"FRAME\n") == 3
+    assert out.read_bytes().count(b"FRAME\n") == 2
 
 
 def test_inspect_marks_damage(capsys, good_stream):
@@ -171,12 +172,14 @@ def test_console_script_error_has_no_traceback(tmp_path):
     assert run.stderr == f"fc-encode: {bad}: not a YUV4MPEG2 stream (bad magic)\n"
 
 
-def test_no_face_is_an_error_or_a_freeze_stream_with_fallback(tmp_path, capsys, small_clip):
+def test_no_face_is_coded_as_the_scene(tmp_path, capsys, small_clip):
     out = tmp_path / "o.fcb"
-    check_refused(capsys, encode_main([str(small_clip), str(out)]), "small.y4m", "no face found", out)
-    assert encode_main([str(small_clip), str(out), "--fallback", "freeze", "--quiet"]) == 0
-    assert "sending a freeze stream instead" in capsys.readouterr().err
+    assert encode_main([str(small_clip), str(out), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
     assert decode_main([str(out), "-o", str(tmp_path / "o.y4m"), "--quiet"]) == 0
+    with pytest.raises(SystemExit):  # the option is gone: nothing falls back
+        encode_main([str(small_clip), str(out), "--fallback", "freeze"])
+    assert "unrecognized arguments: --fallback" in capsys.readouterr().err
 
 
 def test_help_explains_every_command():

@@ -32,10 +32,11 @@ from hypothesis import strategies as st
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
 from codec.bitstream.param_trace import stream_trace
+from codec.bitstream.picture import encode_keyframe
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
 from codec.errors import BitstreamError, CodecError, DecodeWarning
-from codec.frame import StreamInfo
+from codec.frame import Frame, StreamInfo
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -149,7 +150,7 @@ def test_repeated_missing_and_shuffled_frame_numbers(lsbs, count):
     repeating the frame just numbered is dropped, gaps are concealed up to the bound of spec §6
     step 11, past which decoding stops with a warning."""
     packets = streams.split_packets(FREEZE16)
-    head, frames = packets[:2], [(PacketType.FRAME, bytes([b])) for b in lsbs]
+    head, frames = packets[:2], [(PacketType.FRAME, bytes([b, 1])) for b in lsbs]
     data = streams.join_packets(head + frames + [(PacketType.END, end_payload(count))])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DecodeWarning)
@@ -176,10 +177,10 @@ def test_end_counts_and_keyframe_numbers_keep_the_output_bounded(end_count, key_
     """Any END count and any later keyframe number below 2^28: the whole decode stays within what
     spec §6 step 11 lets the stream's bytes claim (decode_case asserts it), and ends."""
     packets = streams.split_packets(FREEZE16)
-    middle = [(PacketType.FRAME, bytes([i])) for i in range(frames_before)]
+    middle = [(PacketType.FRAME, bytes([i, 1])) for i in range(frames_before)]
     if rekey:
         middle.append((PacketType.KEYFRAME, Keyframe(key_number, Keyframe.from_payload(packets[1][1], "s").image).to_payload()))
-        middle.append((PacketType.FRAME, bytes([key_number % 256])))
+        middle.append((PacketType.FRAME, bytes([key_number % 256, 1])))
     data = streams.join_packets(packets[:2] + middle + [(PacketType.END, end_payload(end_count))])
     outcome, frames = fuzz.decode_case(data, max_frames=None)
     assert outcome == "ok" and frames <= fuzz.output_bound(data)
@@ -244,9 +245,9 @@ def test_claims_of_2_28_frames_stop_decoding():
     keeping every number: 40 MB per million frames, and 100 GB of output for a 16x16 stream.)"""
     image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
     late_key = build_packet(PacketType.KEYFRAME, Keyframe((1 << 28) - 1, image).to_payload())
-    one_frame = build_packet(PacketType.FRAME, b"\x00")
+    one_frame = build_packet(PacketType.FRAME, b"\x00\x01")
     for data, delivered in ((_freeze_with(one_frame, build_packet(PacketType.END, end_payload((1 << 28) - 1))), 1),
-                            (_freeze_with(one_frame, late_key, build_packet(PacketType.FRAME, b"\xff")), 1)):
+                            (_freeze_with(one_frame, late_key, build_packet(PacketType.FRAME, b"\xff\x01")), 1)):
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         with pytest.warns(DecodeWarning, match=r"claims frames 1-268435\d+ missing, but 1 FRAME packet let a stream "
                                                r"conceal at most 272 frames .*decoding stops after frame 0"):
@@ -260,8 +261,8 @@ def test_a_gap_within_the_bound_is_concealed_lazily():
     """A keyframe 255 frames on, after one frame: within 256 + 16 x 1, so concealed — one frame at
     a time as they are taken, and recorded as one range."""
     image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
-    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
-                        build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload(257)))
+    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
+                        build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload(257)))
     with pytest.warns(DecodeWarning, match="frames 1-255 missing before a keyframe"):
         decoder = Decoder(io.BytesIO(data))
         frames = iter(decoder)
@@ -281,30 +282,32 @@ def test_payload_varints_over_4_bytes_are_refused(varint):
         Keyframe.from_payload(varint + b"\x01" + bytes([len(image)]) + image + b"\x00", "s")
     with pytest.raises(BitstreamError, match="longer than 4 bytes"):
         Keyframe.from_payload(b"\x00\x01" + varint + image, "s")
-    bad_end = _freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, varint))
+    bad_end = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, varint))
     with pytest.raises(BitstreamError):
         stream_trace(io.BytesIO(bad_end))
     assert parse_end(b"\xff\xff\xff\x7f", "s") == (1 << 28) - 1
 
 
-def test_keyframe_picture_size_is_checked_before_decoding():
-    """The picture's size is read from its WebP header and refused before decoding: a 466 kB
-    WebP of 16383x16383 grey took about 1 GB (peak RSS, measured) to decode before its size was
-    refused.  Here a small WebP with its VP8 frame size patched stands for it."""
-    image = bytearray(Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image)
-    assert image[12:16] == b"VP8 " and image[23:26] == b"\x9d\x01\x2a"
-    image[26:30] = (0x3FFF).to_bytes(2, "little") * 2
+@pytest.mark.parametrize("side, message", [
+    # A picture larger than the stream's frame is refused by the AV1 decoder's frame-size limit
+    # before it is allocated (a small packet must not make the decoder decode a huge frame).
+    ((64, 64), "not one decodable AV1 frame"),
+    ((8, 16), "is 16x8 yuv420p, expected 16x16"),
+])
+def test_a_keyframe_picture_of_another_size_is_refused(side, message):
+    h, w = side
+    other = encode_keyframe(Frame(np.zeros((h, w), np.uint8), np.zeros((h // 2, w // 2), np.uint8), np.zeros((h // 2, w // 2), np.uint8)))
     packets = streams.split_packets(FREEZE16)
-    packets[1] = (PacketType.KEYFRAME, Keyframe(0, bytes(image)).to_payload())
-    with pytest.raises(BitstreamError, match="16383x16383"):
+    packets[1] = (PacketType.KEYFRAME, Keyframe(0, other).to_payload())
+    with pytest.raises(BitstreamError, match=message):
         list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 
-def test_a_keyframe_picture_that_is_not_webp_is_refused():
+def test_a_keyframe_picture_that_is_not_av1_is_refused():
     ok, png = cv2.imencode(".png", np.zeros((24, 16), np.uint8))
     packets = streams.split_packets(FREEZE16)
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, png.tobytes()).to_payload())
-    with pytest.raises(BitstreamError, match="not a WebP"):
+    with pytest.raises(BitstreamError, match="not one decodable AV1 frame"):
         list(Decoder(io.BytesIO(streams.join_packets(packets))))
 
 
@@ -341,7 +344,7 @@ def test_fc_decode_of_a_tiny_stream_claiming_2_28_frames_stops_in_small_memory(t
     under 1 GiB of address space and 1 MiB per file, writes the one frame, warns in one line naming
     the file, and exits 0 at once.  (It wrote until 100 GB or a MemoryError.)"""
     stream = tmp_path / "claims.fcb"
-    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
+    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
     assert len(stream.read_bytes()) < 200
     out = tmp_path / "out.y4m"
     run = subprocess.run([str(BIN / "fc-decode"), str(stream), "-o", str(out), "--quiet"], preexec_fn=_limits,

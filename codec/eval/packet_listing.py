@@ -70,7 +70,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     malformed payload (each a :class:`BitstreamError`).  MODEL-mode FRAME rows give the decoded
     pose and contour coefficients (predicted inter packets resolved against the previous frame),
     or, where the parameters do not parse and the decoder conceals the frame, ``undecodable``
-    and why; KEYFRAME rows the fit's scale, roll and origin.  A damaged packet is listed with
+    and why; KEYFRAME rows the fit's scale, roll and origin, or ``scene`` true for a MODEL
+    keyframe without a fit (whose FRAME packets carry no parameters).  A damaged packet is listed with
     ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
     with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
     listing with a row of type ``error``.  Every packet is listed, also after a packet that makes
@@ -82,6 +83,7 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
         model = stream_model(h, name) if h.mode == Mode.MODEL else None
         quantiser = Quantiser.from_header(h, name) if model is not None else None
         levels = ParamDecoder()
+        face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Truncated):
                 yield {"type": "error", "message": event.message}
@@ -97,15 +99,19 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                     "image_bytes": len(kf.image),
                     "fit_bytes": len(kf.fit),
                 }
-                if model is not None:
+                face = model is not None and bool(kf.fit)
+                if face:
                     fields["fit"] = _fit_fields(decode_fit(kf.fit, name, len(model.vertices)))
                     levels.reset()
+                elif model is not None:
+                    fields["scene"] = True  # a scene keyframe (spec §4.3): shown as it is
             elif isinstance(event, FramePacket):
-                fields = {"frame": event.number, "params_bytes": len(event.params)}
-                if quantiser is not None:
-                    fields.update(_params_fields(levels, quantiser, event.params, name))
+                fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params)}
+                if face:
+                    fields.update(_params_fields(levels, quantiser, event.params, len(event.numbers), name))
             elif isinstance(event, Duplicate):
-                fields = {"frame": event.number, "params_bytes": len(event.params), "duplicate": True}
+                fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params),
+                          "duplicate": True}
             elif isinstance(event, EndPacket):
                 fields = {"frame_count": event.frame_count}
             elif isinstance(event, Skipped):
@@ -113,11 +119,13 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
             yield _row(event.packet, fields)
 
 
-def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, name: str) -> dict:
-    """The decoded fields of a MODEL FRAME's params, or why the decoder conceals the frame."""
+def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, frame_count: int, name: str) -> dict:
+    """The decoded fields of a MODEL FRAME's params, a list with one entry per frame of the
+    group under ``intra``, ``pose`` and ``contour_coeffs``; or why the decoder conceals the group."""
     try:
-        frame = levels.decode(params, name)
+        group = levels.decode(params, frame_count, name)
     except BitstreamError as exc:
         return {"undecodable": str(exc).removeprefix(name + ": ")}
-    pose, coeffs = quantiser.dequantise(frame.pose, frame.coeffs)
-    return {"intra": frame.intra, "pose": _rounded(pose), "contour_coeffs": _rounded(coeffs)}
+    decoded = [quantiser.dequantise(frame.pose, frame.coeffs) for frame in group]
+    return {"intra": [frame.intra for frame in group], "pose": [_rounded(pose) for pose, _ in decoded],
+            "contour_coeffs": [_rounded(coeffs) for _, coeffs in decoded]}
