@@ -173,6 +173,8 @@ def encode_parser() -> argparse.ArgumentParser:
         "frames (default %(default)s)",
     )
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
+    p.add_argument("--face", type=_int_in(0, None), default=0, metavar="N",
+                   help="with several faces in the picture, code the N-th largest (default 0: the largest)")
     p.add_argument(
         "--fallback",
         choices=("freeze",),
@@ -216,6 +218,7 @@ def _encode(args: argparse.Namespace) -> int:
         quality=args.quality,
         intra_period=args.intra_period,
         init=init,
+        face=args.face,
         fallback_freeze=args.fallback == "freeze",
         trace=args.trace,
         overlay=args.overlay,

@@ -161,11 +161,25 @@ def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
     return KeyframeFit(fit.scale, fit.roll, fit.origin, np.where(keep[:, None], fit.offsets, 0.0))
 
 
-def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool) -> dict:
+def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool,
+               frame_shape: tuple[int, int]) -> dict:
+    """One line of ``--trace``: what the encoder did with the frame and what it measured.
+
+    ``mode`` is "face" (coded with the face model); ``face_box`` the tracked face region
+    [x0, y0, x1, y1] (whole pixels, end-exclusive, as fc-report's ``--box``) and ``points5`` the
+    five feature points, both null where no face is tracked (the tracker lost it and no new
+    keyframe was found: the frame is coded from the last good measurement).
+    """
+    from codec.analysis.face_region import face_box
+
+    tracked = not analysis.lost
+    iod = float(np.hypot(*(analysis.points5[1] - analysis.points5[0])))
     return {
         "frame": number,
         "keyframe": keyframe,
-        "points5": np.round(analysis.points5, 3).tolist(),
+        "mode": "face",
+        "face_box": list(face_box(analysis.points5, iod, frame_shape)) if tracked else None,
+        "points5": np.round(analysis.points5, 3).tolist() if tracked else None,
         "pose": np.round(analysis.pose, 5).tolist(),
         "pose_coded": np.round(pose_hat, 5).tolist(),
         "contour_coeffs_coded": np.round(coeffs_hat, 4).tolist(),
@@ -206,7 +220,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
         if trace is not None:
-            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key)) + "\n")
+            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:
             overlay.write(draw_overlay(frame, analysis, model, fit))
         bar.update()
@@ -224,6 +238,7 @@ def encode(
     quality: int = DEFAULT_PARAM_QUALITY,
     intra_period: int = DEFAULT_INTRA_PERIOD,
     init: dict | None = None,
+    face: int = 0,
     fallback_freeze: bool = False,
     trace: str | os.PathLike | None = None,
     overlay: str | os.PathLike | None = None,
@@ -234,7 +249,8 @@ def encode(
 
     ``out`` is a path or ``-``; a path appears only when the stream is complete.  In ``model``
     mode, ``init`` gives the initial feature points by hand (see
-    :func:`codec.analysis.face_tracker.load_init`); when no face is found the encoder raises
+    :func:`codec.analysis.face_tracker.load_init`); ``face`` picks which detected face is coded
+    (0: the largest, 1: the next largest, ...); when no face is found the encoder raises
     :class:`AnalysisError`, or with ``fallback_freeze`` sends a freeze stream with a warning.
     ``trace`` writes one JSON line per frame (points, pose, contours); ``overlay`` writes the
     input with the tracked features drawn on it.  Both need model mode (``freeze`` with either
@@ -264,7 +280,7 @@ def encode(
             from codec.analysis.face_tracker import FaceTracker
 
             model = default_model()
-            tracker = FaceTracker(model, init=init)
+            tracker = FaceTracker(model, init=init, face=face)
             try:
                 fit = tracker.start(first)
             except AnalysisError as exc:

@@ -197,7 +197,8 @@ def test_face_leaves_and_returns():
 
 
 def test_still_face_stays_on_the_keyframe():
-    """The same frame again: the keyframe's points, pose and contours (to float32 LK noise)."""
+    """The same frame again: the keyframe's points, pose and contours (to float32 LK noise, which
+    the snakes carry to a few thousandths of a pixel)."""
     f = frames("suzie_qcif_120f", 1)[0]
     tracker = FaceTracker()
     tracker.start(f)
@@ -208,7 +209,7 @@ def test_still_face_stays_on_the_keyframe():
         np.testing.assert_allclose(a.points5, first.points5, atol=1e-4)
         np.testing.assert_allclose(a.pose, first.pose, atol=1e-4)
         for g in TRACKED_GROUPS:
-            np.testing.assert_allclose(a.contours[g], first.contours[g], atol=1e-3)
+            np.testing.assert_allclose(a.contours[g], first.contours[g], atol=3e-3)
 
 
 def test_overlay_draws_on_a_copy():

@@ -1,33 +1,25 @@
 """Automatic initialisation on a keyframe: face, eyes, nose tip and mouth corners.
 
-The thesis placed its first snakes by hand (§2.7).  Here the first frame is analysed
+The thesis placed its first snakes by hand (§2.7).  Here the keyframe is analysed
 automatically:
 
-1. **Face**: OpenCV's Haar cascade ``haarcascade_frontalface_default`` (``alt2`` as a fallback)
-   on the luma plane, upsampled to about :data:`DETECTION_WIDTH` pixels wide (4x QCIF, 2x CIF),
-   histogram-equalised.  The largest detection wins.  None: :class:`AnalysisError`.
-2. **Eyes**: ``haarcascade_eye`` inside the upper half of the face box; a detection is accepted
-   only near where a face box puts an eye, otherwise the box's prior is used.  Each eye is then
-   refined to the centre of its dark region (lashes, iris, lid shadow) in a roll- and
-   scale-normalised ("canonical") face image.
-3. **Nose tip and mouth corners**, in the canonical image (eyes horizontal, 64 px apart): the
-   mouth is the darkest horizontal valley (the slit between the lips) below the nose, its
-   corners the ends of that valley; the nose tip is found from the two nostrils (the darkest
-   blobs between eyes and mouth), slightly above their midpoint.
+1. **Face, eyes and nose base**: dlib's HOG face detector and 5-point shape predictor
+   (:mod:`codec.analysis.face_detector`; why this detector: see there).  The faces are ordered
+   by size; the largest is used unless another is asked for.  None: :class:`AnalysisError`.
+2. **Nose tip and mouth corners**, in the canonical image of the eyes (eyes horizontal, 64 px
+   apart, so every size is a fraction of the face's own inter-ocular distance, iod): the nose
+   tip a measured distance above the nose base; the mouth the darkest horizontal valley (the
+   slit between the lips) in a band below the nose base, its corners the ends of that valley.
 
-Every step falls back on face proportions where the image gives no clear answer, so the
-result is always five points in a plausible arrangement once a face box is found.  The eye
-centre is the average of the cascade's box centre and the dark region's centre, moved down by
-0.02 of the eye distance (the darkest part, the upper lashes, lies above the centre of the lid
-contour that the reference eye centre is the mean of; the offset had the same sign on all three
-shared clips).  The constants were tuned on frames 0, 10, 30, 70, 90 of the shared clips;
-``tools/face_init_stats.py`` measures the face-box proportions they rest on.
-
-Sizes on the face are fractions of the face box (the detector's (x, y, w, h)) or canonical
-pixels, 1/64 of the inter-ocular distance (iod; :data:`CANON_IOD`).
+Scale and position thus come from the detected features, not from the face box.  Sizes on the
+face are canonical pixels, 1/64 iod (:data:`CANON_IOD`).
 
 :func:`eye_centres` and :func:`mouth_corners` re-run the eye and mouth steps near given points;
-the tracker uses them every frame against drift.
+the tracker uses them every frame against drift.  There an eye centre is the centre of the
+eye's dark region (lashes, iris, lid shadow) moved down by :data:`EYE_DROP` of the iod (the
+darkest part, the upper lashes, lies above the centre of the lid contour that the reference eye
+centre is the mean of; the offset had the same sign on all three shared clips); the constants
+of those steps were tuned on frames 0, 10, 30, 70, 90 of the shared clips.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
@@ -35,89 +27,45 @@ tip, right mouth corner, left mouth corner (the subject's right is the image lef
 
 A user's init file (:mod:`codec.analysis.init_file`) replaces this detection on the first
 keyframe.
-
-References
-----------
-.. [1] P. Viola and M. Jones, "Rapid object detection using a boosted cascade of simple
-   features", Proc. IEEE Conf. Computer Vision and Pattern Recognition (CVPR), I-511-518, 2001.
-.. [2] R. Lienhart and J. Maydt, "An extended set of Haar-like features for rapid object
-   detection", Proc. IEEE Int. Conf. Image Processing (ICIP), I-900-903, 2002.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
 import cv2
 import numpy as np
 
+from codec.analysis.face_detector import find_faces
 from codec.errors import AnalysisError
 
-__all__ = ["Canonical", "FaceDetection", "detect_face", "eye_centres", "initial_points", "mouth_corners"]
+__all__ = ["Canonical", "FaceDetection", "eye_centres", "initial_points", "mouth_corners"]
 
 #: Tuned on frames 0, 10, 30, 70, 90 of the shared clips (fractions of the canonical image).
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
 EYE_DARK_FRACTION = 0.08    # eye: the darkest fraction of its window
-NOSE_ABOVE_NOSTRILS = 3.0   # nose tip above the nostrils' midpoint, canonical px (iod = 64)
 EYE_DROP = 0.02            # eye centre: moved this much of the iod down, towards the lid contour's centre
-EYE_CASCADE_WEIGHT = 0.5    # eye centre: this much of the cascade box centre, the rest dark-region centre
+#: Keyframe eye centre: this much of the detector's, the rest the dark region's centre.  Measured
+#: with tools/track_accuracy.py (mean NME foreman / suzie / akiyo): detector alone 0.0605 / 0.0626
+#: / 0.0354, dark region alone 0.0617 / 0.0754 / 0.0415 (with EYE_DROP), half each 0.0598 /
+#: 0.0598 / 0.0364.
+EYE_DETECTOR_WEIGHT = 0.5
 
 # Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
 CANON_IOD = 64.0
 CANON_X = (-96, 96)
 CANON_Y = (-64, 128)
 
-# Face detection.  "Measured": with tools/face_init_stats.py (every tenth frame of the three
-# shared clips, the reference landmarks against the detected boxes).
-#: Width (pixels) the frame is upsampled to, by a whole factor, for the face cascades (4x QCIF,
-#: 2x CIF).  Measured: on suzie the cascades find a face in 8 of the 12 frames at the clip's own
-#: 176 px, in 9 at 352 and at 704 px; on foreman and akiyo in every frame at all three.
-DETECTION_WIDTH = 704
-#: The face cascades, tried in turn, and their minNeighbors (OpenCV's default is 3; tuned).
-FACE_CASCADES = (("haarcascade_frontalface_default.xml", 5), ("haarcascade_frontalface_alt2.xml", 3))
-#: detectMultiScale's scale step for faces (OpenCV's default).
-FACE_SCALE_STEP = 1.1
-#: Smallest face searched for, pixels of the upsampled frame: the default cascade's 24 x 24
-#: training window ...
-FACE_MIN_WINDOW = 24
-#: ... or the frame's shorter side over this (whole pixels), whichever is larger: a videophone
-#: subject's face is larger than a sixth of the frame.
-FACE_MIN_DIVISOR = 6
-#: Eye centres a frontal-face box implies, fractions of its width (right eye, left eye) and
-#: height.  Measured: the reference eye centres lie at median x = 0.31 and 0.66 and y = 0.41 and
-#: 0.38 of the boxes; 0.69 mirrors 0.31 about the box's centre line.
-BOX_EYE_X = (0.31, 0.69)
-BOX_EYE_Y = 0.40
-#: The eye search band, fractions of the face box height: from above the brows to the bottom of
-#: the largest eye box (EYE_SIZE; the box is square) centred on the eyes' row (BOX_EYE_Y), above
-#: the nostrils and the mouth.
-EYE_BAND = (0.1, 0.62)
-#: Face box width (pixels) the eye search band is upsampled to at least, so that the smallest eye
-#: searched for (EYE_SIZE[0] of it, 29 px) is larger than the eye cascade's 20 x 20 window.
-EYE_SEARCH_WIDTH = 240.0
-#: Smallest and largest eye box searched for, fractions of the face box width.  Measured: the
-#: reference iod is 0.35 of the box width (median), so these are 0.34 and 1.1 iod.
-EYE_SIZE = (0.12, 0.4)
-#: An eye detection counts only this near its face-box prior, fraction of the box width (0.4 iod,
-#: short of halfway to the other eye, so neither eye's detection can be taken for the other).
-EYE_ACCEPT = 0.14
-#: detectMultiScale's scale step and minNeighbors for eyes: finer steps than for faces (an eye
-#: is a small target), OpenCV's default neighbours.
-EYE_SCALE_STEP = 1.05
-EYE_NEIGHBOURS = 3
-#: The eye distance the found eyes must have, fractions of the face box width (measured:
-#: 0.33-0.58); outside it the eyes are placed from the box prior.
-EYE_DISTANCE_RANGE = (0.2, 0.7)
-
-
-@cache
-def _cascade(name: str) -> cv2.CascadeClassifier:
-    path = cv2.data.haarcascades + name
-    c = cv2.CascadeClassifier(path)
-    if c.empty():  # pragma: no cover - broken OpenCV install
-        raise AnalysisError(f"OpenCV Haar cascade {name} could not be loaded from {path}")
-    return c
+# Nose and mouth from the detector's nose base, canonical pixels (1/64 iod).  Measured with the
+# detector on every fifth frame of the shared clips (foreman, suzie, akiyo, bowing's face frames),
+# against the reference points in the canonical image of the detected eyes:
+#: The nose tip lies this far above the nose base: per-clip means 9.6, 11.8, 6.0 and 6.8 px
+#: (standard deviations 1.8-1.9): their mean, 0.13 iod.
+NOSE_TIP_ABOVE_BASE = 8.5
+#: The slit between the lips is searched this far below the nose base: the reference mouth line
+#: lies 16-31 px below it (per-clip means 17-30, deviations 2.5-3.4); the band keeps a beard,
+#: the chin or the nostrils (which fooled a search over the whole lower face on bowing) out.
+MOUTH_BELOW_NOSE_BASE = (8, 42)
 
 
 @dataclass(frozen=True)
@@ -131,32 +79,13 @@ class FaceDetection:
     face_box : (x, y, w, h)
         The face detector's box, frame pixels (the points' bounding box grown when the points
         were given by hand).
-    eye_found : (2,) bool
-        Whether the eye cascade confirmed each eye (else the face box prior was refined).
+    faces : int
+        How many faces the detector found in the frame.
     """
 
     points5: np.ndarray
     face_box: tuple[float, float, float, float]
-    eye_found: tuple[bool, bool]
-
-
-def detect_face(y: np.ndarray, detection_width: int = DETECTION_WIDTH) -> tuple[float, float, float, float] | None:
-    """Largest frontal face (x, y, w, h) in frame pixels, or None.
-
-    The frame is upsampled by the whole factor (at least 1) that brings its width nearest to
-    ``detection_width`` (tools/face_init_stats.py compares widths).
-    """
-    y = _check_plane(y)
-    up = max(1, int(round(detection_width / max(y.shape[1], 1))))
-    big = cv2.resize(y, None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC) if up > 1 else y
-    big = cv2.equalizeHist(big)
-    min_side = max(FACE_MIN_WINDOW, min(big.shape) // FACE_MIN_DIVISOR)
-    for name, neighbours in FACE_CASCADES:
-        faces = _cascade(name).detectMultiScale(big, FACE_SCALE_STEP, neighbours, minSize=(min_side, min_side))
-        if len(faces):
-            x, yy, w, h = max(faces, key=lambda f: f[2] * f[3])
-            return (x / up, yy / up, w / up, h / up)
-    return None
+    faces: int
 
 
 def _check_plane(y) -> np.ndarray:
@@ -164,36 +93,6 @@ def _check_plane(y) -> np.ndarray:
     if y.ndim != 2 or y.dtype != np.uint8 or min(y.shape) < 16:
         raise AnalysisError(f"expected a uint8 luma plane of at least 16x16, got {y.dtype} {y.shape}")
     return y
-
-
-def _eyes_from_box(box) -> np.ndarray:
-    """Eye centres (2, 2) a frontal-face box (x, y, w, h) implies (:data:`BOX_EYE_X`, :data:`BOX_EYE_Y`)."""
-    x, y, w, h = box
-    return np.array([[x + BOX_EYE_X[0] * w, y + BOX_EYE_Y * h], [x + BOX_EYE_X[1] * w, y + BOX_EYE_Y * h]])
-
-
-def _cascade_eyes(y: np.ndarray, box) -> tuple[np.ndarray, list[bool]]:
-    """Eye centres from the eye cascade, each kept only if near its face-box prior."""
-    prior = _eyes_from_box(box)
-    x, yy, w, h = box
-    up = max(1.0, EYE_SEARCH_WIDTH / w)
-    x0, y0 = int(max(0, x)), int(max(0, yy + EYE_BAND[0] * h))
-    x1, y1 = int(min(y.shape[1], x + w)), int(min(y.shape[0], yy + EYE_BAND[1] * h))
-    roi = cv2.resize(y[y0:y1, x0:x1], None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC)
-    roi = cv2.equalizeHist(roi)
-    size = int(EYE_SIZE[0] * w * up)
-    found = _cascade("haarcascade_eye.xml").detectMultiScale(roi, EYE_SCALE_STEP, EYE_NEIGHBOURS,
-                                                             minSize=(size, size),
-                                                             maxSize=(int(EYE_SIZE[1] * w * up),) * 2)
-    eyes, ok = prior.copy(), [False, False]
-    best = [np.inf, np.inf]
-    for ex, ey, ew, eh in found:
-        c = np.array([x0 + (ex + ew / 2) / up - 0.5 * (1 - 1 / up), y0 + (ey + eh / 2) / up - 0.5 * (1 - 1 / up)])
-        for i in range(2):
-            d = np.linalg.norm(c - prior[i])
-            if d < EYE_ACCEPT * w and d < best[i]:
-                best[i], eyes[i], ok[i] = d, c, True
-    return eyes, ok
 
 
 @dataclass(frozen=True)
@@ -282,14 +181,22 @@ def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray
     return eyes
 
 
-def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
-    """Mouth corners (2, 2) in canonical coordinates and the mouth line's y."""
+def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None) -> tuple[np.ndarray, float]:
+    """Mouth corners (2, 2) in canonical coordinates and the mouth line's y.
+
+    ``slit_rows`` (canonical y from, to) limits where the slit between the lips is looked for;
+    None: anywhere in :data:`MOUTH_REGION`.
+    """
     win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
     midline = -MOUTH_REGION[0]                  # column of canonical x = 0, between the eyes
     # the slit between the lips: darkest row of the mouth's middle
     centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
     rows = centre.mean(axis=1)
+    if slit_rows is not None:
+        lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(rows) - 1))
+        hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(rows)))
+        rows = np.where((np.arange(len(rows)) >= lo_row) & (np.arange(len(rows)) < hi_row), rows, np.inf)
     r = int(np.argmin(rows))
     lo, hi = max(0, r - 4), min(sm.shape[0], r + 5)
     # per column, the darkest value near the mouth line (the line may bend at the corners)
@@ -313,34 +220,6 @@ def _find_mouth(can: Canonical) -> tuple[np.ndarray, float]:
     return np.array(corners, dtype=np.float64), oy + r
 
 
-def _find_nose(can: Canonical, mouth_y: float) -> np.ndarray:
-    """Nose tip in canonical coordinates, from the two nostrils above the mouth.
-
-    Nostrils are compact dark spots: local darkness ``blur(8) - blur(1.5)`` peaks.  The pair
-    (one either side of the eyes' midline, similar height, 12-40 px apart) with the largest
-    summed darkness wins; the nose tip lies a little above their midpoint.
-    """
-    top, bot = 22, int(max(34, mouth_y - 6))
-    win, (ox, oy) = can.crop(-32, 32, top, bot)
-    fine = cv2.GaussianBlur(win, (0, 0), 1.5)
-    dark = cv2.GaussianBlur(win, (0, 0), 8.0) - fine
-    peaks = (dark == cv2.dilate(dark, np.ones((7, 7), np.uint8))) & (dark > 2.0)
-    ys, xs = np.nonzero(peaks)
-    cand = [(ox + x, oy + y, dark[y, x]) for y, x in zip(ys, xs)]
-    best, score = None, -np.inf
-    for xl, yl, dl in cand:
-        for xr, yr, dr in cand:
-            gap = xr - xl
-            if not (12 <= gap <= 40 and abs(yl - yr) <= 8 and xl < 6 and xr > -6 and abs(xl + xr) < 24):
-                continue
-            sc = dl + dr - 0.2 * abs(yl - yr)
-            if sc > score:
-                best, score = ((xl + xr) / 2, (yl + yr) / 2), sc
-    if best is None:
-        return np.array([0.0, 0.62 * mouth_y])
-    return np.array([best[0], best[1] - NOSE_ABOVE_NOSTRILS])
-
-
 def eye_centres(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
     """Eye centres (2, 2), frame pixels, re-found near the given ones (or None)."""
     d = np.asarray(eyes[1], np.float64) - eyes[0]
@@ -357,28 +236,33 @@ def mouth_corners(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
     return can.to_frame(_find_mouth(can)[0])
 
 
-def initial_points(y: np.ndarray) -> FaceDetection:
-    """Find the face and its five feature points in a luma plane.
+def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
+    """Find a face and its five feature points in a luma plane.
 
-    Raises AnalysisError when no face is found.
+    ``face`` picks the face: 0 the largest, 1 the next largest, and so on.  The eye centres come
+    from the detector (:func:`codec.analysis.face_detector.find_faces`); the nose tip lies
+    :data:`NOSE_TIP_ABOVE_BASE` above the detector's nose base, and the mouth corners are the
+    ends of the slit between the lips, searched for in the band :data:`MOUTH_BELOW_NOSE_BASE`
+    below it, all in the canonical image of the eyes, so every size is a fraction of the face's
+    own iod.
+
+    Raises AnalysisError when no face (or fewer than ``face + 1`` faces) is found.
     """
     y = _check_plane(y)
-    box = detect_face(y)
-    if box is None:
-        raise AnalysisError("no face found")
-    eyes, ok = _cascade_eyes(y, box)
-    refined = _refine_eyes(y, eyes)
-    # the cascade's box centre and the dark region's centre err in different ways: average
-    eyes = np.where(np.array(ok)[:, None], EYE_CASCADE_WEIGHT * eyes + (1 - EYE_CASCADE_WEIGHT) * refined, refined)
-    iod = np.hypot(*(eyes[1] - eyes[0]))
-    if not (EYE_DISTANCE_RANGE[0] * box[2] < iod < EYE_DISTANCE_RANGE[1] * box[2]):
-        eyes = _refine_eyes(y, _eyes_from_box(box))
+    if face < 0:
+        raise ValueError(f"face index {face} is negative")
+    faces = find_faces(y, face + 1)
+    if len(faces) <= face:
+        raise AnalysisError("no face found" if not faces else
+                            f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
+    found = faces[face]
+    # the detector's corners are whole pixels and the dark region's centre leans to the lashes:
+    # they err in different ways, so the eye centre is their mean
+    eyes = EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * _refine_eyes(y, found.eyes)
     can = Canonical.from_eyes(y, eyes)
-    mouth, mouth_y = _find_mouth(can)
-    nose = _find_nose(can, mouth_y)
+    base = (np.asarray(found.nose_base).reshape(1, 2) @ can.matrix[:, :2].T + can.matrix[:, 2])[0] + can.origin
+    mouth, _ = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]))
+    nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
-    # the dark region's centre lies above the eyelid contour's (the upper lashes are darkest)
-    d = eyes[1] - eyes[0]
-    pts[:2] = eyes + EYE_DROP * np.array([-d[1], d[0]])
-    return FaceDetection(points5=pts, face_box=tuple(float(v) for v in box), eye_found=(ok[0], ok[1]))
-
+    pts[:2] = eyes
+    return FaceDetection(points5=pts, face_box=found.box, faces=len(faces))

@@ -12,10 +12,13 @@ made once per keyframe, and a :class:`~codec.analysis.tracker_state.Motion` made
 tracked frame.
 
 Keyframe (:meth:`FaceTracker.start`, :meth:`FaceTracker.restart`): the five points come from
-:mod:`codec.analysis.face_init` (Haar cascades and image analysis) or from the user's init
-file; the eye and lip snakes start from the model's contours placed on them
-(:mod:`codec.analysis.face_layout`) and settle in their potential fields;
-:func:`codec.analysis.model_fit.fit_keyframe` fits the model.
+:mod:`codec.analysis.face_init` (dlib's face detector and 5-point model, then image analysis;
+the largest face, or the ``face``-th largest) or from the user's init file; the eye and lip
+snakes start from the model's contours placed on them (:mod:`codec.analysis.face_layout`) and
+settle in their potential fields; :func:`codec.analysis.model_fit.fit_keyframe` fits the model.
+The fit is checked before it is trusted: when the settled snakes' mean potential (eq. 2.21) is
+above the loss threshold ``MAX_ENERGY`` (no feature edges under them: not a face, or a misfit),
+the keyframe is refused as the tracker would declare its first frame lost.
 
 Per frame (:meth:`FaceTracker.track`):
 
@@ -48,7 +51,9 @@ Per frame (:meth:`FaceTracker.track`):
 5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow
    (:data:`~codec.analysis.rigid_motion.MIN_FEATURES`); the transform is implausible (scale
    outside 0.6-1.6, roll beyond 0.7 rad, face centre out of the frame); the face region no longer
-   correlates with the previous frame's (NCC < 0.15: blank, covered, gone); a point left its
+   correlates with the previous frame's (NCC < 0.15 on two frames in a row, so that one sudden
+   change of appearance, a fast turn or motion blur, is not a loss; or a blank region: covered,
+   gone); a point left its
    keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
    0.6 I_max, i.e. no feature edges (energy); or the pose is beyond 0.7 rad.  Once lost, the
    tracker stays lost (returning the last good measurement, flagged) until
@@ -131,10 +136,15 @@ class FaceTracker:
     init : dict, optional
         User-given keyframe points (:func:`load_init` format); used by :meth:`start` instead of
         the automatic detection.  :meth:`restart` always detects automatically.
+    face : int, optional
+        Which detected face to track: 0 the largest (default), 1 the next largest, ...
     """
 
-    def __init__(self, model: FaceModel | None = None, *, init: dict | None = None):
+    def __init__(self, model: FaceModel | None = None, *, init: dict | None = None, face: int = 0):
+        if face < 0:
+            raise ValueError(f"face index {face} is negative")
         self.model = model or default_model()
+        self.face = face
         sizes = {g: len(self.model.groups[g]) for g in TRACKED_GROUPS}
         self.init = None if init is None else check_init(init, sizes)
         self.layout = FaceLayout.of(self.model)
@@ -143,6 +153,7 @@ class FaceTracker:
         self._last: FrameAnalysis | None = None      # the last good measurement
         self._lost = False
         self._fresh = False                          # no frame tracked since the keyframe
+        self._mismatch = False                       # the previous frame's face region did not match
 
     # ------------------------------------------------------------------ keyframe
     def start(self, frame: Frame) -> KeyframeFit:
@@ -156,7 +167,7 @@ class FaceTracker:
             given = self.init["contours"]
         else:
             try:
-                pts = initial_points(y).points5
+                pts = initial_points(y, self.face).points5
             except AnalysisError as exc:
                 raise AnalysisError(f"{exc} in frame 0") from None
             given = {}
@@ -170,7 +181,7 @@ class FaceTracker:
         """
         y = self._luma(frame)
         try:
-            pts = initial_points(y).points5
+            pts = initial_points(y, self.face).points5
         except AnalysisError as exc:
             raise AnalysisError(f"{exc} while restarting") from None
         return self._set_keyframe(y, pts, {})
@@ -189,6 +200,7 @@ class FaceTracker:
         self._last = None
         self._lost = False
         self._fresh = True
+        self._mismatch = False
         return self._key.fit
 
     def _analyse_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> Keyframe:
@@ -201,16 +213,23 @@ class FaceTracker:
         snakes = FeatureSnakes(iod)
         # Initial contours: the model's, placed by a similarity fit, each moved onto its feature.
         base = keyframe_points(model, fit_keyframe(model, pts, {}))
-        contours, shapes = {}, {}
+        contours, shapes, energy = {}, {}, []
         for g in TRACKED_GROUPS:
             if g in given:
                 contours[g] = shapes[g] = np.asarray(given[g], np.float64)
                 continue
             shapes[g] = layout.start_shape(g, base[model.groups[g]], pts)
             try:
-                contours[g] = snakes.refine(y, g, shapes[g]).points
+                fitted = snakes.refine(y, g, shapes[g])
             except AnalysisError:
                 contours[g] = shapes[g]
+                energy.append(1.0)      # as in tracking: a snake that cannot run found no edge
+            else:
+                contours[g] = fitted.points
+                energy.append(fitted.energy)
+        if energy and np.mean(energy) > MAX_ENERGY:
+            raise AnalysisError(f"the face fit was rejected: its snakes found no feature edges "
+                                f"(mean potential {np.mean(energy):.2f} of I_max)")
         contours = layout.pin(contours, pts)
         fit = fit_keyframe(model, pts, contours)
         box = face_box(pts, iod, y.shape)
@@ -253,8 +272,10 @@ class FaceTracker:
             return self._declare_lost("face left the frame")
         patch = warped_region(y, m, key.box)
         quality["ncc"] = score = ncc(patch, motion.patch)
-        if score < MIN_NCC:
+        mismatch = score < MIN_NCC
+        if mismatch and (patch is None or self._mismatch):
             return self._declare_lost(f"face no longer matches the keyframe (NCC {score:.2f})")
+        self._mismatch = mismatch       # one frame unlike the previous (a fast turn, blur) is no loss
         in_3d = rigid.motion3d is not None
         tracked = follow_feature_points(key, motion, y, predict_points(key, rigid.motion3d) if in_3d else pred,
                                         m, in_3d)

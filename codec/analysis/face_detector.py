@@ -1,0 +1,118 @@
+"""Faces and their eye centres and nose base in a luma plane: dlib's HOG detector and 5-point model.
+
+The detector is dlib's frontal face detector (histograms of oriented gradients and a linear
+SVM, [1]_) and the landmarks its 5-point shape predictor (an ensemble of regression trees, [2]_;
+model file ``shape_predictor_5_face_landmarks.dat`` beside this module, CC0, see
+``NOTICE.dlib-models.txt``).  The five dlib points are two corners of each eye and the base of
+the nose (the point under the nose tip where the septum meets the lip); an eye centre is the
+midpoint of its two corners.
+
+Chosen over the OpenCV Haar cascades after measurement (first frames of the shared clips and of
+their scaled, mirrored, shifted, brighter and darker variants, :mod:`codec.eval.variants`, against
+the reference landmarks): the eye centres were within 0.00-0.07 inter-ocular distances (iod) of
+the references on every detected frame, including faces of 9.6 px iod, and mirrored faces fared
+as well as the originals; the Haar path misplaced an eye by 0.16-0.26 iod on five of those frames
+(mirrored, darker, 1/3-scaled suzie and foreman).
+
+Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
+eyes are in the codec's order (the subject's right eye, on the image left, first).
+
+References
+----------
+.. [1] N. Dalal and B. Triggs, "Histograms of oriented gradients for human detection", Proc.
+   IEEE Conf. Computer Vision and Pattern Recognition (CVPR), 886-893, 2005.
+.. [2] V. Kazemi and J. Sullivan, "One millisecond face alignment with an ensemble of regression
+   trees", Proc. IEEE Conf. Computer Vision and Pattern Recognition (CVPR), 1867-1874, 2014.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from codec.errors import AnalysisError
+
+__all__ = ["DetectedFace", "find_faces"]
+
+#: The 5-point model file, shipped in the package beside this module.
+PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
+#: How many times the picture may be doubled for the detector, tried in turn until a face is
+#: found.  The HOG window is 80 x 80 pixels, and a face box is about 2.6 iod wide (measured on
+#: the shared clips: 2.4-2.8 at their own size), so unscaled the smallest face found has an iod
+#: of about 31 px; doubled twice, about 8 px: the smallest face the codec aims to fit.  Each
+#: doubling costs four times the time (CIF, no face: 7, 27, 109 ms).
+MAX_UPSAMPLING = 2
+#: dlib's 5-point indices: the subject's left eye's two corners, the right eye's, the nose base.
+_EYE_A, _EYE_B, _NOSE_BASE = (0, 1), (2, 3), 4
+
+
+@dataclass(frozen=True)
+class DetectedFace:
+    """One face the detector found.
+
+    Attributes
+    ----------
+    box : (x, y, w, h)
+        The detector's face box, frame pixels.
+    eyes : (2, 2) float64
+        Eye centres, the subject's right eye first.
+    nose_base : (2,) float64
+        The base of the nose (below its tip).
+    """
+
+    box: tuple[float, float, float, float]
+    eyes: np.ndarray
+    nose_base: np.ndarray
+
+    @property
+    def iod(self) -> float:
+        """Inter-ocular distance, pixels."""
+        return float(np.hypot(*(self.eyes[1] - self.eyes[0])))
+
+
+@cache
+def _detector():
+    import dlib
+
+    return dlib.get_frontal_face_detector()
+
+
+@cache
+def _predictor():
+    import dlib
+
+    if not PREDICTOR_PATH.is_file():  # pragma: no cover - broken install
+        raise AnalysisError(f"the face landmark model {PREDICTOR_PATH} is missing; reinstall facecodec")
+    return dlib.shape_predictor(str(PREDICTOR_PATH))
+
+
+def _landmarks(y: np.ndarray, rect) -> DetectedFace:
+    shape = _predictor()(y, rect)
+    p = np.array([[shape.part(i).x, shape.part(i).y] for i in range(5)], dtype=np.float64)
+    a, b = p[list(_EYE_A)].mean(0), p[list(_EYE_B)].mean(0)
+    eyes = np.array([b, a]) if b[0] <= a[0] else np.array([a, b])
+    box = (float(rect.left()), float(rect.top()), float(rect.width()), float(rect.height()))
+    return DetectedFace(box, eyes, p[_NOSE_BASE].copy())
+
+
+def find_faces(y: np.ndarray, wanted: int = 1) -> list[DetectedFace]:
+    """Frontal faces in the luma plane ``y``, largest (by box area) first; [] for none.
+
+    The picture is doubled (up to :data:`MAX_UPSAMPLING` times) only while fewer than
+    ``wanted`` faces are found: a doubled picture's search covers every size the smaller one
+    did, and smaller faces too, so a frame with one large face costs one unscaled pass, and
+    asking for the second face looks for smaller ones.
+    """
+    y = np.ascontiguousarray(y)
+    if y.ndim != 2 or y.dtype != np.uint8:
+        raise AnalysisError(f"expected a uint8 luma plane, got {y.dtype} {y.shape}")
+    rects = []
+    for upsampling in range(MAX_UPSAMPLING + 1):
+        rects = list(_detector()(y, upsampling))
+        if len(rects) >= wanted:
+            break
+    rects.sort(key=lambda r: r.area(), reverse=True)
+    return [_landmarks(y, r) for r in rects]

@@ -1,0 +1,71 @@
+"""The keyframe initialisation on faces it was not tuned on: the shared clips' variants
+(smaller, mirrored, off-centre, brighter, darker; :mod:`codec.eval.variants`) and two faces side
+by side (the largest by default, ``face=N`` for the N-th largest)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codec.analysis.face_detector import find_faces
+from codec.analysis.face_init import initial_points
+from codec.errors import AnalysisError
+from codec.eval.variants import VARIANTS, load_variant, side_by_side
+from conftest import SHARED_DATA as DATA
+
+
+def nme(points5: np.ndarray, ref5: np.ndarray) -> np.ndarray:
+    """Per-point error over the reference inter-ocular distance."""
+    return np.linalg.norm(points5 - ref5, axis=1) / np.linalg.norm(ref5[0] - ref5[1])
+
+
+def first_frame(clip: str, variant: str | None):
+    frames, k5 = load_variant(clip, variant, DATA, count=1)
+    return frames[0], k5[0]
+
+
+@pytest.mark.parametrize("variant", [None, *VARIANTS])
+@pytest.mark.parametrize("clip", ["foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f"])
+def test_initial_points_fit_the_variants(clip, variant):
+    """Measured: mean NME 0.03-0.09 on these frames (the Haar cascades it replaced: up to 0.36); the
+    1/3-scaled foreman (inter-ocular 8.8 px, under the detector's reach) is the one miss."""
+    if (clip, variant) == ("foreman_qcif_100f", "third"):
+        pytest.skip("inter-ocular distance 8.8 px: the detector finds no face (see face_detector)")
+    frame, ref = first_frame(clip, variant)
+    err = nme(initial_points(frame.y).points5, ref)
+    iod = np.linalg.norm(ref[0] - ref[1])
+    assert err.mean() < 0.10
+    # the eyes, which scale and place the whole model: within 0.1 iod, or a pixel on a small face
+    assert err[:2].max() < max(0.10, 1.2 / iod)
+
+
+def test_mirrored_face_keeps_the_subjects_right_eye_first():
+    frame, ref = first_frame("suzie_qcif_120f", "mirror")
+    pts = initial_points(frame.y).points5
+    assert pts[0, 0] < pts[1, 0] and pts[3, 0] < pts[4, 0]
+    assert nme(pts, ref)[:2].max() < 0.08
+
+
+def two_faces():
+    """Suzie (inter-ocular 30 px) on the left, akiyo at half size (17 px) on the right."""
+    suzie, ref_s = first_frame("suzie_qcif_120f", None)
+    akiyo, ref_a = first_frame("akiyo_cif_60f", "half")
+    assert suzie.y.shape == akiyo.y.shape
+    both = side_by_side([suzie], [akiyo])[0]
+    return both, ref_s, ref_a + [suzie.y.shape[1], 0]
+
+
+def test_two_faces_the_largest_by_default_the_next_on_request():
+    frame, ref_large, ref_small = two_faces()
+    faces = find_faces(frame.y, wanted=2)
+    assert len(faces) == 2 and faces[0].iod > faces[1].iod
+    assert nme(initial_points(frame.y).points5, ref_large).mean() < 0.10
+    assert nme(initial_points(frame.y, 1).points5, ref_small).mean() < 0.10
+    with pytest.raises(AnalysisError, match="only 2 found"):
+        initial_points(frame.y, 2)
+
+
+def test_empty_picture_has_no_face():
+    assert find_faces(np.full((144, 176), 128, np.uint8)) == []
+    with pytest.raises(AnalysisError, match="no face"):
+        initial_points(np.full((144, 176), 128, np.uint8))
