@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from codec.analysis.face_detector import find_faces
+from codec.analysis.face_detector import DetectedFace, find_faces
 from codec.errors import AnalysisError
 
-__all__ = ["Canonical", "FaceDetection", "eye_centres", "initial_points", "mouth_corners"]
+__all__ = ["Canonical", "FaceDetection", "eye_centres", "five_points", "initial_points", "mouth_corners"]
 
 #: Tuned on frames 0, 10, 30, 70, 90 of the shared clips (fractions of the canonical image).
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
@@ -50,6 +50,10 @@ EYE_DROP = 0.02            # eye centre: moved this much of the iod down, toward
 #: / 0.0354, dark region alone 0.0617 / 0.0754 / 0.0415 (with EYE_DROP), half each 0.0598 /
 #: 0.0598 / 0.0364.
 EYE_DETECTOR_WEIGHT = 0.5
+#: ... where the two lie within this fraction of the iod of each other (else the detector's
+#: alone): on the shared clips' first frames they differ by 0.00-0.12 iod; on bowing, where a
+#: dark glasses frame draws the dark region, by up to 0.8.
+EYE_AGREEMENT = 0.2
 
 # Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
 CANON_IOD = 64.0
@@ -255,14 +259,21 @@ def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
     if len(faces) <= face:
         raise AnalysisError("no face found" if not faces else
                             f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
-    found = faces[face]
+    return FaceDetection(points5=five_points(y, faces[face]), face_box=faces[face].box, faces=len(faces))
+
+
+def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
+    """The five feature points (5, 2) of a detected face (see :func:`initial_points`)."""
     # the detector's corners are whole pixels and the dark region's centre leans to the lashes:
-    # they err in different ways, so the eye centre is their mean
-    eyes = EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * _refine_eyes(y, found.eyes)
+    # they err in different ways, so the eye centre is their mean, where they agree (a dark
+    # glasses frame or brow can draw the dark region away)
+    dark = _refine_eyes(y, found.eyes)
+    agree = np.linalg.norm(dark - found.eyes, axis=1) <= EYE_AGREEMENT * found.iod
+    eyes = np.where(agree[:, None], EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * dark, found.eyes)
     can = Canonical.from_eyes(y, eyes)
     base = (np.asarray(found.nose_base).reshape(1, 2) @ can.matrix[:, :2].T + can.matrix[:, 2])[0] + can.origin
     mouth, _ = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]))
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes
-    return FaceDetection(points5=pts, face_box=found.box, faces=len(faces))
+    return pts

@@ -55,7 +55,9 @@ Per frame (:meth:`FaceTracker.track`):
    change of appearance, a fast turn or motion blur, is not a loss; or a blank region: covered,
    gone); a point left its
    keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
-   0.6 I_max, i.e. no feature edges (energy); or the pose is beyond 0.7 rad.  Once lost, the
+   0.6 I_max, i.e. no feature edges (energy); the pose is beyond 0.7 rad; or the face detector,
+   re-run every half second, puts the points elsewhere on three frames in a row
+   (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the face).  Once lost, the
    tracker stays lost (returning the last good measurement, flagged) until
    :meth:`FaceTracker.restart` succeeds.
 
@@ -80,6 +82,7 @@ from codec.analysis.model_fit import fit_keyframe
 from codec.analysis.optical_flow import corner_features
 from codec.analysis.pose import PoseEstimator
 from codec.analysis.rigid_motion import anchor_depth, anchor_flow, follow_face, predict_points
+from codec.analysis.track_check import TrackCheck
 from codec.analysis.tracker_state import Keyframe, Motion
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
@@ -154,6 +157,7 @@ class FaceTracker:
         self._lost = False
         self._fresh = False                          # no frame tracked since the keyframe
         self._mismatch = False                       # the previous frame's face region did not match
+        self._check = TrackCheck()                   # the detector's second opinion
 
     # ------------------------------------------------------------------ keyframe
     def start(self, frame: Frame) -> KeyframeFit:
@@ -201,6 +205,7 @@ class FaceTracker:
         self._lost = False
         self._fresh = True
         self._mismatch = False
+        self._check = TrackCheck()
         return self._key.fit
 
     def _analyse_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> Keyframe:
@@ -295,6 +300,9 @@ class FaceTracker:
         if np.abs(res.pose[:3]).max() > MAX_ANGLE:
             self._last = None
             return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
+        wrong = self._check.observe(y, pts)
+        if wrong is not None:
+            return self._declare_lost(wrong)
         return res
 
     def _contours(self, y: np.ndarray, m: np.ndarray, pts: np.ndarray,
