@@ -6,8 +6,9 @@
   (sent with the keyframe); every frame the tracker measures the five feature points, the pose
   (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
   decoder will (:mod:`codec.encoding.pose_search`), and the FRAME packet carries the quantised pose and
-  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
-  encoder re-initialises and sends a new keyframe.
+  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, or the face
+  region's synthesis error jumps (:mod:`codec.encoding.refit`), the encoder re-initialises and
+  sends a new keyframe.
 * ``freeze``: the keyframe and one empty FRAME packet per frame: the baseline every other mode
   is measured against.
 """
@@ -31,6 +32,7 @@ from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
+from codec.encoding.refit import SynthesisErrorWatch
 from codec.errors import AnalysisError, CodecWarning, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
@@ -142,10 +144,15 @@ class EncodeSummary:
     def kbps(self) -> float:
         return kbit_per_s(self.total_bytes, self.frames, self.fps)
 
+    @property
+    def keyframes_per_minute(self) -> float:
+        """Keyframes per minute of video (frames / fps is the duration)."""
+        return self.keyframes * 60.0 * self.fps / self.frames if self.frames else 0.0
+
     def line(self) -> str:
         speed = self.frames / self.seconds if self.seconds > 0 else float("inf")
-        keys = f", {self.keyframes} keyframes" if self.keyframes > 1 else ""
-        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s{keys}, {speed:.1f} fps encoding"
+        keys = f"{self.keyframes} keyframe{'s' if self.keyframes != 1 else ''} ({self.keyframes_per_minute:.1f}/min)"
+        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s, {keys}, {speed:.1f} fps encoding"
 
 
 def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
@@ -207,9 +214,11 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
     model = coder.model
     fit = coder.keyframe(0, first, contour_only_fit(model, fit))
     keyframes, number, frame, is_key = 1, 0, first, True
+    watch, refit_due = SynthesisErrorWatch(), False
     while frame is not None:
         analysis = tracker.track(frame)
-        if analysis.lost and not is_key:
+        if (analysis.lost or refit_due) and not is_key:
+            watch.reset()               # a failed re-fit waits for another jump
             try:
                 fit = coder.keyframe(number, frame, contour_only_fit(model, tracker.restart(frame)))
             except AnalysisError:
@@ -219,6 +228,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
                 analysis = tracker.track(frame)
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
+        refit_due = coder.refiner is not None and watch.observe(coder.refiner.face_error)
         if trace is not None:
             trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:

@@ -91,6 +91,10 @@ class PoseRefiner:
         self.triangles = renderer.triangles
         self.n_face = len(animator.rest)
         self._last_tracked: np.ndarray | None = None
+        #: Root-mean-square luma error (grey levels) of the last chosen pose inside the face's box
+        #: (None before the first frame, or when the face had left the picture): the synthesis
+        #: error that :mod:`codec.encoding.refit` watches.
+        self.face_error: float | None = None
 
     def _vertices(self, skin: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """The mesh (..., M, 2) in search-picture pixels for pose levels (..., 5)."""
@@ -153,6 +157,7 @@ class PoseRefiner:
         start = self._vertices(skin, tracked)
         box = self._box(start)
         if box[2] - box[0] < 2 or box[3] - box[1] < 2:  # the face has left the picture
+            self.face_error = None
             return tracked
         triangle_map = self._triangle_map(start, box)
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
@@ -174,4 +179,6 @@ class PoseRefiner:
             if cost.min() >= best_cost:
                 break
             best, best_cost = neighbours[int(np.argmin(cost))], float(cost.min())
+        rate = lam * float(se_lengths(best[None] - previous).sum())
+        self.face_error = float(np.sqrt(max(best_cost - rate, 0.0) / ((box[2] - box[0]) * (box[3] - box[1]))))
         return best
