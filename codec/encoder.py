@@ -228,7 +228,8 @@ def _encode_model(coder: ModelStreamEncoder, tracker, fit: KeyframeFit, first: F
                 analysis = tracker.track(frame)
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
-        refit_due = coder.refiner is not None and watch.observe(coder.refiner.face_error)
+        refit_due = (coder.refiner is not None and watch.observe(coder.refiner.face_error)
+                     and tracker.detector_disagrees(frame))
         if trace is not None:
             trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:

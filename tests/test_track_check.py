@@ -101,3 +101,14 @@ def test_a_face_that_walks_in_is_tracked_once_found():
             errs.append(np.linalg.norm(a.points5 - ref[i], axis=1).mean() / np.linalg.norm(ref[i, 0] - ref[i, 1]))
     assert covered >= 0.9 * len(face_frames)
     assert np.mean(errs) < 0.15
+
+
+def test_the_encoder_asks_the_detector_before_a_refit():
+    """On the face it tracks the detector agrees; on a picture without the face it does not."""
+    frames, _ = akiyo()
+    tracker = FaceTracker()
+    tracker.start(frames[0])
+    tracker.track(frames[0])
+    assert not tracker.detector_disagrees(frames[0])
+    grey = Frame(np.full_like(frames[0].y, 128), frames[0].u, frames[0].v)
+    assert tracker.detector_disagrees(grey)

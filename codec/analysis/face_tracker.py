@@ -82,7 +82,7 @@ from codec.analysis.model_fit import fit_keyframe
 from codec.analysis.optical_flow import corner_features
 from codec.analysis.pose import PoseEstimator
 from codec.analysis.rigid_motion import anchor_depth, anchor_flow, follow_face, predict_points
-from codec.analysis.track_check import TrackCheck
+from codec.analysis.track_check import MAX_DISAGREEMENT, TrackCheck, detector_disagreement
 from codec.analysis.tracker_state import Keyframe, Motion
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
@@ -189,6 +189,16 @@ class FaceTracker:
         except AnalysisError as exc:
             raise AnalysisError(f"{exc} while restarting") from None
         return self._set_keyframe(y, pts, {})
+
+    def detector_disagrees(self, frame: Frame) -> bool:
+        """Whether the face detector, run on ``frame``, puts the last tracked points elsewhere
+        (:func:`codec.analysis.track_check.detector_disagreement` over ``MAX_DISAGREEMENT``, or
+        no face near them): the encoder asks before it re-fits on a synthesis-error jump, so a
+        head turn that the track follows does not cost a keyframe."""
+        if self._last is None:
+            return True
+        d = detector_disagreement(self._luma(frame), self._last.points5)
+        return d is None or d > MAX_DISAGREEMENT
 
     @staticmethod
     def _luma(frame) -> np.ndarray:

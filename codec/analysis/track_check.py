@@ -25,10 +25,12 @@ __all__ = ["CHECK_PERIOD", "MAX_DISAGREEMENT", "TrackCheck", "detector_disagreem
 #: a second.
 CHECK_PERIOD = 15
 #: The track is judged wrong when its five points lie further than this from the detector's,
-#: on average, in the detector's inter-ocular distances (iod).  Measured: on every frame of the
-#: shared clips, where the track is right, the two disagree by 0.02-0.13 iod (each has a mean
-#: error of about 0.05 against the reference); 0.25 is twice the largest.
-MAX_DISAGREEMENT = 0.25
+#: on average, in the detector's inter-ocular distances (iod).  Measured on every frame of the
+#: shared clips, where the track is right (mean NME 0.04-0.06): median disagreement 0.02-0.05,
+#: and above 0.18 only on isolated frames (suzie's head turn: one frame in five; akiyo: two
+#: single frames at 0.39), which CONFIRMATIONS filters.  A track 0.2-0.25 iod off (foreman at
+#: half size after a restart on a blurred frame) disagrees by 0.19-0.24 on every frame.
+MAX_DISAGREEMENT = 0.18
 #: ... on this many checks in a row, made on consecutive frames once one check has failed: the
 #: detector alone errs on single frames (a head turn, a blink: on suzie and akiyo it disagreed
 #: with a good track by up to 0.39 iod on isolated frames).

@@ -9,7 +9,11 @@ points on the chin).  So the watch compares each frame's error with the median o
 previous :data:`WINDOW` frames' and asks for a new keyframe (a re-fit) when it is over
 :data:`JUMP` times that on :data:`HOLD` frames in a row: one frame's blink or a flash does not
 re-key, and the window only counts once it is full, so the error's early growth after a
-keyframe does not either.  A lighting change raises the error once and for good: it re-keys
+keyframe does not either.  The encoder then asks the face detector for a second opinion
+(:meth:`codec.analysis.face_tracker.FaceTracker.detector_disagrees`) and re-fits only where it
+puts the face elsewhere: suzie's head turn raises the error as much as a lost track does (2.9x
+against 3.4x on bowing as the man bows out of view), and a new keyframe there cost 0.9 dB of
+face PSNR and 1.4 kbit/s.  A lighting change raises the error once and for good: it re-keys
 once, and the new keyframe's window then holds the new level.
 """
 
