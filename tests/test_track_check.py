@@ -112,3 +112,15 @@ def test_the_encoder_asks_the_detector_before_a_refit():
     assert not tracker.detector_disagrees(frames[0])
     grey = Frame(np.full_like(frames[0].y, 128), frames[0].u, frames[0].v)
     assert tracker.detector_disagrees(grey)
+
+
+def test_cli_face_option_names_the_faces_found(tmp_path, capsys):
+    """``fc-encode --face 1`` on a clip with one face: one line on stderr, status 2, no output."""
+    from codec.cli import encode_main
+    from conftest import clip_path
+
+    out = tmp_path / "o.fcb"
+    assert encode_main([str(clip_path("suzie_qcif_120f")), str(out), "--face", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "face 1 asked for, but only 1 found" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -7,12 +7,17 @@ model file ``shape_predictor_5_face_landmarks.dat`` beside this module, CC0, see
 the nose (the point under the nose tip where the septum meets the lip); an eye centre is the
 midpoint of its two corners.
 
-Chosen over the OpenCV Haar cascades after measurement (first frames of the shared clips and of
-their scaled, mirrored, shifted, brighter and darker variants, :mod:`codec.eval.variants`, against
-the reference landmarks): the eye centres were within 0.00-0.07 inter-ocular distances (iod) of
-the references on every detected frame, including faces of 9.6 px iod, and mirrored faces fared
-as well as the originals; the Haar path misplaced an eye by 0.16-0.26 iod on five of those frames
-(mirrored, darker, 1/3-scaled suzie and foreman).
+Chosen over the OpenCV Haar cascades after measurement, on the first frames of the shared clips
+and of their variants (:mod:`codec.eval.variants`: scaled by 1/2 and 1/3, mirrored, shifted,
+darker, brighter) and frames 61, 81, 101, 121 of bowing (glasses) and its variants, against the
+reference landmarks: the detector's eye centres were within 0.00-0.07 inter-ocular distances
+(iod) of the references on every detected shared-clip frame (faces down to 9.9 px iod), and the
+keyframe's (:mod:`codec.analysis.face_init`) within 0.11 there and 0.03-0.17 on bowing; the
+Haar path misplaced an eye by 0.16-0.26 iod on four shared-clip frames (1/3-scaled foreman and
+suzie, mirrored and darker suzie) and by up to 0.83 on bowing.  With the nose and
+mouth steps of :mod:`codec.analysis.face_init`, the five points' mean NME on those 56 frames:
+median 0.052, worst 0.094 (Haar path: median 0.29, worst 0.80).  Neither finds the 1/3-scaled
+foreman (iod 8.8 px) nor bowing shifted a quarter right on two frames.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
 eyes are in the codec's order (the subject's right eye, on the image left, first).

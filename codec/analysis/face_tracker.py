@@ -57,9 +57,9 @@ Per frame (:meth:`FaceTracker.track`):
    keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
    0.6 I_max, i.e. no feature edges (energy); the pose is beyond 0.7 rad; or the face detector,
    re-run every half second, puts the points elsewhere on three frames in a row
-   (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the face).  Once lost, the
-   tracker stays lost (returning the last good measurement, flagged) until
-   :meth:`FaceTracker.restart` succeeds.
+   (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the
+   face).  Once lost, the tracker stays lost (returning the last good measurement, flagged)
+   until :meth:`FaceTracker.restart` succeeds.
 
 Memory is bounded: the keyframe, the previous frame and a few small arrays.
 """
