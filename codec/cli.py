@@ -173,6 +173,8 @@ def encode_parser() -> argparse.ArgumentParser:
         help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
         "frames (default %(default)s)",
     )
+    p.add_argument("--face", type=_int_in(0, None), default=0, metavar="N",
+                   help="with several faces in the picture, code the N-th largest (default 0: the largest)")
     p.add_argument(
         "--frames-per-packet",
         type=_int_in(1, MAX_GROUP_FRAMES),
@@ -221,6 +223,7 @@ def _encode(args: argparse.Namespace) -> int:
         intra_period=args.intra_period,
         frames_per_packet=args.frames_per_packet,
         init=init,
+        face=args.face,
         trace=args.trace,
         overlay=args.overlay,
         search_rounds=None if args.no_pose_search else args.pose_search,

@@ -6,8 +6,9 @@
   (sent with the keyframe); every frame the tracker measures the five feature points, the pose
   (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
   decoder will (:mod:`codec.encoding.pose_search`), and the FRAME packet carries the quantised pose and
-  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, the
-  encoder re-initialises and sends a new keyframe.  While there is no face — from the first
+  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, or the face
+  region's synthesis error jumps (:mod:`codec.encoding.refit`), the encoder re-initialises and
+  sends a new keyframe.  While there is no face — from the first
   frame on, or once a lost face is not found again — it codes the scene: scene keyframes (an
   empty fit) and FRAME packets without parameters, refreshed when the scene changes, and looks
   for a face every half second (:mod:`codec.encoding.scene_policy`).
@@ -33,6 +34,7 @@ from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
+from codec.encoding.refit import SynthesisErrorWatch
 from codec.encoding.scene_policy import ScenePolicy
 from codec.errors import AnalysisError, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
@@ -177,10 +179,15 @@ class EncodeSummary:
     def kbps(self) -> float:
         return kbit_per_s(self.total_bytes, self.frames, self.fps)
 
+    @property
+    def keyframes_per_minute(self) -> float:
+        """Keyframes per minute of video (frames / fps is the duration)."""
+        return self.keyframes * 60.0 * self.fps / self.frames if self.frames else 0.0
+
     def line(self) -> str:
         speed = self.frames / self.seconds if self.seconds > 0 else float("inf")
-        keys = f", {self.keyframes} keyframes" if self.keyframes > 1 else ""
-        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s{keys}, {speed:.1f} fps encoding"
+        keys = f"{self.keyframes} keyframe{'s' if self.keyframes != 1 else ''} ({self.keyframes_per_minute:.1f}/min)"
+        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s, {keys}, {speed:.1f} fps encoding"
 
 
 def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
@@ -196,12 +203,25 @@ def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
     return KeyframeFit(fit.scale, fit.roll, fit.origin, np.where(keep[:, None], fit.offsets, 0.0))
 
 
-def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool) -> dict:
+def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarray, keyframe: bool,
+               frame_shape: tuple[int, int]) -> dict:
+    """One line of ``--trace``: what the encoder did with the frame and what it measured.
+
+    ``mode`` is "face" (coded with the face model); ``face_box`` the tracked face region
+    [x0, y0, x1, y1] (whole pixels, end-exclusive, as fc-report's ``--box``) and ``points5`` the
+    five feature points, both null where no face is tracked (the tracker lost it and no new
+    keyframe was found: the frame is coded from the last good measurement).
+    """
+    from codec.analysis.face_region import face_box
+
+    tracked = not analysis.lost
+    iod = float(np.hypot(*(analysis.points5[1] - analysis.points5[0])))
     return {
         "frame": number,
         "keyframe": keyframe,
         "mode": "face",
-        "points5": np.round(analysis.points5, 3).tolist(),
+        "face_box": list(face_box(analysis.points5, iod, frame_shape)) if tracked else None,
+        "points5": np.round(analysis.points5, 3).tolist() if tracked else None,
         "pose": np.round(analysis.pose, 5).tolist(),
         "pose_coded": np.round(pose_hat, 5).tolist(),
         "contour_coeffs_coded": np.round(coeffs_hat, 4).tolist(),
@@ -212,7 +232,7 @@ def _trace_row(number: int, analysis, pose_hat: np.ndarray, coeffs_hat: np.ndarr
 
 def _scene_row(number: int, keyframe: bool) -> dict:
     """The trace row of a frame coded as the scene: no face, nothing tracked."""
-    return {"frame": number, "keyframe": keyframe, "mode": "scene", "points5": None, "pose": None, "pose_coded": None,
+    return {"frame": number, "keyframe": keyframe, "mode": "scene", "face_box": None, "points5": None, "pose": None, "pose_coded": None,
             "contour_coeffs_coded": None, "lost": True, "contours": None}
 
 
@@ -244,6 +264,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
     from codec.analysis.overlay import draw_overlay
 
     model, policy = coder.model, ScenePolicy(fps)
+    watch, refit_due = SynthesisErrorWatch(), False
 
     def face_keyframe(number: int, frame: Frame, found: KeyframeFit) -> KeyframeFit:
         return coder.keyframe(number, frame, contour_only_fit(model, found))
@@ -266,6 +287,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
             found = find_face(tracker, frame, first=False)
             if found is not None:
                 fit, keyframes, is_key = face_keyframe(number, frame, found), keyframes + 1, True
+                watch.reset()
         if fit is None:
             if not is_key and policy.stale(number, frame):
                 keyframes, is_key = keyframes + 1, True
@@ -275,12 +297,13 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
             continue
         analysis = tracker.track(frame)
         lost_for = lost_for + 1 if analysis.lost else 0
-        if analysis.lost and not is_key:
+        if (analysis.lost or refit_due) and not is_key:
+            watch.reset()  # a failed re-fit waits for another jump
             found = find_face(tracker, frame, first=False)
             if found is not None:
                 fit, keyframes, is_key, lost_for = face_keyframe(number, frame, found), keyframes + 1, True, 0
                 analysis = tracker.track(frame)
-            elif lost_for >= policy.lost_frames:  # the face is gone: code the scene from here
+            elif analysis.lost and lost_for >= policy.lost_frames:  # the face is gone: code the scene
                 fit, keyframes, lost_for = None, keyframes + 1, 0
                 scene_frame(number, frame, True)
                 bar.update()
@@ -288,8 +311,10 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
                 continue
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
+        refit_due = (coder.refiner is not None and watch.observe(coder.refiner.face_error)
+                     and tracker.detector_disagrees(frame))
         if trace is not None:
-            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key)) + "\n")
+            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:
             overlay.write(draw_overlay(frame, analysis, model, fit))
         bar.update()
@@ -308,6 +333,7 @@ def encode(
     intra_period: int = DEFAULT_INTRA_PERIOD,
     frames_per_packet: int | None = None,
     init: dict | None = None,
+        face: int = 0,
     trace: str | os.PathLike | None = None,
     overlay: str | os.PathLike | None = None,
     search_rounds: int | None = DEFAULT_ROUNDS,
@@ -319,7 +345,8 @@ def encode(
     mode, ``init`` gives the initial feature points by hand (see
     :func:`codec.analysis.face_tracker.load_init`); frames without a face (from the first on,
     or after the face is lost) are coded as the scene, with scene keyframes
-    (:mod:`codec.encoding.scene_policy`).  ``trace`` writes one JSON line per frame (mode,
+    (:mod:`codec.encoding.scene_policy`); ``face`` picks which detected face is coded (0: the
+    largest, 1: the next largest, ...).  ``trace`` writes one JSON line per frame (mode,
     points, pose, contours; null where the scene is coded); ``overlay`` writes the input with
     the tracked features drawn on it.  Both need model mode (``freeze`` with either raises
     ``ValueError``).  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
@@ -357,7 +384,7 @@ def encode(
             model = default_model()
             coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
                                        DEFAULT_HYSTERESIS, search_rounds)
-            keyframes = _encode_model(coder, FaceTracker(model, init=init), first, frames, float(info.fps), bar,
+            keyframes = _encode_model(coder, FaceTracker(model, init=init, face=face), first, frames, float(info.fps), bar,
                                       trace_file, overlay_writer)
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),

@@ -29,7 +29,10 @@ from codec.frame import Frame, StreamInfo
 from codec.synthesis.animator import FaceAnimator
 
 MODEL = default_model()
-STEPS = quantiser_for_quality(50).pose_steps
+#: The parameter quality these tests code at: steps of 12 mrad, 0.75 px, 1.5 px, fine enough that
+#: the search's gain over the tracked pose is larger than one quantiser step.
+SEARCH_QUALITY = 50
+STEPS = quantiser_for_quality(SEARCH_QUALITY).pose_steps
 
 
 def suzie_animator() -> tuple[FaceAnimator, Frame]:
@@ -115,7 +118,7 @@ def test_search_brings_the_coded_pose_closer_to_the_truth_on_a_synthetic_clip(tm
         trace = tmp_path / f"{rounds}.jsonl"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            encode(frames, tmp_path / "s.fcb", info=info, trace=trace, search_rounds=rounds)
+            encode(frames, tmp_path / "s.fcb", info=info, trace=trace, search_rounds=rounds, quality=SEARCH_QUALITY)
         coded = np.array([json.loads(line)["pose_coded"] for line in trace.read_text().splitlines()])
         errors[rounds] = np.abs(coded - poses).mean(axis=0)[:3]
     assert errors[DEFAULT_ROUNDS].sum() < errors[None].sum()
