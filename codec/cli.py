@@ -18,10 +18,14 @@ from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.decoder import decode_to_file
 from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, encode
 from codec.encoding.pose_search import DEFAULT_ROUNDS
-from codec.errors import CodecError
-from codec.eval.compare import add_compare_arguments, print_compare, run_compare
+from codec.errors import CodecError, CodecWarning
+from codec.eval.compare import compare
+from codec.eval.peers import PEERS, parse_peers
 from codec.eval.packet_listing import inspect_packets
+from codec.eval.rd_markdown import format_markdown
+from codec.eval.rd_plot import plot_rd
 from codec.eval.report import format_report, measure, plot_report
+from codec.files.atomic import atomic_output
 
 
 def _run(prog: str, main: Callable[[argparse.Namespace], int], parser: argparse.ArgumentParser, argv) -> int:
@@ -178,6 +182,14 @@ def _decode(args: argparse.Namespace) -> int:
     return 0
 
 
+def peer_names(text: str) -> list[str]:
+    """argparse type of a peer list: ``x264,av1`` or ``all`` (:func:`codec.eval.peers.parse_peers`)."""
+    try:
+        return parse_peers(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def report_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fc-report",
@@ -189,14 +201,41 @@ def report_parser() -> argparse.ArgumentParser:
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
-    add_compare_arguments(p)
+    g = p.add_argument_group("peer comparison (needs ffmpeg with libx264, libx265, libaom-av1)")
+    g.add_argument("--compare", type=peer_names, metavar="PEERS",
+                   help=f"encode REF with fc over a quality sweep and with these peers ({','.join(PEERS)} or all) "
+                        "over a CRF sweep at their lowest rates; report the RD points and BD-rate/BD-PSNR against "
+                        "x264 (the STREAM argument is then optional)")
+    g.add_argument("--landmarks", metavar="FILE.npz",
+                   help="landmarks for the face box (default: REF.landmarks.npz beside REF, if any; --box wins)")
+    g.add_argument("--frames", type=_positive, metavar="N", help="compare on the first N frames only")
+    g.add_argument("--compare-dir", metavar="DIR",
+                   help="keep the encoded streams here (default: a temporary folder, removed)")
+    g.add_argument("--markdown", metavar="FILE.md", help="also write the comparison as Markdown")
     return p
+
+
+def _compare(args: argparse.Namespace) -> int:
+    if args.stream:
+        warnings.warn(f"{args.stream}: ignored with --compare (fc is encoded over its quality sweep)", CodecWarning)
+    def progress(msg: str) -> None:
+        print(f"fc-report: {msg}", file=sys.stderr, flush=True)
+
+    result = compare(args.reference, args.compare, box=args.box, landmarks=args.landmarks, frames=args.frames,
+                     workdir=args.compare_dir, progress=progress)
+    if args.plot:
+        plot_rd(result, args.plot)
+    if args.markdown:
+        rel = os.path.relpath(args.plot, os.path.dirname(os.path.abspath(args.markdown))) if args.plot else None
+        with atomic_output(args.markdown) as stream:
+            stream.write(format_markdown(result, rel, heading="#").encode())
+    print(json.dumps(result, indent=1) if args.json else format_markdown(result), end="\n" if args.json else "")
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:
     if args.compare:
-        print_compare(run_compare(args), args.json)
-        return 0
+        return _compare(args)
     if args.stream is None:
         raise CodecError("give the .fcb stream to report on, or --compare PEERS")
     report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -11,21 +11,15 @@ import numpy as np
 import pytest
 from conftest import clip_path
 
-from codec.eval.compare import (
-    PEERS,
-    access_unit_sizes,
-    add_compare_arguments,
-    compare,
-    encode_defaults,
-    face_box_from_landmarks,
-    fc_label,
-    format_markdown,
-    is_default,
-    parse_peers,
-    plot_rd,
-    resolve,
-    run_compare,
-)
+import codec.eval.compare as compare_module
+from codec.cli import report_main, report_parser
+from codec.eval.compare import compare
+from codec.eval.elementary import access_unit_sizes
+from codec.eval.face_box import face_box_from_landmarks
+from codec.eval.fc_sweep import encode_defaults, fc_label, is_default, resolve
+from codec.eval.peers import PEERS, parse_peers
+from codec.eval.rd_markdown import format_markdown
+from codec.eval.rd_plot import plot_rd
 
 needs_ffmpeg = pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
 
@@ -77,20 +71,20 @@ def test_face_box_is_the_bounding_box_of_the_mesh_points(tmp_path):
 def test_parse_peers():
     assert parse_peers("x264,x265,av1") == ["x264", "x265", "av1"]
     assert parse_peers("all") == list(PEERS)
-    with pytest.raises(argparse.ArgumentTypeError):
+    with pytest.raises(ValueError, match="unknown peer 'vp9'"):
         parse_peers("x264,vp9")
 
 
-def test_arguments_wire_into_a_report_parser(tmp_path):
-    p = argparse.ArgumentParser()
-    p.add_argument("reference")
-    p.add_argument("stream", nargs="?")
-    p.add_argument("--box")
-    p.add_argument("--plot")
-    add_compare_arguments(p)
+def test_compare_options_parse_on_fc_reports_parser(capsys):
+    p = report_parser()
     args = p.parse_args(["REF.y4m", "--compare", "x264,av1", "--frames", "10", "--markdown", "r.md"])
     assert args.compare == ["x264", "av1"] and args.frames == 10 and args.markdown == "r.md"
     assert p.parse_args(["REF.y4m", "S.fcb"]).compare is None
+    args = p.parse_args(["REF.y4m", "S.fcb", "--compare", "all", "--plot", "rd.png", "--json"])
+    assert args.compare == list(PEERS) and args.plot == "rd.png" and args.json
+    with pytest.raises(SystemExit):
+        p.parse_args(["REF.y4m", "--compare", "vp9"])
+    assert "unknown peer 'vp9'" in capsys.readouterr().err
 
 
 def test_fc_only_comparison_needs_no_ffmpeg(tmp_path):
@@ -104,7 +98,7 @@ def test_fc_only_comparison_needs_no_ffmpeg(tmp_path):
     assert [p["default"] for p in pts] == [False, True]
     assert all(p["frames_decoded"] == 6 and p["face_psnr_y"] is not None for p in pts)
     assert pts[0]["bytes_total"] > pts[1]["bytes_total"]
-    assert result["targets"] == {} and result["bd_vs_anchor"] == {}
+    assert result["bd_vs_anchor"] == {}
     json.dumps(result)
     assert f"| fc-freeze | freeze Q={default_q} (default) |" in format_markdown(result)
 
@@ -119,21 +113,14 @@ def test_sweep_keywords_take_encode_defaults():
 
 
 @needs_ffmpeg
-def test_x264_on_a_short_cut(tmp_path):
+def test_x264_on_a_short_cut(tmp_path, monkeypatch, capsys):
     ref = clip_path("foreman_qcif_100f")
-    args = argparse.Namespace(
-        reference=str(ref), compare=["x264"], box=None, landmarks=None, frames=10,
-        compare_dir=str(tmp_path / "streams"), plot=str(tmp_path / "rd.png"), markdown=str(tmp_path / "rd.md"),
-        quiet=True, fc_sweep=[{"mode": "freeze"}],
-    )
-    import codec.eval.compare as cmp
-
-    saved = cmp.PEERS["x264"]
-    cmp.PEERS["x264"] = cmp.Peer(**{**saved.__dict__, "crfs": (45, 51)})
-    try:
-        result = run_compare(args)
-    finally:
-        cmp.PEERS["x264"] = saved
+    monkeypatch.setattr(compare_module, "FC_SWEEP", [{"mode": "freeze"}])
+    monkeypatch.setitem(PEERS, "x264", dataclasses.replace(PEERS["x264"], crfs=(45, 51)))
+    status = report_main([str(ref), "--compare", "x264", "--frames", "10", "--compare-dir", str(tmp_path / "streams"),
+                          "--plot", str(tmp_path / "rd.png"), "--markdown", str(tmp_path / "rd.md"), "--json"])
+    assert status == 0
+    result = json.loads(capsys.readouterr().out)
     x264 = result["curves"]["x264"]
     assert [p["params"]["crf"] for p in x264] == [45, 51]
     for p in x264:
@@ -152,17 +139,9 @@ def test_x264_on_a_short_cut(tmp_path):
             assert len(probe) == 10 and probe.count("I") == 1 and probe[0] == "I"  # one keyframe
     assert x264[0]["kbps_total"] > x264[1]["kbps_total"]
     assert x264[1]["psnr_y"] < x264[0]["psnr_y"]
-    assert result["face_box"] is not None and all(
-        t["x264_lowest_setting"] == "CRF 51" for t in result["targets"].values())
+    assert result["face_box"] is not None and set(result["bd_vs_anchor"]) == {"fc-freeze"}
     assert (tmp_path / "rd.png").stat().st_size > 0
     md = (tmp_path / "rd.md").read_text()
     assert "](rd.png)" in md and "| x264 | CRF 51 |" in md
     plot_rd(result, tmp_path / "again.png")
 
-
-def test_arguments_fit_fc_reports_own_parser():
-    from codec.cli import report_parser
-
-    p = report_parser()  # fc-report carries the comparison options without clashes
-    args = p.parse_args(["REF.y4m", "S.fcb", "--compare", "all", "--plot", "rd.png", "--json"])
-    assert args.compare == list(PEERS) and args.plot == "rd.png" and args.json

@@ -21,7 +21,7 @@ from codec.decoder import Decoder
 from codec.encoder import encode, quantiser_for_quality
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
 from codec.eval import synth
-from codec.eval.compare import face_box_from_landmarks
+from codec.eval.face_box import face_box_from_landmarks
 from codec.eval.metrics import psnr
 from codec.face.model import default_model
 from codec.files.y4m import Y4MReader

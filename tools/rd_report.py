@@ -3,7 +3,7 @@
     .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out results] [--frames N]
 
 For each clip in the data folder (foreman, suzie, akiyo) it runs :func:`codec.eval.compare.compare`
-(fc's quality sweep and each peer's CRF sweep, see codec/eval/compare.py), draws
+(fc's quality sweep and each peer's CRF sweep, see codec/eval/fc_sweep.py and peers.py), draws
 ``rd_<clip>.png`` beside the report, and writes ``report.md`` (Markdown tables, relative links
 to the PNGs) and ``report.json`` (every point). Progress goes to stderr. It takes a few minutes.
 """
@@ -23,7 +23,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.eval.compare import PEERS, compare, format_markdown, parse_peers, plot_rd  # noqa: E402
+from codec.cli import peer_names  # noqa: E402
+from codec.eval.compare import compare  # noqa: E402
+from codec.eval.peers import PEERS  # noqa: E402
+from codec.eval.rd_markdown import format_markdown  # noqa: E402
+from codec.eval.rd_plot import plot_rd  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 COMMAND = ".venv/bin/python tools/rd_report.py"
@@ -46,22 +50,8 @@ def ffmpeg_version() -> str:
 
 
 def summary_table(results: list[dict]) -> list[str]:
+    """Each curve's lowest-rate point per clip, as Markdown rows."""
     lines = [
-        "| clip | fc at defaults | total kbit/s | face PSNR | x264 lowest kbit/s (with info SEI) | x264 face PSNR there | "
-        "target ≤ kbit/s | rate | face PSNR | target |",
-        "|---|---|---:|---:|---:|---:|---:|---|---|---|",
-    ]
-    for r in results:
-      for t in r.get("targets", {}).values():
-        lines.append(
-            f"| {r['clip']} | {t['fc_setting']} | {t['fc_kbps_total']:.2f} | {t['fc_face_psnr_y']:.2f} | "
-            f"{t['x264_lowest_kbps_total']:.2f} ({t['x264_lowest_kbps_total_with_info_sei']:.2f}) | "
-            f"{t['x264_lowest_face_psnr_y']:.2f} | {t['rate_limit_kbps']:.2f} | "
-            f"{'ok' if t['rate_ok'] else 'too high'} | {'ok' if t['face_psnr_ok'] else 'too low'} | "
-            f"{'met' if t['met'] else 'not met'}{'' if r['width'] == 176 else ' (CIF: not a target clip)'} |"
-        )
-    lines += [
-        "",
         "| clip | codec | lowest kbit/s | steady kbit/s | first frame B | face PSNR | PSNR Y | SSIM Y |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
@@ -79,7 +69,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"), help="folder of the clips")
     ap.add_argument("--out", default=str(REPO / "results"), help="folder for report.md and the PNGs")
-    ap.add_argument("--peers", type=parse_peers, default=list(PEERS), help="peers (default: all)")
+    ap.add_argument("--peers", type=peer_names, default=list(PEERS), help="peers (default: all)")
     ap.add_argument("--frames", type=int, help="first N frames of each clip only (a quick look)")
     ap.add_argument("--from-json", metavar="FILE", help="redraw report.md and the PNGs from a saved report.json, "
                     "encoding nothing")
@@ -128,7 +118,7 @@ def main(argv=None) -> int:
         f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from {revision} with {ffmpeg_version()}, "
         f"Python {platform.python_version()}.",
         "",
-        "How it is measured (codec/eval/compare.py): fc is swept over `codec.eval.compare.FC_SWEEP`: one curve per mode "
+        "How it is measured (codec/eval/compare.py): fc is swept over `codec.eval.fc_sweep.FC_SWEEP`: one curve per mode "
         "(fc-freeze: keyframe only, over keyframe WebP quality Q; fc-model: the model-based mode, over Q at the "
         "default parameter quality q), plus each mode's point at `codec.encode`'s defaults "
         f"({', '.join(f'{k}={v}' for k, v in defaults.items())}), marked (default) and ★. Each peer encodes the clip with one "
@@ -153,11 +143,7 @@ def main(argv=None) -> int:
         md.append(f"- decode: `{results[0]['peers'][next(iter(peers_used))]['decode']}` (format per codec)")
     md += [
         "",
-        "## Issue-7 targets (fc at its default settings, total rate with the keyframe)",
-        "",
-        "Target on each QCIF clip: total rate ≤ ½ of x264's lowest reachable rate, and face-region PSNR ≥ "
-        "x264's at that rate. x264's lowest is counted without its info SEI (the stricter reading; with it in "
-        "brackets). akiyo (CIF) is shown for reference; the target names the QCIF clips.",
+        "## The lowest rate of each curve",
         "",
         *summary_table(results),
         "",

@@ -24,7 +24,7 @@ import os
 import warnings
 from collections import Counter
 from dataclasses import dataclass
-from typing import Iterable, Iterator
+from typing import Iterable
 
 import numpy as np
 
@@ -34,7 +34,8 @@ from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
-from codec.eval.metrics import mse, psnr_from_mse, ssim
+from codec.eval.frame_quality import check_box, compare_frames
+from codec.eval.metrics import psnr_from_mse
 from codec.face.fit import keyframe_points
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, kbit_per_s
@@ -117,20 +118,6 @@ def stream_face_box(path: str | os.PathLike) -> tuple[int, int, int, int] | None
     return None
 
 
-def _paired(ref: Iterable[Frame], dec: Iterable[Frame]) -> Iterator[tuple[Frame, Frame]]:
-    ref_it, dec_it = iter(ref), iter(dec)
-    n = 0
-    while True:
-        a, b = next(ref_it, None), next(dec_it, None)
-        if a is None or b is None:
-            if a is not None or b is not None:
-                longer = "reference" if a is not None else "decoded clip"
-                warnings.warn(f"the {longer} has more frames; compared the first {n}", CodecWarning, stacklevel=3)
-            return
-        n += 1
-        yield a, b
-
-
 def measure(
     reference: str | os.PathLike,
     stream: str | os.PathLike,
@@ -140,7 +127,7 @@ def measure(
     """The report of ``stream`` against ``reference`` as a JSON-ready dict (see README).
 
     ``decoded`` is a Y4M decode of the stream to measure; without it the stream is decoded
-    here, frame by frame.
+    here, frame by frame. The frames are measured by :func:`codec.eval.frame_quality.compare_frames`.
     """
     breakdown = stream_breakdown(stream)
     box_source = "given" if box is not None else "stream"
@@ -156,42 +143,24 @@ def measure(
         dec_source = Decoder(stream)
         dec_frames, dec_info, concealed = dec_source, dec_source.info, dec_source.concealed
     info = ref_reader.info
-    if (dec_info.width, dec_info.height) != (info.width, info.height):
-        raise CodecError(
-            f"{stream}: decoded size {dec_info.width}x{dec_info.height} differs from the reference's {info.width}x{info.height}"
-        )
-    if box is not None:
-        x0, y0, x1, y1 = box
-        if not (0 <= x0 < x1 <= info.width and 0 <= y0 < y1 <= info.height):
-            raise CodecError(f"face box {box} is not inside the {info.width}x{info.height} frame")
-    per_frame = []
-    sums = np.zeros(3)
     try:
-        for i, (a, b) in enumerate(_paired(ref_reader, dec_frames)):
-            errs = [mse(p, q) for p, q in zip(a.planes, b.planes)]
-            sums += errs
-            row = {
-                "frame": i,
-                "bits": breakdown.frame_bits[i] if i < len(breakdown.frame_bits) else 0,
-                "psnr_y": psnr_from_mse(errs[0]),
-                "psnr_u": psnr_from_mse(errs[1]),
-                "psnr_v": psnr_from_mse(errs[2]),
-                "ssim_y": ssim(a.y, b.y),
-            }
-            if box is not None:
-                row["face_psnr_y"] = psnr_from_mse(mse(a.y[y0:y1, x0:x1], b.y[y0:y1, x0:x1]))
-            per_frame.append(row)
+        if (dec_info.width, dec_info.height) != (info.width, info.height):
+            raise CodecError(f"{stream}: decoded size {dec_info.width}x{dec_info.height} differs from the "
+                             f"reference's {info.width}x{info.height}")
+        if box is not None:
+            check_box(box, info.width, info.height)
+        quality = compare_frames(ref_reader, dec_frames, box)
     finally:
         ref_reader.close()
         if isinstance(dec_source, Y4MReader):
             dec_source.close()
-    n = len(per_frame)
+    n = len(quality.rows)
+    if quality.longer is not None:
+        warnings.warn(f"the {quality.longer} has more frames; compared the first {n}", CodecWarning, stacklevel=2)
     if n == 0:
         raise CodecError(f"{reference}: no frames to compare")
-
-    def mean(key: str) -> float:
-        return float(np.mean([r[key] for r in per_frame]))
-
+    bits = breakdown.frame_bits
+    per_frame = [{"frame": i, "bits": bits[i] if i < len(bits) else 0, **row} for i, row in enumerate(quality.rows)]
     b = breakdown.bytes_by_component
     frames, fps = breakdown.frames, breakdown.fps
     return {
@@ -210,15 +179,15 @@ def measure(
             "steady_state": kbit_per_s(breakdown.after_keyframe_bytes, frames, fps),
         },
         "psnr": {
-            "y": mean("psnr_y"),
-            "u": mean("psnr_u"),
-            "v": mean("psnr_v"),
-            "y_global": psnr_from_mse(sums[0] / n),
+            "y": quality.mean("psnr_y"),
+            "u": quality.mean("psnr_u"),
+            "v": quality.mean("psnr_v"),
+            "y_global": psnr_from_mse(quality.mse_y_sum / n),
         },
-        "ssim_y": mean("ssim_y"),
+        "ssim_y": quality.mean("ssim_y"),
         "face_box": list(box) if box is not None else None,
         "face_box_source": box_source if box is not None else None,
-        "face_psnr_y": mean("face_psnr_y") if box is not None else None,
+        "face_psnr_y": quality.mean("face_psnr_y") if box is not None else None,
         "concealed_frames": concealed,
         "per_frame": per_frame,
     }
