@@ -23,8 +23,9 @@ from codec.eval.compare import compare
 from codec.eval.peers import PEERS, parse_peers
 from codec.eval.packet_listing import inspect_packets
 from codec.eval.rd_markdown import format_markdown
-from codec.eval.rd_plot import plot_rd
+from codec.eval.rd_plot import plot_rate_over_time, plot_rd
 from codec.eval.report import format_report, measure, plot_report
+from codec.eval.side_by_side import side_by_side
 from codec.files.atomic import atomic_output
 
 
@@ -201,17 +202,29 @@ def report_parser() -> argparse.ArgumentParser:
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
     p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
-    g = p.add_argument_group("peer comparison (needs ffmpeg with libx264, libx265, libaom-av1)")
+    p.add_argument("--perceptual", action="store_true",
+                   help="also MS-SSIM and VMAF on the frame and in the face box, and PSNR of U and V in the box "
+                        "(VMAF takes about 20 ms a QCIF frame)")
+    p.add_argument("--side-by-side", metavar="OUT.y4m", help="also write reference | decode as one Y4M video")
+    g = p.add_argument_group("peer comparison (needs ffmpeg with libx264, libx265, libaom-av1, libsvtav1)")
     g.add_argument("--compare", type=peer_names, metavar="PEERS",
                    help=f"encode REF with fc over a quality sweep and with these peers ({','.join(PEERS)} or all) "
-                        "over a CRF sweep at their lowest rates; report the RD points and BD-rate/BD-PSNR against "
-                        "x264 (the STREAM argument is then optional)")
+                        "over CRF x frame rate (1/1 to 1/12) x size (1, 1/2, 1/4), brought back to REF's rate and "
+                        "size; report each peer's envelopes (every configuration, and conversational: >= 10 fps "
+                        "and >= half size) against fc's curves, BD-rate/BD-PSNR on PSNR, MS-SSIM and VMAF, with "
+                        "the configuration of every point (the STREAM argument is then optional)")
     g.add_argument("--landmarks", metavar="FILE.npz",
                    help="landmarks for the face box (default: REF.landmarks.npz beside REF, if any; --box wins)")
     g.add_argument("--frames", type=_positive, metavar="N", help="compare on the first N frames only")
     g.add_argument("--compare-dir", metavar="DIR",
                    help="keep the encoded streams here (default: a temporary folder, removed)")
     g.add_argument("--markdown", metavar="FILE.md", help="also write the comparison as Markdown")
+    g.add_argument("--strip", metavar="FILE.png",
+                   help="draw the first, middle, last and fc's worst face-PSNR frame: reference | fc | each peer's "
+                        "envelope point nearest fc's rate, labelled")
+    g.add_argument("--rate-plot", metavar="FILE.png", help="draw the cumulative kbit/s over time")
+    g.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",
+                   help="encode and measure in N processes (default: one per core, %(default)s)")
     return p
 
 
@@ -222,13 +235,17 @@ def _compare(args: argparse.Namespace) -> int:
         print(f"fc-report: {msg}", file=sys.stderr, flush=True)
 
     result = compare(args.reference, args.compare, box=args.box, landmarks=args.landmarks, frames=args.frames,
-                     workdir=args.compare_dir, progress=progress)
+                     jobs=args.jobs, workdir=args.compare_dir, strip=args.strip, progress=progress)
     if args.plot:
         plot_rd(result, args.plot)
+    if args.rate_plot:
+        plot_rate_over_time(result, args.rate_plot)
     if args.markdown:
-        rel = os.path.relpath(args.plot, os.path.dirname(os.path.abspath(args.markdown))) if args.plot else None
+        here = os.path.dirname(os.path.abspath(args.markdown))
+        links = {k: os.path.relpath(v, here) if v else None for k, v in
+                 (("plot", args.plot), ("strip", args.strip), ("rate_plot", args.rate_plot))}
         with atomic_output(args.markdown) as stream:
-            stream.write(format_markdown(result, rel, heading="#").encode())
+            stream.write(format_markdown(result, heading="#", **links).encode())
     print(json.dumps(result, indent=1) if args.json else format_markdown(result), end="\n" if args.json else "")
     return 0
 
@@ -238,9 +255,11 @@ def _report(args: argparse.Namespace) -> int:
         return _compare(args)
     if args.stream is None:
         raise CodecError("give the .fcb stream to report on, or --compare PEERS")
-    report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box)
+    report = measure(args.reference, args.stream, decoded=args.decoded, box=args.box, perceptual=args.perceptual)
     if args.plot:
         plot_report(report, args.plot)
+    if args.side_by_side:
+        side_by_side(args.reference, args.stream, args.side_by_side, decoded=args.decoded)
     print(json.dumps(report, indent=1) if args.json else format_report(report))
     return 0
 

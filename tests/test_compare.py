@@ -3,23 +3,33 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import shutil
 import subprocess
 
+import cv2
 import numpy as np
 import pytest
 from conftest import clip_path
 
+import codec
+import codec.cli as cli
 import codec.eval.compare as compare_module
+import codec.eval.strip as strip_module
 from codec.cli import report_main, report_parser
 from codec.eval.compare import compare
 from codec.eval.elementary import access_unit_sizes
+from codec.eval.envelope import best_within, envelope, nearest_rate
 from codec.eval.face_box import face_box_from_landmarks
 from codec.eval.fc_sweep import encode_defaults, fc_label, is_default, resolve
 from codec.eval.peers import PEERS, parse_peers
+from codec.eval.peer_configs import Config, repeat_frames
 from codec.eval.rd_markdown import format_markdown
-from codec.eval.rd_plot import plot_rd
+from codec.eval.rd_points import peer_point
+from codec.files.y4m import Y4MReader, Y4MWriter
+
+SAMPLE = codec.__path__[0] + "/data/foreman_qcif_50f.y4m"
 
 needs_ffmpeg = pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
 
@@ -92,15 +102,15 @@ def test_fc_only_comparison_needs_no_ffmpeg(tmp_path):
     default_q = encode_defaults()["keyframe_quality"]
     sweep = [{"mode": "freeze", "keyframe_quality": min(100, default_q + 40)}]
     result = compare(ref, [], frames=6, fc_sweep=sweep)
-    pts = result["curves"]["fc-freeze"]
+    pts = result["fc"]["fc-freeze"]
     # The freeze point at encode()'s defaults is added to the sweep.
     assert [p["params"] for p in pts] == [resolve(sweep[0]), {"mode": "freeze", "keyframe_quality": default_q}]
     assert [p["default"] for p in pts] == [False, True]
     assert all(p["frames_decoded"] == 6 and p["face_psnr_y"] is not None for p in pts)
     assert pts[0]["bytes_total"] > pts[1]["bytes_total"]
-    assert result["bd_vs_anchor"] == {}
+    assert result["bd"] == {"fc-freeze": {}} and result["points"] == {}
     json.dumps(result)
-    assert f"| fc-freeze | freeze Q={default_q} (default) |" in format_markdown(result)
+    assert f"| fc-freeze | sweep | freeze Q={default_q} (default) |" in format_markdown(result)
 
 
 def test_sweep_keywords_take_encode_defaults():
@@ -116,32 +126,118 @@ def test_sweep_keywords_take_encode_defaults():
 def test_x264_on_a_short_cut(tmp_path, monkeypatch, capsys):
     ref = clip_path("foreman_qcif_100f")
     monkeypatch.setattr(compare_module, "FC_SWEEP", [{"mode": "freeze"}])
-    monkeypatch.setitem(PEERS, "x264", dataclasses.replace(PEERS["x264"], crfs=(45, 51)))
+    narrow = functools.partial(compare, crfs={"x264": (45, 51)}, fps_divisors=(1, 3), scale_divisors=(1, 2))
+    monkeypatch.setattr(cli, "compare", narrow)
     status = report_main([str(ref), "--compare", "x264", "--frames", "10", "--compare-dir", str(tmp_path / "streams"),
-                          "--plot", str(tmp_path / "rd.png"), "--markdown", str(tmp_path / "rd.md"), "--json"])
+                          "--plot", str(tmp_path / "rd.png"), "--markdown", str(tmp_path / "rd.md"),
+                          "--strip", str(tmp_path / "strip.png"), "--rate-plot", str(tmp_path / "rate.png"),
+                          "--jobs", "2", "--json"])
     assert status == 0
     result = json.loads(capsys.readouterr().out)
-    x264 = result["curves"]["x264"]
-    assert [p["params"]["crf"] for p in x264] == [45, 51]
+    x264 = result["points"]["x264"]
+    assert [(p["params"]["crf"], p["params"]["fps_divisor"], p["params"]["scale"]) for p in x264] == [
+        (45, 1, 1.0), (51, 1, 1.0), (45, 1, 0.5), (51, 1, 0.5), (45, 3, 1.0), (51, 3, 1.0), (45, 3, 0.5), (51, 3, 0.5)]
     for p in x264:
         data = open(p["stream"], "rb").read()
         assert len(data) == p["bytes_total"]  # the raw elementary stream is what is counted
         assert data.startswith(b"\x00\x00\x00\x01")  # Annex B, no container
-        assert p["frames_decoded"] == 10 and p["access_units"] == 10
+        coded = 10 if p["params"]["fps_divisor"] == 1 else 4
+        assert p["frames_decoded"] == coded and p["access_units"] == coded
         assert p["bytes_info_sei"] > 0 and b"x264 - core" not in data  # the info SEI was removed
         steady = p["kbps_steady_state"] * result["duration_s"] * 1000 / 8
         assert steady + p["bytes_first_frame"] == pytest.approx(p["bytes_total"])
-        if shutil.which("ffprobe"):
+        assert all(p[k] is not None for k in ("face_psnr_y", "psnr_y", "msssim_y", "face_msssim_y", "vmaf",
+                                              "face_vmaf", "face_psnr_u", "face_psnr_v"))
+        if shutil.which("ffprobe") and p["params"]["fps_divisor"] == 1:
             probe = subprocess.run(
                 ["ffprobe", "-v", "error", "-f", "h264", "-show_entries", "frame=pict_type", "-of", "csv=p=0",
                  p["stream"]], capture_output=True, text=True, check=True,
             ).stdout.split()
             assert len(probe) == 10 and probe.count("I") == 1 and probe[0] == "I"  # one keyframe
-    assert x264[0]["kbps_total"] > x264[1]["kbps_total"]
-    assert x264[1]["psnr_y"] < x264[0]["psnr_y"]
-    assert result["face_box"] is not None and set(result["bd_vs_anchor"]) == {"fc-freeze"}
-    assert (tmp_path / "rd.png").stat().st_size > 0
+    assert x264[0]["kbps_total"] > x264[1]["kbps_total"] and x264[1]["psnr_y"] < x264[0]["psnr_y"]
+    assert x264[1]["conversational"] and not x264[5]["conversational"]  # 25 fps / 3 < 10 fps
+    assert [p["setting"] for p in result["curves"]["x264"]["full_rate"]] == ["CRF 51, 25 fps 176x144",
+                                                                           "CRF 45, 25 fps 176x144"]
+    assert set(result["bd"]["fc-freeze"]["x264"]) == {"all", "conversational", "full_rate"}
+    for name in ("rd.png", "strip.png", "rate.png"):
+        assert (tmp_path / name).stat().st_size > 0
     md = (tmp_path / "rd.md").read_text()
-    assert "](rd.png)" in md and "| x264 | CRF 51 |" in md
-    plot_rd(result, tmp_path / "again.png")
+    assert "](rd.png)" in md and "](strip.png)" in md and "| x264 | full rate | CRF 51, 25 fps 176x144 |" in md
+    assert len(result["rate_over_time"][0]["kbps"]) == 10
 
+
+def test_envelope_keeps_exactly_the_undominated_points():
+    rng = np.random.default_rng(3)
+    pts = [{"kbps_total": float(r), "face_psnr_y": float(q)}
+           for r, q in zip(rng.uniform(1, 50, 200), rng.uniform(18, 35, 200))]
+    pts += [dict(pts[0]), {"kbps_total": pts[1]["kbps_total"], "face_psnr_y": pts[1]["face_psnr_y"] - 1}]
+    env = envelope(pts)
+
+    def dominated(p):
+        return any(o["kbps_total"] <= p["kbps_total"] and o["face_psnr_y"] >= p["face_psnr_y"]
+                   and (o["kbps_total"], o["face_psnr_y"]) != (p["kbps_total"], p["face_psnr_y"]) for o in pts)
+
+    assert env and not any(dominated(p) for p in env)
+    assert all(dominated(p) or any(p is e or p == e for e in env) for p in pts)
+    assert [p["kbps_total"] for p in env] == sorted(p["kbps_total"] for p in env)
+    assert best_within(env, 10.0) == max((p for p in pts if p["kbps_total"] <= 10), key=lambda p: p["face_psnr_y"])
+    assert nearest_rate(env, env[3]["kbps_total"] * 1.01) is env[3]
+
+
+@needs_ffmpeg
+def test_a_static_clip_decimated_by_three_scores_like_its_full_rate_encode(tmp_path):
+    with Y4MReader(SAMPLE) as reader:
+        info, first = reader.info, next(iter(reader))
+    clip = tmp_path / "static.y4m"
+    with open(clip, "wb") as f:
+        writer = Y4MWriter(f, info)
+        for _ in range(24):
+            writer.write(first)
+    box = (50, 20, 130, 120)
+    # A constant quantiser, so that the rate control's view of the frame rate does not enter.
+    x264 = dataclasses.replace(PEERS["x264"], args=("-qp", "{crf}", "-g", "{gop}", "-threads", "1"))
+    full, third = (peer_point(x264, clip, 30, Config(d, 1, info.width, info.height, info.fps), tmp_path,
+                              24, box, perceptual=False) for d in (1, 3))
+    assert third["frames_decoded"] == 8 and full["frames_decoded"] == 24
+    assert third["face_psnr_y"] == pytest.approx(full["face_psnr_y"], abs=0.1)
+    assert third["psnr_y"] == pytest.approx(full["psnr_y"], abs=0.1)
+    assert third["kbps_total"] < full["kbps_total"]
+
+
+def test_repeat_frames_brings_back_the_rate():
+    assert list(repeat_frames(iter("abcd"), 3, 10)) == list("aaabbbcccd")
+    assert list(repeat_frames(iter("ab"), 3, 10)) == list("aaabbb")
+
+
+@needs_ffmpeg
+def test_strip_layout(tmp_path):
+    ref = clip_path("suzie_qcif_120f")
+    out = tmp_path / "strip.png"
+    result = compare(ref, ["x264", "av1"], frames=6, fc_sweep=[{"mode": "freeze"}], crfs={"x264": (51,), "av1": (63,)},
+                     fps_divisors=(1, 2), scale_divisors=(1,), perceptual="curves", strip=out)
+    layout = result["strip"]
+    assert layout["columns"][:2] == ["reference", "fc (fc-freeze)"] and len(layout["columns"]) == 4
+    rows = len(layout["frames"])
+    assert rows in (3, 4) and layout["frames"][:3] == [0, 3, 5]
+    pw, ph = layout["panel"]
+    assert (pw, ph) == (352, 288)  # QCIF at x2
+    top = strip_module.HEADER_LINES * strip_module.LINE_PX + strip_module.GAP
+    assert layout["size"] == [4 * pw + 3 * strip_module.GAP, top + rows * ph + (rows - 1) * strip_module.GAP]
+    img = cv2.imread(str(out))
+    assert img.shape[:2] == (layout["size"][1], layout["size"][0])
+
+
+def test_side_by_side_has_every_frame(tmp_path):
+    src = tmp_path / "clip.y4m"
+    with Y4MReader(SAMPLE) as reader, open(src, "wb") as f:
+        writer = Y4MWriter(f, reader.info)
+        for _, frame in zip(range(7), reader):
+            writer.write(frame)
+    codec.encode(src, tmp_path / "s.fcb", mode="freeze", quiet=True)
+    assert report_main([str(src), str(tmp_path / "s.fcb"), "--side-by-side", str(tmp_path / "sbs.y4m")]) == 0
+    with Y4MReader(tmp_path / "sbs.y4m") as out:
+        frames = list(out)
+        assert (out.info.width, out.info.height) == (352, 144)
+    assert len(frames) == 7
+    with Y4MReader(src) as reader:
+        assert np.array_equal(frames[3].y[:, :176], list(reader)[3].y)  # the reference on the left

@@ -1,11 +1,15 @@
-"""Regenerate results/report.md: fc against x264, x265 and AV1 on the shared clips.
+"""Regenerate results/report.md: fc against x264, x265, libaom-AV1 and SVT-AV1 on the shared clips.
 
-    .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out results] [--frames N]
+    .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out results] [--jobs 2] [--from-json FILE]
 
-For each clip in the data folder (foreman, suzie, akiyo) it runs :func:`codec.eval.compare.compare`
-(fc's quality sweep and each peer's CRF sweep, see codec/eval/fc_sweep.py and peers.py), draws
-``rd_<clip>.png`` beside the report, and writes ``report.md`` (Markdown tables, relative links
-to the PNGs) and ``report.json`` (every point). Progress goes to stderr. It takes a few minutes.
+Each short clip (foreman, suzie, akiyo) runs :func:`codec.eval.compare.compare` over the whole
+peer grid (CRF x frame-rate divisor x size divisor, see codec/eval/peer_configs.py); each long
+clip (suzie 150 frames, akiyo and bowing 300) runs fc at its defaults against x264 and SVT-AV1
+(:data:`LONG_PEERS`) at the source's rate and at the conversational configurations
+(:data:`LONG_GRID`), for their total and steady-state rates and the rate over time. It writes ``report.md`` (a summary first, then each
+clip with its picture strip, RD curves and rate over time), ``report.json`` (every point) and the
+PNGs, and prints progress to stderr. VMAF is measured on fc's points and the points of the peers'
+curves (``perceptual="curves"``).
 """
 
 from __future__ import annotations
@@ -24,12 +28,24 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.cli import peer_names  # noqa: E402
+from codec.eval.compare import default_point  # noqa: E402
 from codec.eval.compare import compare  # noqa: E402
+from codec.eval.peer_configs import CALL_MIN_FPS  # noqa: E402
 from codec.eval.peers import PEERS  # noqa: E402
-from codec.eval.rd_markdown import format_markdown  # noqa: E402
-from codec.eval.rd_plot import plot_rd  # noqa: E402
+from codec.eval.rd_markdown import format_markdown, summary_header, summary_rows  # noqa: E402
+from codec.eval.rd_plot import plot_rate_over_time, plot_rd  # noqa: E402
 
-CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
+CLIPS = ("suzie_qcif_120f", "foreman_qcif_100f", "akiyo_cif_60f")
+LONG_CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f", "bowing_cif_300f")
+#: The long clips' grid: the source's rate and size, and half and a third of the rate at full
+#: and half size (at 25-30 fps all of them conversational, >= 10 fps and >= half size).
+LONG_GRID = {"fps_divisors": (1, 2, 3), "scale_divisors": (1, 2)}
+#: fc on the long clips: each mode at encode()'s defaults.
+LONG_FC = [{"mode": "model"}, {"mode": "freeze"}]
+#: The long clips' peers: the two fastest encoders, one per generation (x264 veryslow and
+#: SVT-AV1 preset 4 take about a tenth of the time of x265 veryslow and libaom cpu-used 3 at
+#: CIF): the whole report stays within 20 minutes on 2 cores.
+LONG_PEERS = ("x264", "svtav1")
 COMMAND = ".venv/bin/python tools/rd_report.py"
 
 
@@ -49,20 +65,43 @@ def ffmpeg_version() -> str:
         return "ffmpeg not found"
 
 
-def summary_table(results: list[dict]) -> list[str]:
-    """Each curve's lowest-rate point per clip, as Markdown rows."""
-    lines = [
-        "| clip | codec | lowest kbit/s | steady kbit/s | first frame B | face PSNR | PSNR Y | SSIM Y |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
-    ]
+def long_clip_rows(results: list[dict]) -> list[str]:
+    """Total and steady-state kbit/s of fc's defaults and of each peer curve's point nearest fc's rate."""
+    lines = ["| clip | curve | point | total kbit/s | steady kbit/s | face PSNR Y |", "|---|---|---|---:|---:|---:|"]
     for r in results:
-        for name, pts in r["curves"].items():
-            p = min(pts, key=lambda p: p["kbps_total"])
-            lines.append(
-                f"| {r['clip']} | {name} {p['setting']} | {p['kbps_total']:.2f} | {p['kbps_steady_state']:.2f} | "
-                f"{p['bytes_first_frame']} | {p['face_psnr_y']:.2f} | {p['psnr_y']:.2f} | {p['ssim_y']:.4f} |"
-            )
+        fc_default = default_point(r["fc"])
+        picks = [(name, p) for name, pts in r["fc"].items() for p in pts if p.get("default")]
+        by_setting = {p["setting"]: (name, p) for name, pts in r["points"].items() for p in pts}
+        picks += [(k, by_setting[s][1]) for k, s in r.get("nearest_fc_rate", {}).items() if s in by_setting]
+        for curve, p in picks:
+            star = " (default)" if p is fc_default else ""
+            lines.append(f"| {r['clip']} | {curve}{star} | {p['setting']} | {p['kbps_total']:.2f} | "
+                         f"{p['kbps_steady_state']:.2f} | {p['face_psnr_y']:.2f} |")
     return lines
+
+
+def run_clip(ref: Path, out: Path, peers: list[str], jobs: int, long: bool, start: float) -> dict:
+    clip = ref.stem
+
+    def progress(msg: str) -> None:
+        print(f"rd_report: {msg}  ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    options = {"fc_sweep": LONG_FC, "perceptual": "fc", **LONG_GRID} if long else {"perceptual": "curves"}
+    if long:
+        peers = [p for p in peers if p in LONG_PEERS]
+    result = compare(ref, peers, jobs=jobs, strip=out / f"strip_{clip}.png", progress=progress,
+                     **options)
+    result["reference"] = os.path.relpath(ref, REPO)
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    result["revision"] = git_revision()
+    result["long"] = long
+    return result
+
+
+def draw(result: dict, out: Path) -> None:
+    plot_rd(result, out / f"rd_{result['clip']}.png")
+    plot_rate_over_time(result, out / f"rate_{result['clip']}.png")
 
 
 def main(argv=None) -> int:
@@ -70,89 +109,92 @@ def main(argv=None) -> int:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "data"), help="folder of the clips")
     ap.add_argument("--out", default=str(REPO / "results"), help="folder for report.md and the PNGs")
     ap.add_argument("--peers", type=peer_names, default=list(PEERS), help="peers (default: all)")
-    ap.add_argument("--frames", type=int, help="first N frames of each clip only (a quick look)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: one per core)")
     ap.add_argument("--from-json", metavar="FILE", help="redraw report.md and the PNGs from a saved report.json, "
-                    "encoding nothing")
+                    "encoding nothing (the strips stay as they are)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = []
     start = time.perf_counter()
     if args.from_json:
         results = json.loads(Path(args.from_json).read_text())
-        for result in results:
-            plot_rd(result, out / f"rd_{result['clip']}.png")
-    for clip in CLIPS if not args.from_json else ():
-        ref = Path(args.data) / f"{clip}.y4m"
-        if not ref.exists():
-            print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
-            continue
-        t0 = time.perf_counter()
-        result = compare(
-            ref,
-            args.peers,
-            frames=args.frames,
-            progress=lambda msg: print(f"rd_report: {msg}  ({time.perf_counter() - start:.0f} s)", file=sys.stderr,
-                                       flush=True),
-        )
-        result["reference"] = os.path.relpath(ref, REPO)
-        result["seconds"] = round(time.perf_counter() - t0, 1)
-        result["revision"] = git_revision()
-        plot_rd(result, out / f"rd_{clip}.png")
-        results.append(result)
-    elapsed = time.perf_counter() - start if not args.from_json else sum(r.get("seconds", 0) for r in results)
-    revs = [r.get("revision", "unknown") for r in results] or [git_revision()]
-    if len(set(revs)) == 1:
-        revision = f"revision {revs[0]}"
-    else:  # others committed while it ran: say which code measured which clip
-        revision = "revisions " + ", ".join(f"{r['clip']} {r.get('revision', 'unknown')}" for r in results) + (
-            " (revision at the end of each clip; the tree changed during the run)")
-    defaults = results[0].get("fc_defaults", {}) if results else {}
-    peers_used = {p: PEERS[p] for p in args.peers}
+    else:
+        results = []
+        for clip, long in [(c, False) for c in CLIPS] + [(c, True) for c in LONG_CLIPS]:
+            ref = Path(args.data) / f"{clip}.y4m"
+            if not ref.exists():
+                print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
+                continue
+            results.append(run_clip(ref, out, args.peers, args.jobs, long, start))
+    for result in results:
+        draw(result, out)
+    elapsed = sum(r.get("seconds", 0) for r in results)
+    revs = sorted({r.get("revision", "unknown") for r in results}) or [git_revision()]
+    peers_used = [p for p in PEERS if any(p in r["peers"] for r in results)]
     md = [
-        "# fc against waveform codecs: rate-distortion report",
+        "# fc against waveform codecs at every frame rate and size: rate-distortion report",
         "",
-        f"Regenerate with `{COMMAND}` from the repository root"
-        f"{' (this run: --frames ' + str(args.frames) + ')' if args.frames else ''}; "
-        "it reads the clips in `../shared/data` and takes a few minutes. Generated "
-        f"{datetime.date.today().isoformat()} in {elapsed:.0f} s from {revision} with {ffmpeg_version()}, "
-        f"Python {platform.python_version()}.",
+        f"Regenerate with `{COMMAND}` from the repository root (it reads the clips in `../shared/data`); every "
+        f"number below comes from that run. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
+        f"(2 worker processes on a 2-core machine shared with other work) from revision {', '.join(revs)} with "
+        f"{ffmpeg_version()}, Python {platform.python_version()}.",
         "",
-        "How it is measured (codec/eval/compare.py): fc is swept over `codec.eval.fc_sweep.FC_SWEEP`: one curve per mode "
-        "(fc-freeze: keyframe only, over keyframe WebP quality Q; fc-model: the model-based mode, over Q at the "
-        "default parameter quality q), plus each mode's point at `codec.encode`'s defaults "
-        f"({', '.join(f'{k}={v}' for k, v in defaults.items())}), marked (default) and ★. Each peer encodes the clip with one "
-        "keyframe (GOP longer than the clip, no scene-cut keyframes) over a CRF sweep up to its maximum. "
-        "Rates are raw elementary streams, no container (`-f h264`, `-f hevc`, `-f obu`), over frames / fps. "
-        "x264's and x265's informational SEI (encoder version and options, which no decoder needs) is removed "
-        "with `filter_units` and its size shown apart (\"info SEI B\"); AV1 keeps its 2-byte temporal delimiters. "
-        "Steady state = total minus the first access unit (parsed from the stream; it includes the parameter "
-        "sets), over the duration; for fc, everything after the keyframe packet. Quality: mean per-frame PSNR of "
-        "Y over the frame and inside the face box (bounding box of all 468 mesh points of `CLIP.landmarks.npz` "
-        "over all frames), mean SSIM of Y; peers decoded with ffmpeg, everything measured with codec.eval.metrics.",
+        "## Summary: what each curve gives at fc's default rate",
         "",
-        "Peer commands (CRF swept over the listed values):",
+        "fc at its defaults (model mode) and freeze at its defaults, then for each peer the best point at or below "
+        "fc's default rate on three curves: **all** = the upper envelope over every configuration (CRF x frame "
+        "rate x size), **conversational** = the envelope over configurations a video call would accept (>= "
+        f"{CALL_MIN_FPS:g} fps and at least half the width and height), **full rate** = the source's rate and "
+        "size (the classic curve). Face = the bounding box of the clip's reference landmarks. The long clips "
+        "(below the short ones) ran on a smaller grid: see their section.",
+        "",
+        *summary_header(),
+        *[row for r in results for row in summary_rows(r)],
+        "",
+        "## How it is measured",
+        "",
+        "codec/eval/compare.py and the modules it names. fc: `codec.eval.fc_sweep.FC_SWEEP` (keyframe WebP "
+        "quality Q in both modes) plus each mode's point at `codec.encode`'s defaults, marked (default). Peers: "
+        "one keyframe (GOP longer than the clip, no scene-cut keyframes), raw elementary streams without a "
+        "container (`-f h264`, `-f hevc`, `-f obu`), x264's and x265's informational SEI removed; frames dropped "
+        "with ffmpeg's `framestep` (frames 0, d, 2d, ...; the encoder is told the divided frame rate) and scaled "
+        "with bicubic `scale`; decoded with ffmpeg, scaled back to the source's size (bicubic) and each decoded "
+        "frame repeated d times; rate = bytes over the source's duration (frames / fps). A configuration's CRF "
+        "chain starts at the encoder's maximum and steps down by 6 until it passes 4x fc's default rate or a "
+        "step gains < 0.4 dB of face PSNR (codec/eval/sweep.py). Quality: mean per-frame PSNR (Y, and U and V in "
+        "the face box), SSIM, MS-SSIM (Wang, Simoncelli & Bovik 2003; fewer scales on planes under 176 px) on the "
+        "frame and in the face box, VMAF (vmaf_v0.6.1 through vmaf-torch, checked against libvmaf) on the frame "
+        "and in the box. BD deltas: codec/eval/bdrate.py, along each peer curve's points.",
+        "",
+        "Peer commands (ENCODE_FILTER: `framestep=d,scale=W:H:flags=bicubic`; DECODE_FILTER: the scale back):",
         "",
     ]
-    for name, peer in peers_used.items():
-        d = results[0]["peers"][name] if results else {}
-        md.append(f"- **{peer.label}**, CRF {', '.join(map(str, peer.crfs))}: `{d.get('encode', '')}`")
+    for name in peers_used:
+        d = next(r["peers"][name] for r in results if name in r["peers"])
+        md.append(f"- **{PEERS[name].label}**, CRF {d['max_crf']} down by {d['crf_step']}: `{d['encode']}`")
         if d.get("strip_info_sei"):
             md.append(f"  then `{d['strip_info_sei']}`")
-    if results:
-        md.append(f"- decode: `{results[0]['peers'][next(iter(peers_used))]['decode']}` (format per codec)")
-    md += [
-        "",
-        "## The lowest rate of each curve",
-        "",
-        *summary_table(results),
-        "",
-    ]
+        md.append(f"  decode: `{d['decode']}`")
+    longs = [r for r in results if r.get("long")]
+    if longs:
+        md += [
+            "",
+            "## Long clips: total and steady-state rates",
+            "",
+            f"fc at its defaults against each peer curve's point nearest fc's rate; peers {', '.join(LONG_PEERS)} "
+            f"on the grid {LONG_GRID} "
+            "(steady state = everything after the first access unit / keyframe packet, over the duration). The "
+            "rate over time is in each clip's section.",
+            "",
+            *long_clip_rows(longs),
+        ]
     for r in results:
-        md.append(format_markdown(r, plot=f"rd_{r['clip']}.png", heading="##"))
+        c = r["clip"]
+        md += ["", format_markdown(r, plot=f"rd_{c}.png", strip=f"strip_{c}.png" if r.get("strip") else None,
+                                   rate_plot=f"rate_{c}.png", heading="##")]
     (out / "report.md").write_text("\n".join(md))
     (out / "report.json").write_text(json.dumps(results, indent=1) + "\n")
-    print(f"rd_report: wrote {out / 'report.md'} in {elapsed:.0f} s", file=sys.stderr)
+    print(f"rd_report: wrote {out / 'report.md'} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
     return 0
 
 

@@ -12,12 +12,12 @@ from typing import Sequence
 
 __all__ = ["FC_SWEEP", "encode_defaults", "fc_curve", "fc_label", "is_default", "resolve", "with_defaults"]
 
-#: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Model mode is swept
-#: over the keyframe's WebP quality (the keyframe is most of its rate) at the default --quality;
-#: add ``{"mode": "model", "quality": q}`` entries for a parameter-quality sweep.
-FC_SWEEP: list[dict] = [{"mode": "freeze", "keyframe_quality": q} for q in (5, 15, 30, 45, 60, 75, 90)] + [
-    {"mode": "model", "keyframe_quality": q} for q in (5, 10, 20, 40, 60, 80)
-]
+#: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Both modes are swept
+#: over the keyframe's WebP quality (the keyframe is most of their rate), model mode at the
+#: default --quality; four points a curve, enough for a cubic BD fit (each point costs an encode,
+#: a decode and VMAF: about 8 s on a QCIF clip of 4 s); add ``{"mode": "model", "quality": q}``
+#: entries for a parameter-quality sweep.
+FC_SWEEP: list[dict] = [{"mode": mode, "keyframe_quality": q} for mode in ("freeze", "model") for q in (5, 20, 45, 90)]
 #: The encode() keywords a sweep varies; the others keep their defaults.
 SWEPT = ("mode", "keyframe_quality", "quality")
 #: Keywords that do not apply to a mode (left out of its labels and of its default check).

@@ -1,14 +1,15 @@
 """The waveform codecs fc is compared with, run through ffmpeg: their catalogue and command lines.
 
 Each peer encodes the clip at its lowest rates: one keyframe for the whole clip (GOP longer
-than the clip, no scene-cut keyframes) and a CRF sweep up to the encoder's maximum (x264 and
-x265 CRF 51, libaom CRF 63). The output is the raw elementary stream, no container
+than the clip, no scene-cut keyframes) and a CRF sweep down from the encoder's maximum (x264 and
+x265 CRF 51, libaom and SVT-AV1 CRF 63), after an ffmpeg filter that drops frames and scales
+(:mod:`codec.eval.peer_configs`). The output is the raw elementary stream, no container
 (``-f h264``, ``-f hevc``, ``-f obu``), and its file size is the rate counted. x264 and x265
 write an informational SEI (their version and options string, 0.6-2 KB) that no decoder needs;
 it is removed with ``-bsf:v filter_units`` (:func:`strip_command`) and its size reported apart.
 AV1 streams keep their 2-byte temporal delimiters (the low-overhead format requires them).
 Peers are decoded back to Y4M with ffmpeg (``-fps_mode passthrough``, so no frame is dropped or
-repeated).
+repeated), scaled back to the source's size by the same filter's inverse.
 """
 
 from __future__ import annotations
@@ -16,14 +17,16 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Sequence
+from typing import BinaryIO, Iterator, Sequence
 
 from codec.errors import CodecError
 
 __all__ = [
-    "ANCHOR", "GOP", "PEERS", "CompareError", "Peer", "decode_command", "ffmpeg_path", "parse_peers",
-    "peer_command", "peer_description", "run_ffmpeg", "strip_command",
+    "ANCHOR", "GOP", "PEERS", "CompareError", "Peer", "decode_command", "ffmpeg_path", "ffmpeg_output",
+    "parse_peers", "peer_command", "peer_description", "run_ffmpeg", "strip_command",
 ]
 
 #: Number of frames beyond which no keyframe may be placed (far longer than any clip we compare).
@@ -36,38 +39,47 @@ class Peer:
 
     ``fmt`` is ffmpeg's muxer and demuxer of the raw elementary stream, also the streams' file
     suffix; ``args`` are the encoder options, with ``{crf}`` and ``{gop}`` filled in per point;
-    ``sei_filter`` names the NAL unit types of the informational SEI for ``filter_units``.
+    the sweep runs from ``max_crf`` down in steps of ``crf_step``, not below ``min_crf``;
+    ``sei_filter`` names the NAL unit types of the informational SEI for ``filter_units``;
+    ``min_side`` is the smallest frame side the encoder accepts.
     """
 
     name: str
     label: str
     encoder: str
     fmt: str
-    crfs: tuple[int, ...]
+    max_crf: int
     args: tuple[str, ...]
     sei_filter: str | None = None
+    min_side: int = 1
+    crf_step: int = 6
+    min_crf: int = 15
 
     def encode_args(self, crf: int | str) -> list[str]:
         """ffmpeg's codec options for one point (``crf`` may be a placeholder text)."""
         return ["-c:v", self.encoder, *[a.format(crf=crf, gop=GOP) for a in self.args]]
 
 
-#: x264 and x265 sweep CRF 31-51 (51 is their maximum), libaom 43-63 (63 is its maximum), in
-#: steps of 4: the low-rate end where fc's rates lie. x264 and libaom run single-threaded, so
-#: the streams do not depend on the machine.
+#: The sweeps start at each encoder's maximum CRF (x264 and x265 51, libaom and SVT-AV1 63) and
+#: step down by 6 (for x264 about twice the rate a step) to CRF 15 at the lowest, far below
+#: where any of them meets fc's rates. Every encoder runs on one thread, so the streams do not
+#: depend on the machine. SVT-AV1 refuses frames under 64 pixels high or wide (its error:
+#: "Source Height must be at least 64").
 PEERS: dict[str, Peer] = {
     peer.name: peer
     for peer in (
-        Peer("x264", "x264 (veryslow)", "libx264", "h264", (31, 35, 39, 43, 47, 51),
+        Peer("x264", "x264 (veryslow)", "libx264", "h264", 51,
              ("-preset", "veryslow", "-crf", "{crf}", "-g", "{gop}", "-keyint_min", "{gop}",
               "-sc_threshold", "0", "-threads", "1"), sei_filter="6"),
-        Peer("x265", "x265 (veryslow)", "libx265", "hevc", (31, 35, 39, 43, 47, 51),
+        Peer("x265", "x265 (veryslow)", "libx265", "hevc", 51,
              ("-preset", "veryslow", "-crf", "{crf}", "-x265-params",
               "keyint={gop}:min-keyint={gop}:scenecut=0:pools=1:frame-threads=1:log-level=error"),
              sei_filter="39|40"),
-        Peer("av1", "AV1 (libaom, cpu-used 3)", "libaom-av1", "obu", (43, 47, 51, 55, 59, 63),
+        Peer("av1", "AV1 (libaom, cpu-used 3)", "libaom-av1", "obu", 63,
              ("-cpu-used", "3", "-crf", "{crf}", "-b:v", "0", "-g", "{gop}", "-keyint_min", "{gop}",
               "-threads", "1", "-row-mt", "0")),
+        Peer("svtav1", "AV1 (SVT-AV1, preset 4)", "libsvtav1", "obu", 63,
+             ("-preset", "4", "-crf", "{crf}", "-g", "{gop}", "-svtav1-params", "lp=1"), min_side=64),
     )
 }
 
@@ -113,9 +125,32 @@ def run_ffmpeg(args: Sequence[str], what: str) -> None:
         raise CompareError(f"{what}: ffmpeg failed ({proc.returncode}): {' | '.join(tail)}")
 
 
-def peer_command(peer: Peer, reference: str | os.PathLike, crf: int | str, out: str | os.PathLike) -> list[str]:
-    """The ffmpeg arguments (without the leading ``ffmpeg -y``) encoding one peer point."""
-    return ["-i", str(reference), *peer.encode_args(crf), "-f", peer.fmt, str(out)]
+@contextmanager
+def ffmpeg_output(args: Sequence[str], what: str) -> Iterator[BinaryIO]:
+    """Run ``ffmpeg ARGS`` (writing to ``-``) and give its standard output as a stream; what the
+    reader leaves unread is drained, and a failure is a :class:`CompareError` naming ``what``."""
+    cmd = [ffmpeg_path(), "-hide_banner", "-loglevel", "error", "-nostdin", *args]
+    with tempfile.TemporaryFile() as errors:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=errors)
+        try:
+            yield proc.stdout
+            while proc.stdout.read(1 << 16):
+                pass
+        finally:
+            proc.stdout.close()
+            status = proc.wait()
+        if status != 0:
+            errors.seek(0)
+            tail = errors.read().decode(errors="replace").strip().splitlines()[-3:]
+            raise CompareError(f"{what}: ffmpeg failed ({status}): {' | '.join(tail)}")
+
+
+def peer_command(peer: Peer, reference: str | os.PathLike, crf: int | str, out: str | os.PathLike,
+                 video_filter: str | None = None) -> list[str]:
+    """The ffmpeg arguments (without the leading ``ffmpeg -y``) encoding one peer point, after
+    ``video_filter`` (an ffmpeg ``-vf`` chain) where given."""
+    vf = ["-vf", video_filter] if video_filter else []
+    return ["-i", str(reference), *vf, *peer.encode_args(crf), "-f", peer.fmt, str(out)]
 
 
 def strip_command(peer: Peer, src: str | os.PathLike, out: str | os.PathLike) -> list[str]:
@@ -124,17 +159,21 @@ def strip_command(peer: Peer, src: str | os.PathLike, out: str | os.PathLike) ->
             "-f", peer.fmt, str(out)]
 
 
-def decode_command(peer: Peer, stream: str | os.PathLike, out: str | os.PathLike) -> list[str]:
-    """The ffmpeg arguments decoding a raw stream to Y4M, every frame once."""
-    return ["-f", peer.fmt, "-i", str(stream), "-fps_mode", "passthrough", "-pix_fmt", "yuv420p",
+def decode_command(peer: Peer, stream: str | os.PathLike, out: str | os.PathLike,
+                   video_filter: str | None = None) -> list[str]:
+    """The ffmpeg arguments decoding a raw stream to Y4M, every frame once, through
+    ``video_filter`` where given."""
+    vf = ["-vf", video_filter] if video_filter else []
+    return ["-f", peer.fmt, "-i", str(stream), *vf, "-fps_mode", "passthrough", "-pix_fmt", "yuv420p",
             "-f", "yuv4mpegpipe", str(out)]
 
 
 def peer_description(peer: Peer) -> dict:
-    """The peer's label, CRF sweep and ffmpeg command lines, for the report."""
-    out = {"label": peer.label, "crfs": list(peer.crfs),
-           "encode": " ".join(["ffmpeg", *peer_command(peer, "REF.y4m", "CRF", f"OUT.{peer.fmt}")])}
+    """The peer's label, CRF sweep and ffmpeg command lines (filters as placeholders), for the report."""
+    out = {"label": peer.label, "max_crf": peer.max_crf, "crf_step": peer.crf_step, "min_crf": peer.min_crf,
+           "min_side": peer.min_side,
+           "encode": " ".join(["ffmpeg", *peer_command(peer, "REF.y4m", "CRF", f"OUT.{peer.fmt}", "ENCODE_FILTER")])}
     if peer.sei_filter:
         out["strip_info_sei"] = "ffmpeg " + " ".join(strip_command(peer, f"OUT.{peer.fmt}", f"STRIPPED.{peer.fmt}"))
-    out["decode"] = "ffmpeg " + " ".join(decode_command(peer, f"STREAM.{peer.fmt}", "DEC.y4m"))
+    out["decode"] = "ffmpeg " + " ".join(decode_command(peer, f"STREAM.{peer.fmt}", "DEC.y4m", "DECODE_FILTER"))
     return out

@@ -123,11 +123,14 @@ def measure(
     stream: str | os.PathLike,
     decoded: str | os.PathLike | None = None,
     box: tuple[int, int, int, int] | None = None,
+    perceptual: bool = False,
 ) -> dict:
     """The report of ``stream`` against ``reference`` as a JSON-ready dict (see README).
 
     ``decoded`` is a Y4M decode of the stream to measure; without it the stream is decoded
-    here, frame by frame. The frames are measured by :func:`codec.eval.frame_quality.compare_frames`.
+    here, frame by frame. The frames are measured by :func:`codec.eval.frame_quality.compare_frames`;
+    ``perceptual`` adds MS-SSIM and VMAF on the frame and in the face box, and PSNR of U and V
+    in the box: per frame (VMAF only for the clip) and their means under ``perceptual``.
     """
     breakdown = stream_breakdown(stream)
     box_source = "given" if box is not None else "stream"
@@ -149,7 +152,7 @@ def measure(
                              f"reference's {info.width}x{info.height}")
         if box is not None:
             check_box(box, info.width, info.height)
-        quality = compare_frames(ref_reader, dec_frames, box)
+        quality = compare_frames(ref_reader, dec_frames, box, perceptual=perceptual, vmaf=perceptual)
     finally:
         ref_reader.close()
         if isinstance(dec_source, Y4MReader):
@@ -163,7 +166,7 @@ def measure(
     per_frame = [{"frame": i, "bits": bits[i] if i < len(bits) else 0, **row} for i, row in enumerate(quality.rows)]
     b = breakdown.bytes_by_component
     frames, fps = breakdown.frames, breakdown.fps
-    return {
+    report = {
         "reference": str(reference),
         "stream": str(stream),
         "width": info.width,
@@ -191,6 +194,9 @@ def measure(
         "concealed_frames": concealed,
         "per_frame": per_frame,
     }
+    if perceptual:
+        report["perceptual"] = quality.perceptual_means()
+    return report
 
 
 def format_report(report: dict) -> str:
@@ -208,6 +214,12 @@ def format_report(report: dict) -> str:
     if report["face_psnr_y"] is not None:
         source = " (the stream's face model)" if report["face_box_source"] == "stream" else ""
         lines.append(f"  face-region PSNR Y {report['face_psnr_y']:.2f} dB in box {report['face_box']}{source}")
+    q = report.get("perceptual")
+    if q is not None:
+        lines.append(f"  MS-SSIM Y {q['msssim_y']:.4f}   VMAF {q['vmaf']:.1f}")
+        if q["face_msssim_y"] is not None:
+            lines.append(f"  face region: MS-SSIM Y {q['face_msssim_y']:.4f}  VMAF {q['face_vmaf']:.1f}  "
+                         f"PSNR U {q['face_psnr_u']:.2f} dB  V {q['face_psnr_v']:.2f} dB")
     if report["concealed_frames"]:
         lines.append(f"  concealed frames: {len(report['concealed_frames'])}")
     return "\n".join(lines)

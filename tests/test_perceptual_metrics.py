@@ -1,0 +1,99 @@
+"""MS-SSIM against pytorch-msssim, VMAF against libvmaf's value, chroma PSNR in the face box."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from codec.eval.frame_quality import chroma_box, compare_frames
+from codec.eval.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
+from codec.files.y4m import Y4MReader
+from codec.frame import Frame
+
+SAMPLE = Path(__file__).resolve().parents[1] / "codec" / "data" / "foreman_qcif_50f.y4m"
+
+
+def _window64():
+    torch = pytest.importorskip("torch")
+    x = torch.arange(11, dtype=torch.float64) - 5
+    w = torch.exp(-(x**2) / (2 * 1.5**2))
+    return (w / w.sum()).reshape(1, 1, 1, 11)
+
+
+def _cif_pair():
+    rng = np.random.default_rng(7)
+    with Y4MReader(SAMPLE) as reader:
+        y = next(iter(reader)).y
+    a = cv2.resize(y, (352, 288), interpolation=cv2.INTER_CUBIC)
+    b = np.clip(cv2.GaussianBlur(a, (5, 5), 1.2) + rng.normal(0, 6, a.shape), 0, 255).astype(np.uint8)
+    return a, b
+
+
+def test_ms_ssim_matches_pytorch_msssim_on_cif():
+    torch = pytest.importorskip("torch")
+    pytorch_msssim = pytest.importorskip("pytorch_msssim")
+    a, b = _cif_pair()
+    ref = pytorch_msssim.ms_ssim(torch.from_numpy(a[None, None].astype(np.float64)),
+                                 torch.from_numpy(b[None, None].astype(np.float64)), data_range=255,
+                                 win=_window64())  # its own window is float32; the definition's, in float64
+    assert ms_ssim_scales(*a.shape) == 5
+    assert ms_ssim(a, b) == pytest.approx(float(ref), abs=1e-12)
+    assert 0.5 < ms_ssim(a, b) < 0.99 and ms_ssim(a, a) == pytest.approx(1.0)
+
+
+def test_ms_ssim_on_small_planes_drops_the_scales_without_a_window():
+    torch = pytest.importorskip("torch")
+    ssim_module = pytest.importorskip("pytorch_msssim.ssim")
+    a, b = (p[40:136, 60:140] for p in _cif_pair())  # 96 x 80: scales 80, 40, 20 hold an 11-px window
+    assert ms_ssim_scales(*a.shape) == 3
+    x, y = (torch.from_numpy(p[None, None].astype(np.float64)) for p in (a, b))
+    terms = []
+    for level in range(3):
+        s, cs = ssim_module._ssim(x, y, data_range=255, win=_window64(), size_average=False)
+        terms.append(float(cs) if level < 2 else float(s))
+        x, y = torch.nn.functional.avg_pool2d(x, 2), torch.nn.functional.avg_pool2d(y, 2)
+    w = np.array(MS_SSIM_WEIGHTS[:3]) * sum(MS_SSIM_WEIGHTS) / sum(MS_SSIM_WEIGHTS[:3])
+    assert ms_ssim(a, b) == pytest.approx(float(np.prod(np.array(terms) ** w)), abs=1e-12)
+    assert ms_ssim(a, b) > ssim(a, b)  # the coarse scales forgive the noise
+
+
+def test_similarity_db():
+    assert similarity_db(0.9) == pytest.approx(10.0)
+    assert similarity_db(1.0) == 100.0
+
+
+def test_vmaf_agrees_with_libvmaf():
+    """The bundled sample's first 30 frames against their luma blurred and quantised.
+
+    libvmaf's value, 72.472984 (pooled mean, model vmaf_v0.6.1), was measured with the ffmpeg that
+    the PyPI wheel imageio-ffmpeg 0.8.1 ships (n9.0.2, built with libvmaf), on the two clips this
+    test writes: ``ffmpeg -i dist.y4m -i ref.y4m -lavfi libvmaf=log_fmt=json:log_path=v.json -f null -``.
+    """
+    pytest.importorskip("vmaf_torch")
+    with Y4MReader(SAMPLE) as reader:
+        ref = [f for _, f in zip(range(30), reader)]
+    dist = [Frame((cv2.GaussianBlur(f.y, (5, 5), 1.0) // 8 * 8 + 4).astype(np.uint8), f.u, f.v) for f in ref]
+    q = compare_frames(ref, dist, vmaf=True)
+    assert q.vmaf == pytest.approx(72.472984, abs=0.05)
+    assert compare_frames(ref[:8], ref[:8], vmaf=True).vmaf > 99  # identical clips: the top of the scale
+
+
+def test_face_chroma_psnr_sees_a_chroma_defect_inside_the_box():
+    with Y4MReader(SAMPLE) as reader:
+        ref = [f for _, f in zip(range(2), reader)]
+    box = (40, 20, 120, 110)
+    x0, y0, x1, y1 = chroma_box(box)
+    assert (x0, y0, x1, y1) == (20, 10, 60, 55)
+    bad = []
+    for f in ref:
+        u = f.u.copy()
+        u[y0:y0 + 4, x0:x1] = 255  # a colour stripe across the top of the face
+        bad.append(Frame(f.y, u, f.v))
+    q = compare_frames(ref, bad, box, perceptual=True)
+    row = q.rows[0]
+    assert row["face_psnr_y"] == 100.0 and row["face_psnr_v"] == 100.0
+    assert row["face_psnr_u"] < row["psnr_u"] < 100.0  # the box's U PSNR shows the stripe most
+    assert row["face_msssim_y"] == pytest.approx(1.0) and row["msssim_y"] == pytest.approx(1.0)
