@@ -220,7 +220,7 @@ def test_strip_layout(tmp_path):
     rows = len(layout["frames"])
     assert rows in (3, 4) and layout["frames"][:3] == [0, 3, 5]
     pw, ph = layout["panel"]
-    assert (pw, ph) == (352, 288)  # QCIF at x2
+    assert (pw, ph) == (176, 144)  # QCIF at its pixels
     top = strip_module.HEADER_LINES * strip_module.LINE_PX + strip_module.GAP
     assert layout["size"] == [4 * pw + 3 * strip_module.GAP, top + rows * ph + (rows - 1) * strip_module.GAP]
     img = cv2.imread(str(out))

@@ -97,3 +97,25 @@ def test_face_chroma_psnr_sees_a_chroma_defect_inside_the_box():
     assert row["face_psnr_y"] == 100.0 and row["face_psnr_v"] == 100.0
     assert row["face_psnr_u"] < row["psnr_u"] < 100.0  # the box's U PSNR shows the stripe most
     assert row["face_msssim_y"] == pytest.approx(1.0) and row["msssim_y"] == pytest.approx(1.0)
+
+
+def test_fc_report_perceptual_adds_measures_and_leaves_the_default_report_alone(tmp_path):
+    import codec
+    from codec.eval.report import format_report, measure
+    from codec.files.y4m import Y4MWriter
+
+    clip = tmp_path / "clip.y4m"
+    with Y4MReader(SAMPLE) as reader, open(clip, "wb") as f:
+        writer = Y4MWriter(f, reader.info)
+        for _, frame in zip(range(5), reader):
+            writer.write(frame)
+    codec.encode(clip, tmp_path / "s.fcb", mode="freeze", quiet=True)
+    box = (40, 20, 120, 110)
+    plain = measure(clip, tmp_path / "s.fcb", box=box)
+    rich = measure(clip, tmp_path / "s.fcb", box=box, perceptual=True)
+    assert "perceptual" not in plain and "msssim_y" not in plain["per_frame"][0]
+    assert {k: rich[k] for k in plain if k != "per_frame"} == {k: plain[k] for k in plain if k != "per_frame"}
+    q = rich["perceptual"]
+    assert 0 < q["face_msssim_y"] <= 1 and 0 <= q["vmaf"] <= 100 and q["face_psnr_u"] > 20
+    assert {"msssim_y", "face_msssim_y", "face_psnr_u", "face_psnr_v"} <= set(rich["per_frame"][0])
+    assert "VMAF" in format_report(rich) and "VMAF" not in format_report(plain)

@@ -4,7 +4,7 @@
 
 Each short clip (foreman, suzie, akiyo) runs :func:`codec.eval.compare.compare` over the whole
 peer grid (CRF x frame-rate divisor x size divisor, see codec/eval/peer_configs.py); each long
-clip (suzie 150 frames, akiyo and bowing 300) runs fc at its defaults against x264 and SVT-AV1
+clip (suzie 150 frames, akiyo and bowing 300) runs fc at its defaults against x264 and libaom-AV1
 (:data:`LONG_PEERS`) at the source's rate and at the conversational configurations
 (:data:`LONG_GRID`), for their total and steady-state rates and the rate over time. It writes ``report.md`` (a summary first, then each
 clip with its picture strip, RD curves and rate over time), ``report.json`` (every point) and the
@@ -28,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.cli import peer_names  # noqa: E402
+from codec.errors import CodecError  # noqa: E402
 from codec.eval.compare import default_point  # noqa: E402
 from codec.eval.compare import compare  # noqa: E402
 from codec.eval.peer_configs import CALL_MIN_FPS  # noqa: E402
@@ -42,10 +43,10 @@ LONG_CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f", "bowing_cif_300f")
 LONG_GRID = {"fps_divisors": (1, 2, 3), "scale_divisors": (1, 2)}
 #: fc on the long clips: each mode at encode()'s defaults.
 LONG_FC = [{"mode": "model"}, {"mode": "freeze"}]
-#: The long clips' peers: the two fastest encoders, one per generation (x264 veryslow and
-#: SVT-AV1 preset 4 take about a tenth of the time of x265 veryslow and libaom cpu-used 3 at
-#: CIF): the whole report stays within 20 minutes on 2 cores.
-LONG_PEERS = ("x264", "svtav1")
+#: The long clips' peers: the two fastest of the four, one per generation. CPU seconds to encode
+#: akiyo_cif_60f at full rate (x264 and x265 CRF 45, AV1 CRF 57, `/usr/bin/time ffmpeg ...` with
+#: the catalogue's options): x264 0.4, libaom 1.6, x265 2.8, SVT-AV1 2.9.
+LONG_PEERS = ("x264", "av1")
 COMMAND = ".venv/bin/python tools/rd_report.py"
 
 
@@ -81,6 +82,7 @@ def long_clip_rows(results: list[dict]) -> list[str]:
 
 
 def run_clip(ref: Path, out: Path, peers: list[str], jobs: int, long: bool, start: float) -> dict:
+    """The comparison of one clip; a clip the codec cannot encode gives ``{"clip", "error"}``."""
     clip = ref.stem
 
     def progress(msg: str) -> None:
@@ -90,12 +92,16 @@ def run_clip(ref: Path, out: Path, peers: list[str], jobs: int, long: bool, star
     options = {"fc_sweep": LONG_FC, "perceptual": "fc", **LONG_GRID} if long else {"perceptual": "curves"}
     if long:
         peers = [p for p in peers if p in LONG_PEERS]
-    result = compare(ref, peers, jobs=jobs, strip=out / f"strip_{clip}.png", progress=progress,
-                     **options)
+    try:
+        result = compare(ref, peers, jobs=jobs, strip=out / f"strip_{clip}.png", progress=progress, **options)
+    except CodecError as exc:
+        progress(f"{clip}: not compared: {exc}")
+        return {"clip": clip, "error": str(exc), "long": long}
     result["reference"] = os.path.relpath(ref, REPO)
     result["seconds"] = round(time.perf_counter() - t0, 1)
     result["revision"] = git_revision()
     result["long"] = long
+    result["jobs"] = jobs
     return result
 
 
@@ -115,20 +121,30 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
     if args.from_json:
-        results = json.loads(Path(args.from_json).read_text())
-    else:
-        results = []
-        for clip, long in [(c, False) for c in CLIPS] + [(c, True) for c in LONG_CLIPS]:
-            ref = Path(args.data) / f"{clip}.y4m"
-            if not ref.exists():
-                print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
-                continue
-            results.append(run_clip(ref, out, args.peers, args.jobs, long, start))
+        write_report(json.loads(Path(args.from_json).read_text()), out)
+        return 0
+    results = []
+    for clip, long in [(c, False) for c in CLIPS] + [(c, True) for c in LONG_CLIPS]:
+        ref = Path(args.data) / f"{clip}.y4m"
+        if not ref.exists():
+            print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
+            continue
+        results.append(run_clip(ref, out, args.peers, args.jobs, long, time.perf_counter()))
+        write_report(results, out)  # after every clip: a stopped run leaves what it measured
+    print(f"rd_report: wrote {out / 'report.md'}", file=sys.stderr)
+    return 0
+
+
+def write_report(results: list[dict], out: Path) -> None:
+    """report.md, report.json and the plots of ``results``."""
+    (out / "report.json").write_text(json.dumps(results, indent=1) + "\n")
+    failed = [r for r in results if "error" in r]
+    results = [r for r in results if "error" not in r]
     for result in results:
         draw(result, out)
     elapsed = sum(r.get("seconds", 0) for r in results)
+    jobs = ", ".join(sorted({str(r.get("jobs", "?")) for r in results}))
     revs = sorted({r.get("revision", "unknown") for r in results}) or [git_revision()]
     peers_used = [p for p in PEERS if any(p in r["peers"] for r in results)]
     md = [
@@ -136,8 +152,12 @@ def main(argv=None) -> int:
         "",
         f"Regenerate with `{COMMAND}` from the repository root (it reads the clips in `../shared/data`); every "
         f"number below comes from that run. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
-        f"(2 worker processes on a 2-core machine shared with other work) from revision {', '.join(revs)} with "
+        f"({jobs} worker processes on a {os.cpu_count()}-core machine shared with other work) from revision "
+        f"{', '.join(revs)} with "
         f"{ffmpeg_version()}, Python {platform.python_version()}.",
+    ]
+    md += [f"\n**{r['clip']} is not compared**: fc cannot encode it ({r['error']})." for r in failed]
+    md += [
         "",
         "## Summary: what each curve gives at fc's default rate",
         "",
@@ -193,9 +213,6 @@ def main(argv=None) -> int:
         md += ["", format_markdown(r, plot=f"rd_{c}.png", strip=f"strip_{c}.png" if r.get("strip") else None,
                                    rate_plot=f"rate_{c}.png", heading="##")]
     (out / "report.md").write_text("\n".join(md))
-    (out / "report.json").write_text(json.dumps(results, indent=1) + "\n")
-    print(f"rd_report: wrote {out / 'report.md'} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
-    return 0
 
 
 if __name__ == "__main__":

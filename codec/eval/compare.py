@@ -53,9 +53,9 @@ BD_KEYS = (("face_psnr_y", "face_psnr_y", False), ("psnr_y", "psnr_y", False),
 #: 20 ms a QCIF frame); or on fc's points only.
 PERCEPTUAL_SCOPES = ("all", "curves", "fc")
 #: Points of each peer curve measured in the ``curves`` scope: spread evenly along it, plus its
-#: points nearest fc's default rate and best within it; six give BD deltas a cubic fit with two
-#: points to spare.
-CURVE_SAMPLE = 6
+#: points nearest fc's default rate and best within it; five give BD deltas a cubic fit with a
+#: point to spare.
+CURVE_SAMPLE = 5
 
 
 def quality_value(point: dict, key: str, to_db: bool) -> float | None:

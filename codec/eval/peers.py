@@ -62,7 +62,8 @@ class Peer:
 
 #: The sweeps start at each encoder's maximum CRF (x264 and x265 51, libaom and SVT-AV1 63) and
 #: step down by 6 (for x264 about twice the rate a step) to CRF 15 at the lowest, far below
-#: where any of them meets fc's rates. Every encoder runs on one thread, so the streams do not
+#: where any of them meets fc's rates. libaom runs at cpu-used 4 (a third faster than 3, and
+#: what a user tried first). Every encoder runs on one thread, so the streams do not
 #: depend on the machine. SVT-AV1 refuses frames under 64 pixels high or wide (its error:
 #: "Source Height must be at least 64").
 PEERS: dict[str, Peer] = {
@@ -75,8 +76,8 @@ PEERS: dict[str, Peer] = {
              ("-preset", "veryslow", "-crf", "{crf}", "-x265-params",
               "keyint={gop}:min-keyint={gop}:scenecut=0:pools=1:frame-threads=1:log-level=error"),
              sei_filter="39|40"),
-        Peer("av1", "AV1 (libaom, cpu-used 3)", "libaom-av1", "obu", 63,
-             ("-cpu-used", "3", "-crf", "{crf}", "-b:v", "0", "-g", "{gop}", "-keyint_min", "{gop}",
+        Peer("av1", "AV1 (libaom, cpu-used 4)", "libaom-av1", "obu", 63,
+             ("-cpu-used", "4", "-crf", "{crf}", "-b:v", "0", "-g", "{gop}", "-keyint_min", "{gop}",
               "-threads", "1", "-row-mt", "0")),
         Peer("svtav1", "AV1 (SVT-AV1, preset 4)", "libsvtav1", "obu", 63,
              ("-preset", "4", "-crf", "{crf}", "-g", "{gop}", "-svtav1-params", "lp=1"), min_side=64),

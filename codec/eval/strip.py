@@ -3,9 +3,10 @@ fc and of each peer's envelope point nearest fc's rate, side by side in one PNG.
 
 Rows are frames: the first, the middle, the last and the one where fc's face PSNR is worst
 (each once). Columns are reference | fc | one per peer, each under a header naming the codec,
-its configuration, kbit/s and mean face PSNR; the frame number stands in the reference's panel.
-Panels are shown at their pixels (nearest-neighbour zoom: x2 for QCIF, so that every panel is
-at least :data:`MIN_PANEL_WIDTH` wide and its header fits).
+its configuration, kbit/s and mean face PSNR (dB); the frame number stands in the reference's
+panel.
+Panels are shown at their pixels (nearest-neighbour zoom where a clip is narrower than
+:data:`MIN_PANEL_WIDTH`, so that the header fits).
 """
 
 from __future__ import annotations
@@ -22,11 +23,11 @@ from codec.frame import Frame
 
 __all__ = ["HEADER_LINES", "MIN_PANEL_WIDTH", "draw_strip", "strip_frames"]
 
-#: Narrowest panel, in pixels: a CIF width, where three header lines of about 50 characters fit.
-MIN_PANEL_WIDTH = 352
+#: Narrowest panel, in pixels: a QCIF width, where header lines of 30 characters fit.
+MIN_PANEL_WIDTH = 176
 #: Lines of text in each column's header, and their height and the font scale (OpenCV's Hershey
-#: simplex at 0.45 is about 10 px tall).
-HEADER_LINES, LINE_PX, FONT_SCALE = 3, 15, 0.45
+#: simplex at 0.33 is about 7 px tall and 5.5 px a character).
+HEADER_LINES, LINE_PX, FONT_SCALE = 3, 11, 0.33
 #: Space between panels, in pixels.
 GAP = 4
 
@@ -66,7 +67,7 @@ def _header(point: dict | None, title: str) -> list[str]:
         return [title, "", ""]
     face = point.get("face_psnr_y")
     return [title, point["setting"],
-            f"{point['kbps_total']:.2f} kbit/s" + (f", face PSNR {face:.2f} dB" if face is not None else "")]
+            f"{point['kbps_total']:.2f} kbit/s" + (f", face {face:.2f} dB" if face is not None else "")]
 
 
 def draw_strip(clip: Path, fc_default: dict, nearest: dict[str, tuple[dict, Config]], frames: int,
@@ -99,9 +100,9 @@ def draw_strip(clip: Path, fc_default: dict, nearest: dict[str, tuple[dict, Conf
             if i in picked:
                 canvas[y:y + ph, x:x + pw] = _bgr(picked[i], zoom)
             if c == 0:
-                cv2.rectangle(canvas, (x, y), (x + 80, y + LINE_PX + 2), (0, 0, 0), -1)
+                cv2.rectangle(canvas, (x, y), (x + 56, y + LINE_PX + 2), (0, 0, 0), -1)
                 _text(canvas, f"frame {i}", x + 3, y + LINE_PX - 2)
-    if not cv2.imwrite(str(path), canvas):
+    if not cv2.imwrite(str(path), canvas, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
         raise OSError(f"{path}: cannot write the strip")
     return {"path": str(path), "frames": wanted, "columns": [title for title, _, _ in columns],
             "panel": [pw, ph], "size": list(size)}
