@@ -116,6 +116,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(REPO / "results"), help="folder for report.md and the PNGs")
     ap.add_argument("--peers", type=peer_names, default=list(PEERS), help="peers (default: all)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: one per core)")
+    ap.add_argument("--clips", type=lambda s: [c for c in s.split(",") if c], metavar="NAME,...",
+                    help=f"only these clips (default: {', '.join(CLIPS + LONG_CLIPS)})")
     ap.add_argument("--from-json", metavar="FILE", help="redraw report.md and the PNGs from a saved report.json, "
                     "encoding nothing (the strips stay as they are)")
     args = ap.parse_args(argv)
@@ -126,11 +128,14 @@ def main(argv=None) -> int:
         return 0
     results = []
     for clip, long in [(c, False) for c in CLIPS] + [(c, True) for c in LONG_CLIPS]:
+        if args.clips and clip not in args.clips:
+            continue
         ref = Path(args.data) / f"{clip}.y4m"
         if not ref.exists():
             print(f"rd_report: {ref} not found, skipped", file=sys.stderr)
             continue
         results.append(run_clip(ref, out, args.peers, args.jobs, long, time.perf_counter()))
+        results[-1]["command"] = COMMAND + (f" --clips {','.join(args.clips)}" if args.clips else "")
         write_report(results, out)  # after every clip: a stopped run leaves what it measured
     print(f"rd_report: wrote {out / 'report.md'}", file=sys.stderr)
     return 0
@@ -150,7 +155,7 @@ def write_report(results: list[dict], out: Path) -> None:
     md = [
         "# fc against waveform codecs at every frame rate and size: rate-distortion report",
         "",
-        f"Regenerate with `{COMMAND}` from the repository root (it reads the clips in `../shared/data`); every "
+        f"Regenerate with `{results[0].get('command', COMMAND) if results else COMMAND}` from the repository root (it reads the clips in `../shared/data`); every "
         f"number below comes from that run. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
         f"({jobs} worker processes on a {os.cpu_count()}-core machine shared with other work) from revision "
         f"{', '.join(revs)} with "
