@@ -350,12 +350,9 @@ def inspect_parser() -> argparse.ArgumentParser:
 
 def _inspect(args: argparse.Namespace) -> int:
     check_stdout()
-    status = 0
     for row in inspect_packets(args.input):
         _print(json.dumps(row))
-        if row["type"] == "error":
-            status = 2
-    return status
+    return 0
 
 
 def synth_parser() -> argparse.ArgumentParser:

@@ -148,8 +148,9 @@ def test_inspect_marks_damage(capsys, good_stream):
     assert inspect_main([str(bad)]) == 0
     out = capsys.readouterr().out
     assert '"crc_ok": false' in out
-    assert inspect_main([str(damaged(good_stream, bytes(data[:-3])))]) == 2
-    assert '"type": "error"' in capsys.readouterr().out
+    # a cut stream: listed up to the cut, as the decoder decodes it, and exit 0 like fc-decode
+    assert inspect_main([str(damaged(good_stream, bytes(data[:-3])))]) == 0
+    assert '"type": "truncated"' in capsys.readouterr().out
 
 
 def test_pipes_through_stdin_and_stdout(small_clip, tmp_path):

@@ -74,7 +74,7 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     keyframe without a fit (whose FRAME packets carry no parameters).  A damaged packet is listed with
     ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
     with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
-    listing with a row of type ``error``.  Every packet is listed, also after a packet that makes
+    listing with a row of type ``truncated`` (the decoder decodes what came before it).  Every packet is listed, also after a packet that makes
     the decoder stop for claiming too many missing frames.
     """
     with FcbReader(path) as reader:
@@ -86,7 +86,7 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
         face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Truncated):
-                yield {"type": "error", "message": event.message}
+                yield {"type": "truncated", "message": event.message}  # the decoder stops here too
                 return
             if isinstance(event, Overclaim):
                 continue  # the packet it names is the next event
