@@ -38,7 +38,10 @@ def _temporaries(folder: Path) -> list[str]:
 def _stop_midway(command: list[str], head: bytes, folder: Path, expected_temporaries: int, sig: int):
     """Run ``command`` in ``folder`` with ``head`` on a stdin kept open, send ``sig`` once its
     temporary outputs exist, and return (exit status, stderr)."""
-    proc = subprocess.Popen(command, cwd=folder, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    # The signal's default disposition in the child, whatever this process inherited (a test run
+    # under nohup ignores SIGHUP, and an ignored signal rightly stays ignored: see the nohup test).
+    proc = subprocess.Popen(command, cwd=folder, stdin=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL))
     proc.stdin.write(head)
     proc.stdin.flush()
     deadline = time.monotonic() + PATIENCE
