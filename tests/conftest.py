@@ -31,6 +31,17 @@ def landmarks(name: str):
     return np.load(path)
 
 
+def sample_clip(path: Path, frames: int) -> Path:
+    """The first ``frames`` frames of the bundled sample clip, written to ``path``."""
+    from codec.files.y4m import Y4MReader, Y4MWriter
+
+    with Y4MReader(REPO / "codec" / "data" / "foreman_qcif_50f.y4m") as reader, open(path, "wb") as f:
+        writer = Y4MWriter(f, reader.info)
+        for _, frame in zip(range(frames), reader):
+            writer.write(frame)
+    return path
+
+
 def y4m_bytes(width: int, height: int, frames: int, header_extra: str = "C420jpeg", seed: int = 0,
               plane_sizes: list[int] | None = None) -> bytes:
     """A Y4M stream of random frames, written by hand (independent of codec.files.y4m)."""

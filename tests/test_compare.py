@@ -11,7 +11,7 @@ import subprocess
 import cv2
 import numpy as np
 import pytest
-from conftest import clip_path
+from conftest import clip_path, sample_clip
 
 import codec
 import codec.cli as cli
@@ -228,11 +228,7 @@ def test_strip_layout(tmp_path):
 
 
 def test_side_by_side_has_every_frame(tmp_path):
-    src = tmp_path / "clip.y4m"
-    with Y4MReader(SAMPLE) as reader, open(src, "wb") as f:
-        writer = Y4MWriter(f, reader.info)
-        for _, frame in zip(range(7), reader):
-            writer.write(frame)
+    src = sample_clip(tmp_path / "clip.y4m", 7)
     codec.encode(src, tmp_path / "s.fcb", mode="freeze", quiet=True)
     assert report_main([str(src), str(tmp_path / "s.fcb"), "--side-by-side", str(tmp_path / "sbs.y4m")]) == 0
     with Y4MReader(tmp_path / "sbs.y4m") as out:

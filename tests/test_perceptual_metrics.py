@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import sample_clip
 
 from codec.eval.frame_quality import chroma_box, compare_frames
 from codec.eval.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
@@ -102,13 +103,8 @@ def test_face_chroma_psnr_sees_a_chroma_defect_inside_the_box():
 def test_fc_report_perceptual_adds_measures_and_leaves_the_default_report_alone(tmp_path):
     import codec
     from codec.eval.report import format_report, measure
-    from codec.files.y4m import Y4MWriter
 
-    clip = tmp_path / "clip.y4m"
-    with Y4MReader(SAMPLE) as reader, open(clip, "wb") as f:
-        writer = Y4MWriter(f, reader.info)
-        for _, frame in zip(range(5), reader):
-            writer.write(frame)
+    clip = sample_clip(tmp_path / "clip.y4m", 5)
     codec.encode(clip, tmp_path / "s.fcb", mode="freeze", quiet=True)
     box = (40, 20, 120, 110)
     plain = measure(clip, tmp_path / "s.fcb", box=box)

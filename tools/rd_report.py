@@ -51,11 +51,15 @@ COMMAND = ".venv/bin/python tools/rd_report.py"
 
 
 def git_revision() -> str:
+    """The commit measured, ``-dirty`` when files outside results/ (which this run rewrites) differ."""
     try:
-        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True,
-                              text=True).stdout.strip() or "unknown"
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                             text=True).stdout.strip() or "unknown"
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
+                                 cwd=REPO, capture_output=True, text=True).stdout.strip()
     except OSError:
         return "unknown"
+    return rev + ("-dirty" if changed else "")
 
 
 def ffmpeg_version() -> str:
