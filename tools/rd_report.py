@@ -156,11 +156,12 @@ def write_report(results: list[dict], out: Path) -> None:
     jobs = ", ".join(sorted({str(r.get("jobs", "?")) for r in results}))
     revs = sorted({r.get("revision", "unknown") for r in results}) or [git_revision()]
     peers_used = [p for p in PEERS if any(p in r["peers"] for r in results)]
+    commands = list(dict.fromkeys(r.get("command", COMMAND) for r in results)) or [COMMAND]
     md = [
         "# fc against waveform codecs at every frame rate and size: rate-distortion report",
         "",
-        f"Regenerate with `{results[0].get('command', COMMAND) if results else COMMAND}` from the repository root (it reads the clips in `../shared/data`); every "
-        f"number below comes from that run. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
+        f"Regenerate with {' and '.join(f'`{c}`' for c in commands)} from the repository root (it reads the clips in `../shared/data`); every "
+        f"number below comes from {'that run' if len(commands) == 1 else 'those runs, one per clip group'}. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
         f"({jobs} worker processes on a {os.cpu_count()}-core machine shared with other work) from revision "
         f"{', '.join(revs)} with "
         f"{ffmpeg_version()}, Python {platform.python_version()}.",
