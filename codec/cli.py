@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 from codec.bitstream.picture import DEFAULT_QUALITY
 from codec.decoder import decode_to_file
 from codec.bitstream.syntax import MAX_GROUP_FRAMES
-from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, MODES, PACKET_MS, encode
+from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, DEFAULT_RATE_BITS_PER_PIXEL, MODES, PACKET_MS, encode
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.errors import CodecError, CodecWarning
 from codec.eval.compare import compare
@@ -123,6 +123,20 @@ def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
     return parse
 
 
+#: Highest --rate accepted, kbit/s: SVT-AV1's rate control takes targets up to 100 Mbit/s.
+MAX_RATE_KBPS = 100_000
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 < value <= MAX_RATE_KBPS:
+        raise argparse.ArgumentTypeError(f"{text} is outside 0-{MAX_RATE_KBPS} (exclusive of 0)")
+    return value
+
+
 _quality = _int_in(1, 100)
 _percent = _int_in(0, 100)
 _positive = _int_in(1, None)
@@ -157,9 +171,19 @@ def encode_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--mode",
         choices=MODES,
-        default="model",
-        help="model: track the face and send pose and contour parameters every frame; "
+        default="appearance",
+        help="appearance: track the face, send pose and contour parameters every frame and base pictures "
+        "(AV1) at a reduced frame rate; the face model animates the latest picture in between. "
+        "model: the thesis's mode, one keyframe animated by the parameters alone. "
         "freeze: send the keyframe only, every frame repeats it (the baseline). Default: %(default)s",
+    )
+    p.add_argument(
+        "--rate",
+        type=_positive_float,
+        metavar="KBPS",
+        help="appearance mode: target total rate in kbit/s, keyframes included, over the clip (default: "
+        f"{DEFAULT_RATE_BITS_PER_PIXEL * 176 * 144 * 30 / 1000:.0f} kbit/s for QCIF at 30 fps, in proportion to "
+        "pixels and frame rate); the closing summary prints the rate reached",
     )
     p.add_argument(
         "--quality",
@@ -215,13 +239,16 @@ def encode_parser() -> argparse.ArgumentParser:
 
 def _encode(args: argparse.Namespace) -> int:
     if args.mode == "freeze" and (args.trace is not None or args.overlay is not None):
-        raise CodecError("--trace and --overlay need --mode model: a freeze stream tracks nothing")
+        raise CodecError("--trace and --overlay need --mode appearance or model: a freeze stream tracks nothing")
+    if args.rate is not None and args.mode != "appearance":
+        raise CodecError(f"--rate needs --mode appearance: {args.mode} mode has no rate control")
     refuse_input_as_output([args.input, args.init], [args.output, args.trace, args.overlay])
     init = _load_init(args.init)
     summary = encode(
         args.input,
         args.output,
         mode=args.mode,
+        rate=args.rate,
         keyframe_quality=args.keyframe_quality,
         quality=args.quality,
         intra_period=args.intra_period,
@@ -235,6 +262,9 @@ def _encode(args: argparse.Namespace) -> int:
     )
     if not args.quiet:
         _say("fc-encode", f"{args.output}: {summary.line()}")
+        if summary.target_kbps is not None and summary.kbps > 1.1 * summary.target_kbps:
+            _say("fc-encode", f"warning: {summary.kbps:.2f} kbit/s is over the {summary.target_kbps:g} kbit/s asked for: "
+                 "the keyframe and the parameters alone take that much here; --mode model goes lower")
     return 0
 
 

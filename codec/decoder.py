@@ -3,7 +3,12 @@
 ``Decoder`` is the API behind ``fc-decode``: iterate it for frames, in frame-number order, one
 per coded frame.  FREEZE streams show the keyframe throughout; MODEL streams animate the face
 model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`), and
-show a scene keyframe (one with an empty fit) as it is until the next keyframe.
+show a scene keyframe (one with an empty fit) as it is until the next keyframe.  In a stream
+with an appearance channel (version 2.1, spec §4.4), BASE packets carry the later frames of the
+AV1 sequence the keyframe picture began: each is shown as it is for its own frame, and the face
+model animates the latest one until the next (model-based frame interpolation); a scene shows
+the latest one.  A lost or undecodable BASE packet breaks that sequence: the decoder animates
+the last picture it has until the next keyframe.
 
 A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
@@ -23,12 +28,13 @@ import os
 import warnings
 from typing import BinaryIO, Iterator
 
-from codec.bitstream.packets import Keyframe, StreamHeader
+from codec.bitstream.base_layer import BaseLayerDecoder
+from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
-from codec.bitstream.picture import decode_keyframe
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode, PacketType
 from codec.bitstream.walk import (
+    BasePacket,
     Damaged,
     Duplicate,
     EndPacket,
@@ -109,7 +115,10 @@ class Decoder:
             self._params = ParamDecoder()
         self._picture: Frame | None = None  # the last frame delivered
         self._animator: FaceAnimator | None = None
-        self._keyframe: Frame | None = None
+        self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
+        self._base: BaseLayerDecoder | None = None  # the keyframe's AV1 sequence, while intact
+        self._base_sequence = 0  # the sequence number of the last BASE packet decoded
+        self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
 
     def _warn(self, message: str) -> None:
         warnings.warn(f"{self.name}: {message}", DecodeWarning, stacklevel=4)
@@ -133,20 +142,54 @@ class Decoder:
     def _start_keyframe(self, keyframe: Keyframe) -> None:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
-        self._keyframe = decode_keyframe(keyframe.image, self.header.width, self.header.height, self.name)
+        self._base = BaseLayerDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
+        self._keyframe = self._base.decode(keyframe.image, "keyframe picture")
+        self._base_sequence, self._pending = 0, {}
         self._animator = None
         if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
+    def _base_picture(self, base: BasePicture, offset: int) -> None:
+        """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4)."""
+        if self._base is None:  # before any keyframe, or the sequence is broken
+            return
+        expected = (self._base_sequence + 1) % 256
+        if base.sequence != expected:
+            self._warn(f"BASE packet at offset {offset} is number {base.sequence} of its sequence, expected {expected}: "
+                       "a base picture was lost; animating the last one until the next keyframe")
+            self._base = None
+            return
+        try:
+            picture = self._base.decode(base.image)
+        except BitstreamError as exc:
+            self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until the next keyframe")
+            self._base = None
+            return
+        self._base_sequence = base.sequence
+        if base.frame_number >= self.frame_count:  # a frame still to come
+            self._pending[base.frame_number] = picture
+            while len(self._pending) > MAX_GROUP_FRAMES:  # a writer never holds back more
+                del self._pending[min(self._pending)]
+
+    def _take_base(self, number: int) -> Frame | None:
+        """The base picture of frame ``number``, if one came; pictures of earlier frames, whose
+        FRAME packets were lost, are dropped."""
+        for stale in [n for n in self._pending if n < number]:
+            del self._pending[stale]
+        return self._pending.pop(number, None)
+
     def _frame(self, event: FramePacket) -> Iterator[Frame]:
         """The frames a FRAME packet shows: the lost ones before it, concealed, then its group's."""
         if self._keyframe is None:
             raise BitstreamError(f"{self.name}: frame packet at offset {event.packet.offset} comes before any keyframe")
         yield from self._conceal(event.missing, "missing")
-        if self._animator is None:  # FREEZE, or a MODEL stream's scene: the picture as it is
-            for _ in event.numbers:
+        if self._animator is None:  # FREEZE, or a MODEL stream's scene: the latest picture as it is
+            for number in event.numbers:
+                base = self._take_base(number)
+                if base is not None:
+                    self._keyframe = base
                 self._picture = self._keyframe
                 yield self._deliver(self._picture)
             return
@@ -158,8 +201,14 @@ class Decoder:
                        else f"{self._unnamed(exc)} in frame {span[0]}")
             yield from self._conceal(span, "undecodable")
             return
-        for levels in group:
-            self._picture = self._animator.render(*self._quantiser.dequantise(levels.pose, levels.coeffs))
+        for number, levels in zip(event.numbers, group):
+            vertices = self._animator.vertices(*self._quantiser.dequantise(levels.pose, levels.coeffs))
+            base = self._take_base(number)
+            if base is not None:
+                self._animator.retexture(base, vertices)
+                self._picture = base
+            else:
+                self._picture = self._animator.draw(vertices)
             yield self._deliver(self._picture)
 
     def _stop(self, claim: Overclaim) -> None:
@@ -193,6 +242,8 @@ class Decoder:
                     yield from self._conceal(event.missing, "missing before a keyframe")
                 elif isinstance(event, FramePacket):
                     yield from self._frame(event)
+                elif isinstance(event, BasePacket):
+                    self._base_picture(event.base, event.packet.offset)
                 elif isinstance(event, Duplicate):
                     if event.numbers != repeated:  # one warning per repeated group
                         repeated = event.numbers

@@ -32,6 +32,7 @@ from codec.bitstream.params import Quantiser, encode_fit, quantised_fit
 from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
 from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
+from codec.encoding.appearance import AppearanceLayer, plan_rate
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
 from codec.encoding.refit import SynthesisErrorWatch
@@ -45,7 +46,11 @@ from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import Frame, StreamInfo, kbit_per_s
 from codec.synthesis.animator import FaceAnimator
 
-MODES = ("model", "freeze")
+MODES = ("appearance", "model", "freeze")
+#: Default target rate of appearance mode, in bits per luma pixel per frame: 4 kbit/s for QCIF
+#: (176 x 144) at 30 fps, proportionally more for larger pictures and higher frame rates.
+#: Chosen by measurement (README, "The appearance channel").
+DEFAULT_RATE_BITS_PER_PIXEL = 4000 / (176 * 144 * 30)
 #: Default parameter quality (0-100): sets the quantiser steps (:func:`quantiser_for_quality`):
 #: 25 is 24 mrad, 1.5 px and 3 px.  Measured as tools/clip_table.py measures (6-frame packets,
 #: suzie / foreman): from 50 to 25 the total falls from 2.08 / 2.57 to 1.93 / 2.34 kbit/s and
@@ -113,34 +118,58 @@ class ModelStreamEncoder:
 
     def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
                  keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
-                 hysteresis: float = 0.0, search_rounds: int | None = None):
+                 hysteresis: float = 0.0, search_rounds: int | None = None,
+                 appearance: AppearanceLayer | None = None):
         self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
-        self.chroma, self.search_rounds = info.chroma, search_rounds
+        self.chroma, self.search_rounds, self.appearance = info.chroma, search_rounds, appearance
         self.params = ParamEncoder(quantiser, intra_period, hysteresis)
         self.refiner: PoseRefiner | None = None
+        #: The decoder's synthesis, frame by frame (appearance channel): the mesh of each frame
+        #: is where a base picture is texture-mapped from.
+        self.animator: FaceAnimator | None = None
         writer.header(StreamHeader.for_stream(info, Mode.MODEL, **model_header_fields(model, quantiser)))
+
+    def _picture(self, number: int, frame: Frame, decoded: bool, fit: bytes = b"") -> Frame | None:
+        """Write a KEYFRAME of ``frame`` with ``fit``; returns, if ``decoded`` or in appearance
+        mode, the picture the decoder will show (a key frame of the base layer's sequence in
+        appearance mode)."""
+        if self.appearance is not None:
+            picture, shown = self.appearance.key(number, frame)
+            self.writer.keyframe(Keyframe(number, picture, fit, self.appearance.image_codec))
+            return shown
+        picture = encode_keyframe(frame, self.keyframe_quality)
+        self.writer.keyframe(Keyframe(number, picture, fit))
+        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
 
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
         fit = quantised_fit(fit)
-        picture = encode_keyframe(frame, self.keyframe_quality)
-        self.writer.keyframe(Keyframe(number, picture, encode_fit(fit)))
+        texture = self._picture(number, frame, self.search_rounds is not None, encode_fit(fit))
         self.params.force_intra()
-        if self.search_rounds is not None:  # the decoder's texture and mesh, from what it receives
-            texture = decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0])
-            animator = FaceAnimator(texture, self.model, fit, self.chroma)
-            self.refiner = PoseRefiner(animator, self.params.quantiser.pose_steps, self.search_rounds)
+        self.animator = self.refiner = None
+        if texture is not None:  # the decoder's texture and mesh, from what it receives
+            self.animator = FaceAnimator(texture, self.model, fit, self.chroma)
+        if self.search_rounds is not None:
+            self.refiner = PoseRefiner(self.animator, self.params.quantiser.pose_steps, self.search_rounds)
         return fit
 
     def scene_keyframe(self, number: int, frame: Frame) -> Frame:
         """Send ``frame`` as a scene keyframe (an empty fit, spec §4.3); returns the picture as
         the decoder will show it."""
-        picture = encode_keyframe(frame, self.keyframe_quality)
-        self.writer.keyframe(Keyframe(number, picture))
-        self.refiner = None
-        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0])
+        shown = self._picture(number, frame, True)
+        self.animator = self.refiner = None
+        return shown
 
-    def scene_frame(self, number: int) -> None:
-        """Code a frame after a scene keyframe: no parameters, the decoder shows the scene."""
+    @property
+    def codes_scene(self) -> bool:
+        """Whether base pictures keep a scene up to date (appearance mode), so that scene
+        keyframes are needed only where a face comes or goes."""
+        return self.appearance is not None
+
+    def scene_frame(self, number: int, frame: Frame) -> None:
+        """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
+        latest base picture in appearance mode)."""
+        if self.appearance is not None and self.appearance.due(number, self.writer.total_bytes):
+            self.writer.base(self.appearance.picture(number, frame)[0])
         self.writer.frame(number)
 
     def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray,
@@ -157,6 +186,14 @@ class ModelStreamEncoder:
             face = self.refiner.animator.targets(coeffs_hat)
             q_pose = self.refiner.choose(source, face, q_pose, self.params.previous_levels[0])
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
+        if self.appearance is not None:
+            vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
+            if source is not None and self.appearance.due(number, self.writer.total_bytes):
+                base, shown = self.appearance.picture(number, source)
+                self.writer.base(base)
+                self.animator.retexture(shown, vertices)
+                if self.refiner is not None:
+                    self.refiner.retexture()
         self.writer.frame(number, data)
         return pose_hat, coeffs_hat
 
@@ -170,6 +207,10 @@ class EncodeSummary:
     bytes_by_component: dict[str, int] = field(default_factory=dict)
     seconds: float = 0.0
     keyframes: int = 1
+    #: The target rate in kbit/s (appearance mode), or None.
+    target_kbps: float | None = None
+    #: Base pictures sent (appearance mode).
+    base_pictures: int = 0
 
     @property
     def total_bytes(self) -> int:
@@ -187,7 +228,9 @@ class EncodeSummary:
     def line(self) -> str:
         speed = self.frames / self.seconds if self.seconds > 0 else float("inf")
         keys = f"{self.keyframes} keyframe{'s' if self.keyframes != 1 else ''} ({self.keyframes_per_minute:.1f}/min)"
-        return f"{self.frames} frames, {self.total_bytes} bytes, {self.kbps:.2f} kbit/s, {keys}, {speed:.1f} fps encoding"
+        rate = f"{self.kbps:.2f} kbit/s" + (f" (target {self.target_kbps:g})" if self.target_kbps is not None else "")
+        bases = f", {self.base_pictures} base pictures" if self.target_kbps is not None else ""
+        return f"{self.frames} frames, {self.total_bytes} bytes, {rate}, {keys}{bases}, {speed:.1f} fps encoding"
 
 
 def contour_only_fit(model: FaceModel, fit: KeyframeFit) -> KeyframeFit:
@@ -272,7 +315,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
     def scene_frame(number: int, frame: Frame, is_key: bool) -> None:
         if is_key:
             policy.keyframe(number, coder.scene_keyframe(number, frame))
-        coder.scene_frame(number)
+        coder.scene_frame(number, frame)
         if trace is not None:
             trace.write(json.dumps(_scene_row(number, is_key)) + "\n")
         if overlay is not None:
@@ -289,7 +332,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
                 fit, keyframes, is_key = face_keyframe(number, frame, found), keyframes + 1, True
                 watch.reset()
         if fit is None:
-            if not is_key and policy.stale(number, frame):
+            if not is_key and not coder.codes_scene and policy.stale(number, frame):
                 keyframes, is_key = keyframes + 1, True
             scene_frame(number, frame, is_key)
             bar.update()
@@ -322,12 +365,25 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
     return keyframes
 
 
+def default_rate(info: StreamInfo) -> float:
+    """Appearance mode's default target rate for a stream, in kbit/s (DEFAULT_RATE_BITS_PER_PIXEL)."""
+    return DEFAULT_RATE_BITS_PER_PIXEL * info.width * info.height * float(info.fps) / 1000
+
+
+def appearance_layer(info: StreamInfo, rate: float | None) -> AppearanceLayer:
+    """The appearance channel of a stream targeting ``rate`` kbit/s (None: :func:`default_rate`)."""
+    target = 1000 * (default_rate(info) if rate is None else rate)
+    fps = float(info.fps)
+    return AppearanceLayer(info.width, info.height, fps, target, plan_rate(target, info.width, info.height, fps))
+
+
 def encode(
     source: str | os.PathLike | BinaryIO | Iterable[Frame],
     out: str | os.PathLike,
     *,
     info: StreamInfo | None = None,
-    mode: str = "model",
+    mode: str = "appearance",
+    rate: float | None = None,
     keyframe_quality: int = DEFAULT_QUALITY,
     quality: int = DEFAULT_PARAM_QUALITY,
     intra_period: int = DEFAULT_INTRA_PERIOD,
@@ -357,6 +413,10 @@ def encode(
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose from {', '.join(MODES)}")
+    if rate is not None and mode != "appearance":
+        raise ValueError("a target rate needs appearance mode: the other modes have no rate control")
+    if rate is not None and not rate > 0:
+        raise ValueError(f"target rate {rate} kbit/s must be positive")
     if mode == "freeze" and (trace is not None or overlay is not None):
         raise ValueError("trace and overlay need model mode: a freeze stream tracks nothing")
     start = time.perf_counter()
@@ -375,6 +435,7 @@ def encode(
         trace_file = outputs.open(trace, encoding="utf-8") if trace is not None else None
         overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None else None
         bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))
+        appearance = None
         if mode == "freeze":
             _encode_freeze(writer, info, first, frames, keyframe_quality, bar)
             keyframes = 1
@@ -382,10 +443,15 @@ def encode(
             from codec.analysis.face_tracker import FaceTracker
 
             model = default_model()
+            if mode == "appearance":
+                appearance = appearance_layer(info, rate)
+                stack.callback(appearance.close)
             coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
-                                       DEFAULT_HYSTERESIS, search_rounds)
+                                       DEFAULT_HYSTERESIS, search_rounds, appearance)
             keyframes = _encode_model(coder, FaceTracker(model, init=init, face=face), first, frames, float(info.fps), bar,
                                       trace_file, overlay_writer)
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),
-                         time.perf_counter() - start, keyframes)
+                         time.perf_counter() - start, keyframes,
+                         appearance.target / 1000 if appearance is not None else None,
+                         appearance.pictures if appearance is not None else 0)

@@ -133,7 +133,7 @@ def test_the_outputs_of_an_encode_are_distinct_files(tmp_path, capsys, monkeypat
 def test_trace_and_overlay_need_model_mode(tmp_path, capsys, small_clip):
     out, trace = tmp_path / "o.fcb", tmp_path / "t.jsonl"
     assert encode_main([str(small_clip), str(out), "--mode", "freeze", "--trace", str(trace)]) == 2
-    check_one_line(capsys.readouterr().err, "--trace and --overlay need --mode model")
+    check_one_line(capsys.readouterr().err, "--trace and --overlay need --mode appearance or model")
     assert not out.exists() and not trace.exists()
     # No face in random pixels: the scene is coded, and the trace says so frame by frame.
     assert encode_main([str(small_clip), str(out), "--trace", str(trace), "--quiet"]) == 0

@@ -96,7 +96,7 @@ def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
         out = tmp_path / f"{rounds}.fcb"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            summary = encode(frames, out, info=reader.info, search_rounds=rounds)
+            summary = encode(frames, out, info=reader.info, mode="model", search_rounds=rounds)
             decoded = list(Decoder(out))
         face = np.mean([psnr(d.y[y0:y1, x0:x1], s.y[y0:y1, x0:x1]) for d, s in zip(decoded, frames)])
         results[rounds] = (face, summary.total_bytes)
@@ -118,7 +118,7 @@ def test_search_brings_the_coded_pose_closer_to_the_truth_on_a_synthetic_clip(tm
         trace = tmp_path / f"{rounds}.jsonl"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            encode(frames, tmp_path / "s.fcb", info=info, trace=trace, search_rounds=rounds, quality=SEARCH_QUALITY)
+            encode(frames, tmp_path / "s.fcb", info=info, mode="model", trace=trace, search_rounds=rounds, quality=SEARCH_QUALITY)
         coded = np.array([json.loads(line)["pose_coded"] for line in trace.read_text().splitlines()])
         errors[rounds] = np.abs(coded - poses).mean(axis=0)[:3]
     assert errors[DEFAULT_ROUNDS].sum() < errors[None].sum()

@@ -37,6 +37,7 @@ TABLES = {
     "4. KEYFRAME payload": syntax.KeyframePayload,
     "5. FRAME payload": syntax.FramePayload,
     "5.2 END payload": syntax.EndPayload,
+    "4.4 BASE payload (version 2.1): the appearance channel": syntax.BasePayload,
     "4.2 Keyframe fit (MODEL mode)": syntax.FitPayload,
     "5.1 MODEL parameters": syntax.ModelFrame,
 }

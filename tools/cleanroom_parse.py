@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Clean-room parser of the .fcb bitstream, version 2.0.
+"""Clean-room parser of the .fcb bitstream, version 2.1.
 
 Written from spec/bitstream.md and spec/conformance.md alone (no code of the
 ``codec`` package was read or imported), to show that the written
@@ -19,12 +19,13 @@ Map of the code onto the specification:
 * §1      ``read_varint`` (LEB128, at most 4 bytes), ``BitReader`` (u(1),
           ue(v) with at most 24 leading zeros, se(v) as H.264).
 * §2.1    ``crc8`` (CRC-8/SMBUS, poly 0x07, init 0, no reflection, no xorout)
-          for FRAME packets; ``zlib.crc32`` (ISO-HDLC) for every other type.
+          for FRAME and BASE packets; ``zlib.crc32`` (ISO-HDLC) for every other type.
           The CRC covers the type byte, the length bytes and the payload.
-* §2.2    packet types HEADER 0x01, KEYFRAME 0x02, FRAME 0x03, END 0x0F;
-          others are skipped by their length (§6 step 9).
+* §2.2    packet types HEADER 0x01, KEYFRAME 0x02, FRAME 0x03, BASE 0x04,
+          END 0x0F; others are skipped by their length (§6 step 9).
 * §3      ``parse_header`` and the checks that make a header unusable.
 * §4, §4.2 ``parse_keyframe`` and the fit's bit-level offsets.
+* §4.4    a BASE packet: frame_number (varint), sequence (u8), image (rest).
 * §5      a FRAME packet codes frame_count consecutive frames; the full
           number of its first from frame_lsb; a FRAME whose frame_lsb is that
           of the first frame of the group just numbered (since the last
@@ -43,8 +44,8 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
 * Exit 2 only for: bad signature; a first packet that is not an undamaged,
   complete HEADER; a HEADER failing §3 (version_major, size, frame rate,
   chroma_siting, mode; short payload; non-ASCII model_id); and, anywhere in
-  the stream, an undamaged KEYFRAME with image_codec != 2 or a malformed
-  undamaged KEYFRAME, FRAME or END payload (too short, a bit string that
+  the stream, an undamaged KEYFRAME with image_codec not 2 or 3 or a malformed
+  undamaged KEYFRAME, FRAME, BASE or END payload (too short, a bit string that
   runs out, an Exp-Golomb code with more than 24 leading zeros, a varint
   over 4 bytes).
 * Not checked (decoder-level, not parse-level): zero quantiser steps,
@@ -62,7 +63,7 @@ import sys
 import zlib
 
 SIGNATURE = b"\x89FCB"                       # §2
-T_HEADER, T_KEYFRAME, T_FRAME, T_END = 0x01, 0x02, 0x03, 0x0F   # §2.2
+T_HEADER, T_KEYFRAME, T_FRAME, T_BASE, T_END = 0x01, 0x02, 0x03, 0x04, 0x0F   # §2.2
 MAX_LENGTH = 16_777_216                      # §2.1
 MODE_FREEZE, MODE_MODEL = 0, 1               # §3
 N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
@@ -225,7 +226,7 @@ def parse_keyframe(payload, mode):
     r = Bytes(payload)
     frame = r.varint()
     image_codec = r.uint(1)
-    if image_codec != 2:                    # §4: 2 (AV1) is the only codec
+    if image_codec not in (2, 3):           # §4: AV1, full or half size
         raise Reject(f"keyframe uses unknown image codec {image_codec}")
     image = r.varbytes()
     fit_raw = r.varbytes()
@@ -275,12 +276,12 @@ def read_packet(data, pos):
     if length > MAX_LENGTH:
         raise BadSyntax(f"packet length {length} over {MAX_LENGTH}")
     end = p + length
-    crc_len = 1 if ptype == T_FRAME else 4
+    crc_len = 1 if ptype in (T_FRAME, T_BASE) else 4
     if end + crc_len > len(data):
         raise Truncated
     covered = data[pos:end]
     stored = data[end:end + crc_len]
-    if ptype == T_FRAME:
+    if ptype in (T_FRAME, T_BASE):
         ok = crc8(covered) == stored[0]
     else:
         ok = crc32(covered) == int.from_bytes(stored, "little")
@@ -288,7 +289,7 @@ def read_packet(data, pos):
 
 
 RESYNC_WINDOW = 262144
-RESYNC_TYPES = (T_FRAME, T_KEYFRAME, T_END)
+RESYNC_TYPES = (T_FRAME, T_KEYFRAME, T_BASE, T_END)
 
 
 def intact_size(data, pos, types=None, max_size=None):
@@ -305,7 +306,7 @@ def intact_size(data, pos, types=None, max_size=None):
 
 
 def resync(data, o):
-    """§6 step 6: the smallest p, o < p <= o + 262144, where an intact FRAME, KEYFRAME or END
+    """§6 step 6: the smallest p, o < p <= o + 262144, where an intact FRAME, KEYFRAME, BASE or END
     packet of at most 262144 bytes begins, followed by an intact packet or the end of stream."""
     for p in range(o + 1, min(len(data), o + RESYNC_WINDOW + 1)):
         n = intact_size(data, p, RESYNC_TYPES, RESYNC_WINDOW)
@@ -335,7 +336,7 @@ def parse_stream(data):
         raise Reject(f"HEADER: {e}") from None
     mode = header["mode"]
 
-    trace = {"header": header, "keyframes": [], "frames": [], "damaged": [],
+    trace = {"header": header, "keyframes": [], "bases": [], "frames": [], "damaged": [],
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
     group_start = None                      # §5: first frame of the last FRAME group
@@ -404,6 +405,14 @@ def parse_stream(data):
                                                 N_POSE + N_COEFFS * (g + 1)]
                                          for g in range(N_GROUPS)]
                 trace["frames"].append(entry)
+        elif ptype == T_BASE:               # §4.4
+            r = Bytes(payload)
+            try:
+                base = {"frame": r.varint(), "sequence": r.uint(1)}
+            except BadSyntax as e:
+                raise Reject(f"BASE at {start}: {e}") from None
+            base["image_bytes"] = len(r.rest())
+            trace["bases"].append(base)
         elif ptype == T_END:
             try:
                 trace["frame_count"] = Bytes(payload).varint()

@@ -34,6 +34,7 @@ from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
 from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.encoding.appearance import AppearanceLayer, plan_rate
 from codec.eval.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.geometry import fit_view
@@ -100,6 +101,27 @@ def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: in
     return buf.getvalue()
 
 
+def appearance_stream(n: int, target: float) -> bytes:
+    """A MODEL stream with an appearance channel (spec §4.4): suzie's first ``n`` frames as base
+    pictures, planned for ``target`` bits a second as ``fc-encode --rate`` plans them (half-size
+    pictures at low targets), and the known trajectory of :func:`motion` as the parameters."""
+    frame, info, fit = suzie_keyframe()
+    with Y4MReader(SHARED / "suzie_qcif_120f.y4m") as reader:
+        sources = [reader.read_frame() for _ in range(n)]
+    poses, coeffs = motion(n)
+    fps = float(info.fps)
+    appearance = AppearanceLayer(info.width, info.height, fps, target, plan_rate(target, info.width, info.height, fps))
+    buf = io.BytesIO()
+    writer = FcbWriter(buf, 6)
+    enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, appearance=appearance)
+    enc.keyframe(0, frame, fit)
+    for i in range(n):
+        enc.frame(i, poses[i], coeffs[i], sources[i])
+    writer.end()
+    appearance.close()
+    return buf.getvalue()
+
+
 def scene_stream(scene: Frame) -> bytes:
     """A MODEL stream of 30 frames grouped 3 to a packet: a scene keyframe (``scene``) for frames
     0-4, suzie's face for 5-14, the scene again for 15-19 and the face for 20-29 (spec §4.3)."""
@@ -114,7 +136,7 @@ def scene_stream(scene: Frame) -> bytes:
         elif i in (5, 20):
             enc.keyframe(i, frame, fit)
         if i < 5 or 15 <= i < 20:
-            enc.scene_frame(i)
+            enc.scene_frame(i, scene)
         else:
             enc.frame(i, poses[i], coeffs[i])
     writer.end()
@@ -211,6 +233,17 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["model_scene"] = (scene_stream(foreman[0]), "MODEL stream that starts with a scene keyframe (an empty fit: "
                             "foreman's frame 0 shown as it is, spec §4.3), a face keyframe at frame 5, a scene keyframe "
                             "at 15 and a face keyframe at 20; grouped 3 frames to a packet", MODEL_LIMITS)
+    appearance = appearance_stream(40, 8000)
+    cases["appearance_qcif"] = (appearance, "MODEL stream with an appearance channel (version 2.1): full-size BASE "
+                                "pictures, an AV1 sequence begun by the keyframe, animated by the face model in between "
+                                "(spec §4.4); 40 frames grouped 6 to a packet", MODEL_LIMITS)
+    cases["appearance_half"] = (appearance_stream(40, 3000), "the appearance channel at half size (image_codec 3): "
+                                "pictures upsampled as spec §4.1.1 says", MODEL_LIMITS)
+    bases = [r for r in packets(appearance) if r["type"] == "base"]
+    cases["appearance_lost_base"] = (without_packets(appearance, bases[3:4]),
+                                     "the appearance stream with its fourth BASE packet missing: the sequence breaks "
+                                     "there, the later BASE packets are discarded and the face model animates the last "
+                                     "picture until the end (spec §4.4, Loss)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)

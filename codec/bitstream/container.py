@@ -41,14 +41,18 @@ def crc8(data: bytes) -> int:
     return crc
 
 
+#: The packet types framed with CRC-8: the small, frequent ones.
+SHORT_CRC_TYPES = (PacketType.FRAME, PacketType.BASE)
+
+
 def crc_size(ptype: int) -> int:
-    """Bytes of CRC that follow a packet of type ``ptype``: 1 for FRAME, 4 for the others."""
-    return 1 if ptype == PacketType.FRAME else 4
+    """Bytes of CRC that follow a packet of type ``ptype``: 1 for FRAME and BASE, 4 for the others."""
+    return 1 if ptype in SHORT_CRC_TYPES else 4
 
 
 def packet_crc(ptype: int, head_and_payload: bytes) -> int:
     """The CRC of a packet over its type, length and payload bytes."""
-    return crc8(head_and_payload) if ptype == PacketType.FRAME else zlib.crc32(head_and_payload)
+    return crc8(head_and_payload) if ptype in SHORT_CRC_TYPES else zlib.crc32(head_and_payload)
 
 
 def build_packet(ptype: int, payload: bytes) -> bytes:
@@ -97,7 +101,7 @@ def read_signature(stream: BinaryIO, name: str) -> None:
 #: packet it accepts there (bytes; spec §6 step 6).
 RESYNC_WINDOW = 1 << 18
 #: The packet types a reader resynchronises on.
-RESYNC_TYPES = (PacketType.FRAME, PacketType.KEYFRAME, PacketType.END)
+RESYNC_TYPES = (PacketType.FRAME, PacketType.KEYFRAME, PacketType.BASE, PacketType.END)
 
 
 class _Lookahead:
@@ -154,7 +158,7 @@ def _verified(buf: _Lookahead, at: int) -> int | None:
 
 
 def _resync(buf: _Lookahead, start: int) -> int | None:
-    """The first offset from ``start`` to RESYNC_WINDOW where an intact FRAME, KEYFRAME or END
+    """The first offset from ``start`` to RESYNC_WINDOW where an intact FRAME, KEYFRAME, BASE or END
     packet of at most RESYNC_WINDOW bytes begins that is followed by another intact packet or by
     the end of the stream."""
     for at in range(start, RESYNC_WINDOW + 1):

@@ -9,6 +9,7 @@ from fractions import Fraction
 
 from codec.bitstream.syntax import (
     VERSION_MAJOR,
+    BasePayload,
     VERSION_MINOR,
     ChromaSiting,
     EndPayload,
@@ -204,6 +205,25 @@ class FrameGroup:
         if p.frame_count == 0:
             raise BitstreamError(f"{name}: frame packet codes no frame (frame_count 0)")
         return cls(p.frame_lsb, p.frame_count, bytes(p.params))
+
+
+@dataclass
+class BasePicture:
+    """A BASE packet (spec §4.4): the base-layer picture shown at ``frame_number``, the
+    ``sequence``-th since the last KEYFRAME (modulo 256), as AV1 OBUs."""
+
+    frame_number: int
+    sequence: int
+    image: bytes
+
+    def to_payload(self) -> bytes:
+        return BasePayload.build({"frame_number": self.frame_number, "sequence": self.sequence % 256, "image": self.image})
+
+    @classmethod
+    def from_payload(cls, payload: bytes, name: str) -> "BasePicture":
+        _varint_end(payload, 0, name, "base")
+        p = parse_payload(BasePayload, payload, name, "base packet")
+        return cls(p.frame_number, p.sequence, bytes(p.image))
 
 
 def end_payload(frame_count: int) -> bytes:

@@ -14,7 +14,7 @@ import sys
 from codec.bitstream.params import ParamDecoder, parse_fit
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
-from codec.bitstream.walk import Damaged, EndPacket, FramePacket, KeyframePacket, walk_packets
+from codec.bitstream.walk import BasePacket, Damaged, EndPacket, FramePacket, KeyframePacket, walk_packets
 from codec.errors import CodecError
 
 
@@ -51,7 +51,8 @@ def stream_trace(path: str | os.PathLike) -> dict:
     """The parameter trace of a stream, as spec/conformance.md defines it."""
     with FcbReader(path) as reader:
         model = reader.header.mode == Mode.MODEL
-        trace = {"header": _header(reader), "keyframes": [], "frames": [], "damaged": [], "frame_count": None, "truncated": True}
+        trace = {"header": _header(reader), "keyframes": [], "bases": [], "frames": [], "damaged": [], "frame_count": None,
+                 "truncated": True}
         levels = ParamDecoder()
         face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
@@ -75,6 +76,9 @@ def stream_trace(path: str | os.PathLike) -> dict:
                 else:
                     trace["frames"] += [{"frame": number, "intra": None, "pose": None, "contours": None}
                                         for number in event.numbers]
+            elif isinstance(event, BasePacket):
+                base = event.base
+                trace["bases"].append({"frame": base.frame_number, "sequence": base.sequence, "image_bytes": len(base.image)})
             elif isinstance(event, EndPacket):
                 trace["frame_count"] = event.frame_count
                 trace["truncated"] = False

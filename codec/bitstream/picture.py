@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from fractions import Fraction
 
+import cv2
 import numpy as np
 
 from codec.errors import BitstreamError
@@ -67,47 +68,104 @@ def coded_width(width: int) -> int:
     return max(width, MIN_CODED_WIDTH)
 
 
-def encode_keyframe(frame: Frame, quality: int = DEFAULT_QUALITY) -> bytes:
-    """The frame as AV1 OBUs (sequence header, frame) at ``quality`` (1-100)."""
-    crf = crf_for_quality(quality)
+def video_frame(frame: Frame) -> "av.VideoFrame":
+    """The frame as a yuv420p ``av.VideoFrame`` of :func:`coded_width` x H, the columns past a
+    narrow picture repeating its last one (spec §4.1)."""
     height, width = frame.y.shape[0], coded_width(frame.y.shape[1])
-    context = av.CodecContext.create("libsvtav1", "w")
-    context.width, context.height, context.pix_fmt = width, height, "yuv420p"
-    context.time_base = Fraction(1, 1)
-    # tune=1: PSNR tuning (the codec's measure); one thread: the same bytes on every machine.
-    context.options = {"crf": str(crf), "preset": str(PRESET), "svtav1-params": "tune=1:lp=1"}
     picture = av.VideoFrame(width, height, "yuv420p")
     for plane, samples in zip(picture.planes, frame.planes):
         rows = np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)
         rows[: samples.shape[0], : samples.shape[1]] = samples
-        rows[:, samples.shape[1] :] = samples[:, -1:]  # the columns past a narrow picture
+        rows[:, samples.shape[1] :] = samples[:, -1:]
+    return picture
+
+
+def encode_keyframe(frame: Frame, quality: int = DEFAULT_QUALITY) -> bytes:
+    """The frame as AV1 OBUs (sequence header, frame) at ``quality`` (1-100)."""
+    crf = crf_for_quality(quality)
+    picture = video_frame(frame)
+    context = av.CodecContext.create("libsvtav1", "w")
+    context.width, context.height, context.pix_fmt = picture.width, picture.height, "yuv420p"
+    context.time_base = Fraction(1, 1)
+    # tune=1: PSNR tuning (the codec's measure); one thread: the same bytes on every machine.
+    context.options = {"crf": str(crf), "preset": str(PRESET), "svtav1-params": "tune=1:lp=1"}
     data = b"".join(bytes(p) for p in [*context.encode(picture), *context.encode(None)])
     return data.removeprefix(TEMPORAL_DELIMITER)
 
 
-def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream") -> Frame:
-    """Decode AV1 OBUs to a 4:2:0 frame, checking the AV1 frame is 8-bit 4:2:0 of
-    :func:`coded_width` x ``height`` (then cut to ``width``).
-
-    The decoder refuses a picture of more samples than that before it allocates it (dav1d's
-    frame size limit), so a small packet cannot make it decode a huge frame.
-    """
-    coded = coded_width(width)
+def av1_decoder(width: int, height: int) -> "av.CodecContext":
+    """A dav1d context for pictures of ``width`` x ``height`` (coded width, spec §4.1) that gives
+    each frame as soon as its temporal unit is decoded (one frame of delay, one thread) and
+    refuses a picture of more samples before it allocates it (dav1d's frame size limit)."""
     context = av.CodecContext.create("libdav1d", "r")
-    context.options = {"max_pixels": str(coded * height)}
-    try:
-        pictures = [*context.decode(av.Packet(data)), *context.decode(None)] if data else []
-    except av.FFmpegError:
-        pictures = []
-    if len(pictures) != 1:
-        raise BitstreamError(f"{name}: the keyframe picture is not one decodable AV1 frame")
-    picture = pictures[0]
+    context.options = {"max_pixels": str(coded_width(width) * height), "max_frame_delay": "1"}
+    context.thread_count = 1
+    return context
+
+
+def frame_of(picture: "av.VideoFrame", width: int, height: int, name: str, what: str) -> Frame:
+    """The 4:2:0 frame of a decoded AV1 picture, checked to be 8-bit 4:2:0 of
+    :func:`coded_width` x ``height`` and cut to ``width``."""
+    coded = coded_width(width)
     if (picture.width, picture.height) != (coded, height) or picture.format.name != "yuv420p":
         raise BitstreamError(
-            f"{name}: the keyframe picture is {picture.width}x{picture.height} {picture.format.name}, "
+            f"{name}: the {what} is {picture.width}x{picture.height} {picture.format.name}, "
             f"expected {coded}x{height} yuv420p"
         )
     sizes = ((height, width), (height // 2, width // 2), (height // 2, width // 2))
     planes = [np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)[:h, :w].copy()
               for plane, (h, w) in zip(picture.planes, sizes)]
     return Frame(*planes)
+
+
+def half_size(width: int, height: int) -> tuple[int, int] | None:
+    """The (width, height) a half-size picture (``image_codec`` 3, spec §4.1.1) of a W x H frame
+    is coded at, or None when W or H is not a multiple of 4 (the half-size frame's own 4:2:0
+    planes need even sides)."""
+    return (width // 2, height // 2) if width % 4 == 0 and height % 4 == 0 else None
+
+
+def downsample2(frame: Frame) -> Frame:
+    """The frame at half the width and height, each sample the mean of a 2 x 2 block (an
+    encoder's choice; spec §4.1.1 fixes only the upsampling)."""
+    def half(plane):
+        return cv2.resize(plane, (plane.shape[1] // 2, plane.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return Frame(*(half(plane) for plane in frame.planes))
+
+
+def _upsample_axis(plane: np.ndarray, axis: int) -> np.ndarray:
+    """Twice as many samples along ``axis``, at weights 3/4 and 1/4 of the two nearest (the
+    edges repeated), as int32 in units of 1/4."""
+    p = plane.astype(np.int32)
+    before = np.concatenate([np.take(p, [0], axis), np.take(p, range(p.shape[axis] - 1), axis)], axis)
+    after = np.concatenate([np.take(p, range(1, p.shape[axis]), axis), np.take(p, [-1], axis)], axis)
+    out = np.empty(p.shape[:axis] + (2 * p.shape[axis],) + p.shape[axis + 1:], np.int32)
+    index = [slice(None)] * p.ndim
+    index[axis] = slice(0, None, 2)
+    out[tuple(index)] = 3 * p + before
+    index[axis] = slice(1, None, 2)
+    out[tuple(index)] = 3 * p + after
+    return out
+
+
+def upsample2(frame: Frame) -> Frame:
+    """A half-size picture brought to full size (spec §4.1.1, normative): each plane twice as wide
+    and high, output sample (2i + a, 2j + b) = (w_a(i) w_b(j) summed) / 16 rounded, where each
+    axis weighs the nearest half-size sample 3 and the next one 1 (toward the output sample's
+    side; the edge sample repeats past the edge), computed in integers: (s + 8) >> 4."""
+    def up(plane):
+        return ((_upsample_axis(_upsample_axis(plane, 1), 0) + 8) >> 4).astype(np.uint8)
+    return Frame(*(up(plane) for plane in frame.planes))
+
+
+def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream") -> Frame:
+    """Decode AV1 OBUs to a 4:2:0 frame (:func:`frame_of`): exactly one frame, or
+    :class:`BitstreamError`."""
+    context = av1_decoder(width, height)
+    try:
+        pictures = [*context.decode(av.Packet(data)), *context.decode(None)] if data else []
+    except av.FFmpegError:
+        pictures = []
+    if len(pictures) != 1:
+        raise BitstreamError(f"{name}: the keyframe picture is not one decodable AV1 frame")
+    return frame_of(pictures[0], width, height, name, "keyframe picture")

@@ -44,7 +44,7 @@ SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
 VERSION_MAJOR = 2
-VERSION_MINOR = 0
+VERSION_MINOR = 1
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
 MAX_PAYLOAD = 1 << 24
@@ -56,6 +56,7 @@ class PacketType(enum.IntEnum):
     HEADER = 0x01
     KEYFRAME = 0x02
     FRAME = 0x03
+    BASE = 0x04
     END = 0x0F
 
 
@@ -79,6 +80,7 @@ class ImageCodec(enum.IntEnum):
     """How the keyframe picture is coded."""
 
     AV1 = 2  #: an AV1 intra frame of the 4:2:0 planes (spec §4.1); 1 was version 1's WebP mosaic
+    AV1_HALF = 3  #: version 2.1: the same at half the width and height, upsampled (spec §4.1.1)
 
 
 #: A type byte with bit 7 set is a *short FRAME* head: a FRAME packet whose payload length is
@@ -88,8 +90,8 @@ SHORT_FRAME = 0x80
 
 #: Framing of every packet: type, payload length, then ``length`` payload bytes and the CRC.
 #: The CRC covers the head bytes and the payload: CRC-8 (polynomial 0x07, initial value 0, no
-#: reflection, no final XOR) for FRAME packets, short or not; CRC-32 (ISO-HDLC, as
-#: zlib.crc32) for every other type.
+#: reflection, no final XOR) for FRAME packets, short or not, and BASE packets; CRC-32
+#: (ISO-HDLC, as zlib.crc32) for every other type.
 PacketHead = Struct(
     "type" / Int8ul,
     "length" / If(this.type < SHORT_FRAME, VarInt),
@@ -170,6 +172,16 @@ FramePayload = Struct(
     "params" / GreedyBytes,
 )
 
+#: BASE payload (version 2.1): a picture of the appearance channel's base layer (spec §4.4), the
+#: next frame of the AV1 sequence the last KEYFRAME's picture began, shown at ``frame_number``.
+#: ``sequence`` counts the BASE packets since that KEYFRAME (1 for the first, modulo 256), so a
+#: decoder knows when one is lost and the sequence cannot be decoded further.
+BasePayload = Struct(
+    "frame_number" / VarInt,
+    "sequence" / Int8ul,
+    "image" / GreedyBytes,
+)
+
 #: Most frames one FRAME packet codes: its u8 frame_count (0 is refused).
 MAX_GROUP_FRAMES = 255
 
@@ -183,6 +195,7 @@ PAYLOADS = {
     PacketType.HEADER: HeaderPayload,
     PacketType.KEYFRAME: KeyframePayload,
     PacketType.FRAME: FramePayload,
+    PacketType.BASE: BasePayload,
     PacketType.END: EndPayload,
 }
 

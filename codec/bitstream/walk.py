@@ -13,6 +13,8 @@ Events, in stream order:
 * :class:`KeyframePacket`, :class:`FramePacket`, :class:`EndPacket`: an intact packet of that
   type, with the frames the stream shows missing before it (``missing``, a range: frames a
   decoder conceals, spec §6 steps 5, 5a and 7);
+* :class:`BasePacket`: an intact BASE packet (version 2.1, spec §4.4): a base-layer picture for
+  a frame a later FRAME packet codes; it changes no frame number;
 * :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered (a
   retransmission, §5): dropped;
 * :class:`Overclaim`: the next packet's ``missing`` frames would take the concealed frames past
@@ -34,7 +36,7 @@ from dataclasses import dataclass
 from typing import Iterator, Union
 
 from codec.bitstream.container import RawPacket
-from codec.bitstream.packets import FrameGroup, Keyframe, next_frame_number, parse_end
+from codec.bitstream.packets import BasePicture, FrameGroup, Keyframe, next_frame_number, parse_end
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import PacketType
 from codec.errors import BitstreamError
@@ -43,6 +45,7 @@ __all__ = [
     "KeyframePacket",
     "FramePacket",
     "EndPacket",
+    "BasePacket",
     "Duplicate",
     "Overclaim",
     "Damaged",
@@ -102,6 +105,14 @@ class EndPacket:
 
 
 @dataclass(frozen=True)
+class BasePacket:
+    """An intact BASE packet: a base-layer picture (spec §4.4)."""
+
+    packet: RawPacket
+    base: BasePicture
+
+
+@dataclass(frozen=True)
 class Duplicate:
     """An intact FRAME packet whose frame_lsb is that of the first frame of the group just
     numbered (``numbers``): a retransmission, dropped (§5)."""
@@ -149,7 +160,7 @@ class Truncated:
     message: str
 
 
-Event = Union[KeyframePacket, FramePacket, EndPacket, Duplicate, Overclaim, Damaged, Skipped, Truncated]
+Event = Union[KeyframePacket, FramePacket, EndPacket, BasePacket, Duplicate, Overclaim, Damaged, Skipped, Truncated]
 
 
 def walk_packets(reader: FcbReader) -> Iterator[Event]:
@@ -189,6 +200,9 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
             group = range(number, number + frame.frame_count)
             event = FramePacket(packet, group, frame.params, range(last + 1, number))
             last, coded = group[-1], coded + len(group)
+        elif packet.type == PacketType.BASE:
+            yield BasePacket(packet, BasePicture.from_payload(packet.payload, name))
+            continue
         elif packet.type == PacketType.END:
             frame_count = parse_end(packet.payload, name)
             event = EndPacket(packet, frame_count, range(last + 1, frame_count))

@@ -6,7 +6,7 @@ from collections import Counter
 from typing import BinaryIO
 
 from codec.bitstream.container import build_packet
-from codec.bitstream.packets import FrameGroup, Keyframe, StreamHeader, end_payload
+from codec.bitstream.packets import BasePicture, FrameGroup, Keyframe, StreamHeader, end_payload
 from codec.bitstream.params import pack_group
 from codec.bitstream.syntax import MAX_GROUP_FRAMES, SIGNATURE, PacketType
 
@@ -18,7 +18,8 @@ class FcbWriter:
     of the stream closes the group early.  ``bytes_by_component`` counts what was written under
     the names the report uses: ``header`` (signature and header packet), ``keyframe`` (picture
     and fit bytes), ``params`` (frame parameters, with the padding of each packet's bit string)
-    and ``overhead`` (framing, CRCs, frame numbers and counts, end packet).
+    ``base`` (base-layer pictures, spec §4.4) and ``overhead`` (framing, CRCs, frame numbers and
+    counts, end packet).
     """
 
     def __init__(self, stream: BinaryIO, frames_per_packet: int = 1):
@@ -46,6 +47,13 @@ class FcbWriter:
         content = len(keyframe.image) + len(keyframe.fit)
         self.bytes_by_component["keyframe"] += content
         self.bytes_by_component["overhead"] += size - content
+
+    def base(self, picture: BasePicture) -> None:
+        """Write a BASE packet now: before the FRAME packet of the group that will hold its frame
+        (spec §4.4), so a group's base pictures precede it."""
+        size = self._packet(PacketType.BASE, picture.to_payload())
+        self.bytes_by_component["base"] += len(picture.image)
+        self.bytes_by_component["overhead"] += size - len(picture.image)
 
     def frame(self, frame_number: int, bits: bytes = b"") -> None:
         """Add a frame to the current group: its number and, in MODEL mode, its parameters' bit

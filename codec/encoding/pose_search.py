@@ -84,17 +84,22 @@ class PoseRefiner:
         if rounds < 0:
             raise ValueError("rounds must be at least 0")
         self.animator, self.steps, self.rounds = animator, np.asarray(pose_steps, np.float64), rounds
-        renderer = animator.renderer
-        self.factor = max(1, -(-renderer.y.shape[1] // SEARCH_WIDTH))
-        self.texture = reduce(renderer.y, self.factor)
-        self.src = to_reduced(renderer.src, self.factor)
-        self.triangles = renderer.triangles
+        self.factor = max(1, -(-animator.renderer.y.shape[1] // SEARCH_WIDTH))
+        self.retexture()
         self.n_face = len(animator.rest)
         self._last_tracked: np.ndarray | None = None
         #: Root-mean-square luma error (grey levels) of the last chosen pose inside the face's box
         #: (None before the first frame, or when the face had left the picture): the synthesis
         #: error that :mod:`codec.encoding.refit` watches.
         self.face_error: float | None = None
+
+    def retexture(self) -> None:
+        """Search against the animator's texture: the keyframe, or the base picture it was last
+        given (:meth:`codec.synthesis.animator.FaceAnimator.retexture`)."""
+        renderer = self.animator.renderer
+        self.texture = reduce(renderer.y, self.factor)
+        self.src = to_reduced(renderer.src, self.factor)
+        self.triangles = renderer.triangles
 
     def _vertices(self, skin: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """The mesh (..., M, 2) in search-picture pixels for pose levels (..., 5)."""

@@ -12,6 +12,7 @@ from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.walk import (
+    BasePacket,
     Duplicate,
     EndPacket,
     FramePacket,
@@ -71,7 +72,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     pose and contour coefficients (predicted inter packets resolved against the previous frame),
     or, where the parameters do not parse and the decoder conceals the frame, ``undecodable``
     and why; KEYFRAME rows the fit's scale, roll and origin, or ``scene`` true for a MODEL
-    keyframe without a fit (whose FRAME packets carry no parameters).  A damaged packet is listed with
+    keyframe without a fit (whose FRAME packets carry no parameters); BASE rows the frame, sequence
+    number and picture size.  A damaged packet is listed with
     ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
     with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
     listing with a row of type ``truncated`` (the decoder decodes what came before it).  Every packet is listed, also after a packet that makes
@@ -112,6 +114,9 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
             elif isinstance(event, Duplicate):
                 fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params),
                           "duplicate": True}
+            elif isinstance(event, BasePacket):
+                fields = {"frame": event.base.frame_number, "sequence": event.base.sequence,
+                          "image_bytes": len(event.base.image)}
             elif isinstance(event, EndPacket):
                 fields = {"frame_count": event.frame_count}
             elif isinstance(event, Skipped):

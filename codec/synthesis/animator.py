@@ -89,10 +89,10 @@ class FaceAnimator:
         self.driven = np.zeros(len(self.rest), bool)
         for group in TRACKED_GROUPS:
             self.driven[model.groups[group]] = True
-        siting = "420mpeg2" if chroma == "420mpeg2" else "420jpeg"
-        self.ringed, triangles, self.static_from = head_rings(model, self.rest)
+        self.siting = "420mpeg2" if chroma == "420mpeg2" else "420jpeg"
+        self.ringed, self.triangles, self.static_from = head_rings(model, self.rest)
         self.src = self.ringed[:, :2] + fit.origin
-        self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, self.src, triangles, siting=siting)
+        self.renderer = FaceRenderer(keyframe.y, keyframe.u, keyframe.v, self.src, self.triangles, siting=self.siting)
 
     def targets(self, coeffs: np.ndarray) -> np.ndarray:
         """The virtual layer (N, 3) in model coordinates: the rest mesh with the eye and lip
@@ -116,6 +116,23 @@ class FaceAnimator:
         """Image positions of the mesh for one frame (advances the spring mesh one frame)."""
         return self.place(self.deform(coeffs), pose)
 
+    def draw(self, vertices: np.ndarray) -> Frame:
+        """The picture of the mesh at ``vertices`` (from :meth:`vertices`): the texture warped
+        from its mesh onto them and blended over its background."""
+        return Frame(*self.renderer.render(vertices))
+
     def render(self, pose: np.ndarray, coeffs: np.ndarray) -> Frame:
         """The next frame's picture."""
-        return Frame(*self.renderer.render(self.vertices(pose, coeffs)))
+        return self.draw(self.vertices(pose, coeffs))
+
+    def retexture(self, picture: Frame, vertices: np.ndarray) -> None:
+        """Texture-map ``picture`` from now on, the mesh lying at ``vertices`` in it.
+
+        A base picture of the appearance channel (spec §4.4) is shown as it is for its own
+        frame, whose mesh the parameters place at ``vertices``; the frames after it warp it from
+        there (model-based frame interpolation), as they warped the keyframe from the keyframe
+        mesh.  The static ring stays where it is in every picture, so the background behind the
+        head is the latest picture's.  Triangles turned away from the camera in the picture
+        carry no texture (:class:`codec.synthesis.warp.FaceRenderer`).
+        """
+        self.renderer = FaceRenderer(picture.y, picture.u, picture.v, vertices, self.triangles, siting=self.siting)

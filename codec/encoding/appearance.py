@@ -1,0 +1,145 @@
+"""The encoder's side of the appearance channel: when to send a base picture, and at what rate.
+
+The face model animates one picture well for a fraction of a second: the geometry follows the
+head, but the eyes, mouth and shading stay those of the picture (README, "The appearance
+channel").  The appearance channel refreshes the picture: base pictures, the frames of a
+low-delay AV1 sequence (:mod:`codec.bitstream.base_layer`), every ``interval`` frames, and the face
+model animates the latest one in between.
+
+Rate control (``fc-encode --rate``) splits the target between the parameters (pose and contours
+every frame, whose rate barely depends on the target) and the base layer, and chooses the base
+frame rate so that each base picture gets at least :data:`MIN_BITS_PER_PIXEL`: below that an AV1
+picture is too coarse to be worth its framing, and the face model carries the frames between two
+pictures further instead.  The base layer's constant-bit-rate control holds its share, and a
+budget line over the whole stream holds the total: a base picture waits while the stream's
+bytes are past ``target x elapsed time`` (:meth:`AppearanceLayer.due`), so keyframes, which
+the base layer's control does not see in full, are paid for by later pictures (the first one
+over KEYFRAME_LOAN_S).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+from codec.bitstream.base_layer import MIN_RATE_CONTROLLED_SIDE, BaseLayerDecoder, BaseLayerEncoder
+from codec.bitstream.packets import BasePicture
+from codec.bitstream.picture import half_size
+from codec.frame import Frame
+
+#: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
+#: measured on the shared QCIF clips in model mode (``tools/clip_table.py``: steady state
+#: 0.71-0.75 kbit/s at 30 fps, 24-25 bits a frame).  The rate control sets this much aside.
+PARAM_BITS_PER_FRAME = 25
+#: Bits of framing per BASE packet: type, length, frame number, sequence, CRC-8 (spec §4.4).
+BASE_FRAMING_BITS = 6 * 8
+#: Fewest bits a base picture should get: the base frame rate is the highest that leaves each
+#: picture this much.  Measured with tools/appearance_grid.py on suzie and foreman (QCIF, 3-16
+#: kbit/s, pictures every 2, 3, 4 or 6 frames, full and half size; README, "The appearance
+#: channel"): the best interval at each rate gave its pictures 480-720 bits, at either size —
+#: fewer, and an AV1 inter picture cannot follow the face's changes; more, and the model must
+#: carry the frames in between too far.
+MIN_PICTURE_BITS = 500
+#: Below this target, in bits per luma pixel per frame (5 kbit/s for QCIF at 30 fps), the base
+#: layer codes half-size pictures (``image_codec`` 3): measured as above, half size gave 0.3-0.8
+#: dB more face PSNR than full size at 3 and 4 kbit/s on both clips; from 6 kbit/s up full size
+#: was ahead on suzie and half size on foreman (more motion, so more pictures count more).
+HALF_SIZE_BELOW_BITS_PER_PIXEL = 5000 / (176 * 144 * 30)
+#: Longest time between base pictures, in seconds: beyond it the face model's picture is too
+#: old (eyes and mouth in another state) whatever the rate.
+MAX_BASE_INTERVAL_S = 0.5
+#: Fewest bits per second the base layer is given (SVT-AV1 needs a positive rate).
+MIN_BASE_RATE = 1000
+#: The base layer's rate control is asked for this much more than its share: the budget line
+#: of :meth:`AppearanceLayer.due` caps the total, so the layer should aim a little high rather
+#: than leave the budget unspent (SVT-AV1's control lands 2-9 % under its rate on the shared
+#: clips from 6 kbit/s up).
+BASE_RATE_HEADROOM = 1.1
+#: Seconds over which the budget line lends the first keyframe's bits: the stream may run that
+#: far ahead of ``target x time`` at the start and must be back on the line by then, so the
+#: keyframe does not hold back the first base pictures for a second at high rates.
+KEYFRAME_LOAN_S = 2.0
+
+
+@dataclass(frozen=True)
+class RatePlan:
+    """How the appearance channel spends a target rate.
+
+    ``interval``: frames from one base picture to the next; ``base_rate``: the base layer's
+    bits per second (pictures, without their framing); ``half``: half-size pictures.
+    """
+
+    interval: int
+    base_rate: int
+    half: bool = False
+
+    def base_frame_rate(self, fps: float) -> Fraction:
+        return Fraction(fps).limit_denominator(1001) / self.interval
+
+
+def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
+    """The interval, base-layer rate and picture size for a total of ``target`` bits per second.
+
+    The parameters take PARAM_BITS_PER_FRAME a frame; the rest goes to base pictures, as many a
+    second as give each MIN_PICTURE_BITS (at most one a frame, at least one every
+    MAX_BASE_INTERVAL_S), half size below HALF_SIZE_BELOW_BITS_PER_PIXEL where the frame allows it and
+    the half-size picture is still large enough for the base layer's rate control.
+    """
+    base = max(MIN_BASE_RATE, target - PARAM_BITS_PER_FRAME * fps)
+    longest = max(1, round(MAX_BASE_INTERVAL_S * fps))
+    interval = min(longest, max(1, math.ceil(fps * (MIN_PICTURE_BITS + BASE_FRAMING_BITS) / base)))
+    half = (target < HALF_SIZE_BELOW_BITS_PER_PIXEL * width * height * fps and half_size(width, height) is not None
+            and min(half_size(width, height)) >= MIN_RATE_CONTROLLED_SIDE)
+    pictures = base - BASE_FRAMING_BITS * fps / interval
+    return RatePlan(interval, int(max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures)), half)
+
+
+class AppearanceLayer:
+    """Codes the base pictures of one stream and knows what the decoder makes of them.
+
+    Every KEYFRAME picture starts a sequence (:meth:`key`); :meth:`due` says whether a frame
+    gets a base picture; :meth:`picture` codes it as the sequence's next frame and returns the
+    BASE packet with the decoded picture the decoder will show.
+    """
+
+    def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan):
+        self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
+        self._encoder = BaseLayerEncoder(width, height, plan.base_frame_rate(fps), plan.base_rate, plan.half)
+        self.image_codec = self._encoder.image_codec
+        self._decoder: BaseLayerDecoder | None = None
+        self._sequence = 0
+        self._last = -plan.interval
+        self.pictures = 0  # base pictures sent
+        self._loan = 0.0  # bits of the first keyframe lent by the budget line
+
+    def key(self, number: int, frame: Frame) -> tuple[bytes, Frame]:
+        """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence;
+        returns its bytes and the decoded picture."""
+        data = self._encoder.encode(frame, key=True)
+        self._decoder = BaseLayerDecoder(self.width, self.height, image_codec=self.image_codec)
+        self._sequence, self._last = 0, number
+        if number == 0:  # the first keyframe's bits are lent (KEYFRAME_LOAN_S)
+            self._loan = 8 * len(data)
+        return data, self._decoder.decode(data, "keyframe picture")
+
+    def due(self, number: int, spent_bytes: int) -> bool:
+        """Whether frame ``number`` gets a base picture: ``interval`` frames after the last, if
+        the stream's ``spent_bytes`` are within the budget line (``target`` bits a second up to
+        the end of this frame): the total passes the line by at most one picture."""
+        if self._decoder is None or number - self._last < self.plan.interval:
+            return False
+        elapsed = (number + 1) / self.fps
+        loan = self._loan * max(0.0, 1.0 - elapsed / KEYFRAME_LOAN_S)
+        return 8 * spent_bytes <= self.target * elapsed + loan
+
+    def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
+        """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the
+        decoder will show."""
+        data = self._encoder.encode(frame)
+        self._sequence, self._last = self._sequence + 1, number
+        self.pictures += 1
+        return BasePicture(number, self._sequence, data), self._decoder.decode(data)
+
+    def close(self) -> None:
+        self._encoder.close()

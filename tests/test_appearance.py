@@ -1,0 +1,179 @@
+"""The appearance channel (spec §4.4): base pictures under the face model, and ``--rate``."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from conftest import clip_path
+
+from codec.bitstream.base_layer import BaseLayerDecoder
+from codec.bitstream.packets import Keyframe
+from codec.bitstream.picture import upsample2
+from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
+from codec.bitstream.reader import FcbReader
+from codec.decoder import Decoder
+from codec.encoder import encode
+from codec.encoding.appearance import MIN_PICTURE_BITS, plan_rate
+from codec.errors import DecodeWarning
+from codec.eval.face_box import face_box_from_landmarks
+from codec.eval.report import measure
+from codec.files.y4m import Y4MReader
+from codec.frame import Frame
+
+
+def frames_of(name: str, n: int):
+    reader = Y4MReader(clip_path(name))
+    return reader.info, [f for _, f in zip(range(n), reader)]
+
+
+def test_upsampling_is_the_9_3_3_1_filter_of_section_4_1_1():
+    """Every output sample is (9 a + 3 b + 3 c + d + 8) >> 4 of its four nearest half-size
+    samples, the nearest weighing 9, edges repeated (spec §4.1.1), written out here directly."""
+    rng = np.random.default_rng(3)
+    y = rng.integers(0, 256, (6, 8), dtype=np.uint8)
+    u = rng.integers(0, 256, (3, 4), dtype=np.uint8)
+    up = upsample2(Frame(y, u, u.copy()))
+    assert up.y.shape == (12, 16) and up.u.shape == (6, 8)
+    p = y.astype(int)
+    for oy in range(12):
+        for ox in range(16):
+            j, i = oy // 2, ox // 2
+            jn = min(max(j + (1 if oy % 2 else -1), 0), 5)
+            i_n = min(max(i + (1 if ox % 2 else -1), 0), 7)
+            want = (9 * p[j, i] + 3 * p[j, i_n] + 3 * p[jn, i] + p[jn, i_n] + 8) >> 4
+            assert up.y[oy, ox] == want
+
+
+def test_plan_gives_each_picture_its_bits_and_half_size_at_low_rates():
+    low, high = plan_rate(3000, 176, 144, 30), plan_rate(12000, 176, 144, 30)
+    assert low.half and not high.half
+    assert high.interval < low.interval
+    for plan in (low, high):  # pictures as often as MIN_PICTURE_BITS allows
+        per_picture = plan.base_rate / (30 / plan.interval)
+        assert per_picture >= MIN_PICTURE_BITS
+    assert not plan_rate(3000, 100, 100, 30).half  # 50x50 is too small for the rate control
+    assert not plan_rate(3000, 178, 144, 30).half  # 178 is not a multiple of 4
+
+
+@pytest.fixture(scope="module")
+def suzie_appearance(tmp_path_factory):
+    """suzie's first 60 frames in appearance mode at 8 kbit/s (full-size base pictures)."""
+    info, frames = frames_of("suzie_qcif_120f", 60)
+    out = tmp_path_factory.mktemp("appearance") / "suzie.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = encode(frames, out, info=info, rate=8)
+    return frames, out, summary
+
+
+def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appearance):
+    """The BASE images, decoded as one AV1 sequence with the keyframe's picture, are exactly the
+    decoded frames of their frame numbers; the frames between them are animated (not copies)."""
+    frames, out, summary = suzie_appearance
+    assert summary.base_pictures >= 10
+    with FcbReader(out) as reader:
+        events = list(walk_packets(reader))
+    key = next(e.keyframe for e in events if isinstance(e, KeyframePacket))
+    sequence = BaseLayerDecoder(176, 144, image_codec=key.image_codec)
+    pictures = {0: sequence.decode(key.image, "keyframe")}
+    bases = [e.base for e in events if isinstance(e, BasePacket)]
+    assert [b.sequence for b in bases] == list(range(1, len(bases) + 1))
+    for base in bases:
+        pictures[base.frame_number] = sequence.decode(base.image)
+    decoded = list(Decoder(out))
+    assert len(decoded) == len(frames)
+    for number, picture in pictures.items():
+        for a, b in zip(decoded[number].planes, picture.planes):
+            np.testing.assert_array_equal(a, b)
+    between = [n for n in range(1, len(frames)) if n not in pictures]
+    assert any(not np.array_equal(decoded[n].y, decoded[n - 1].y) for n in between if n - 1 in pictures)
+
+
+def test_a_lost_base_packet_breaks_the_sequence_and_the_model_carries_on(suzie_appearance, tmp_path):
+    frames, out, _ = suzie_appearance
+    data = out.read_bytes()
+    with FcbReader(out) as reader:
+        bases = [e for e in walk_packets(reader) if isinstance(e, BasePacket)]
+    lost, first_lost = bases[2].packet, bases[2].base.frame_number
+    damaged = tmp_path / "lost.fcb"
+    damaged.write_bytes(data[: lost.offset] + data[lost.offset + lost.size :])
+    with pytest.warns(DecodeWarning, match="a base picture was lost"):
+        decoded = list(Decoder(damaged))
+    intact = list(Decoder(out))
+    assert len(decoded) == len(frames)
+    for n in range(first_lost):  # frames before the lost picture are untouched
+        np.testing.assert_array_equal(decoded[n].y, intact[n].y)
+    # After it, no garbage: the animation of the last good picture stays near the source.
+    box = face_box_from_landmarks(clip_path("suzie_qcif_120f").with_suffix(".landmarks.npz"), 176, 144, len(frames))
+    x0, y0, x1, y1 = box
+    err = [np.sqrt(np.mean((d.y[y0:y1, x0:x1].astype(float) - s.y[y0:y1, x0:x1]) ** 2))
+           for d, s in zip(decoded[first_lost:], frames[first_lost:])]
+    assert max(err) < 40
+
+
+@pytest.mark.parametrize("clip", ["suzie_qcif_120f", "foreman_qcif_100f"])
+def test_rate_control_reaches_the_target_and_quality_climbs_with_it(clip, tmp_path):
+    """--rate 3, 6 and 12 on a whole 4 s clip: within 10 % of the target, face PSNR rising."""
+    ref = clip_path(clip)
+    marks = ref.with_suffix(".landmarks.npz")
+    faces = []
+    for rate in (3, 6, 12):
+        out = tmp_path / f"{rate}.fcb"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            summary = encode(ref, out, rate=rate)
+            report = measure(ref, out, box=face_box_from_landmarks(marks, 176, 144))
+        assert abs(report["kbps"]["total"] / rate - 1) <= 0.10, (rate, report["kbps"]["total"])
+        assert summary.target_kbps == rate
+        faces.append(report["face_psnr_y"])
+    assert faces[0] < faces[1] < faces[2], faces
+
+
+def test_appearance_beats_the_pure_model_when_it_spends_more(suzie_appearance, tmp_path):
+    """The thesis's mode is one operating point whose face does not improve with more bits; the
+    appearance channel at 8 kbit/s is several dB above it."""
+    frames, out, _ = suzie_appearance
+    info = Y4MReader(clip_path("suzie_qcif_120f")).info
+    model = tmp_path / "model.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        encode(frames, model, info=info, mode="model")
+        box = face_box_from_landmarks(clip_path("suzie_qcif_120f").with_suffix(".landmarks.npz"), 176, 144, 60)
+        x0, y0, x1, y1 = box
+
+        def face_psnr(path):
+            return np.mean([10 * np.log10(255 ** 2 / max(1e-9, np.mean((d.y[y0:y1, x0:x1].astype(float)
+                                                                          - s.y[y0:y1, x0:x1]) ** 2)))
+                            for d, s in zip(Decoder(path), frames)])
+
+        assert face_psnr(out) > face_psnr(model) + 3
+
+
+def test_rate_needs_appearance_mode_and_a_positive_target(tmp_path, small_clip):
+    with pytest.raises(ValueError, match="appearance mode"):
+        encode(small_clip, tmp_path / "a.fcb", mode="model", rate=4)
+    with pytest.raises(ValueError, match="positive"):
+        encode(small_clip, tmp_path / "a.fcb", rate=0)
+
+
+def test_a_picture_too_small_for_rate_control_still_codes(tmp_path, small_clip):
+    """32x24: SVT-AV1 rate-controls no picture this small; the base layer codes it at a fixed
+    quality and the stream decodes."""
+    out = tmp_path / "small.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        encode(small_clip, out)
+        assert len(list(Decoder(out))) == 5
+
+
+def test_keyframe_of_an_appearance_stream_is_a_standalone_av1_key_frame(suzie_appearance):
+    """A 2.0 decoder, which skips BASE packets, still decodes the keyframe picture on its own."""
+    from codec.bitstream.picture import decode_keyframe
+
+    _, out, _ = suzie_appearance
+    with FcbReader(out) as reader:
+        key: Keyframe = next(e.keyframe for e in walk_packets(reader) if isinstance(e, KeyframePacket))
+    picture = decode_keyframe(key.image, *((176, 144) if key.image_codec == 2 else (88, 72)))
+    assert picture.y.shape in ((144, 176), (72, 88))
