@@ -22,7 +22,7 @@ from codec.eval.compare import compare
 from codec.eval.elementary import access_unit_sizes
 from codec.eval.envelope import best_within, envelope, nearest_rate
 from codec.eval.face_box import face_box_from_landmarks
-from codec.eval.fc_sweep import encode_defaults, fc_label, is_default, resolve
+from codec.eval.fc_sweep import encode_defaults, fc_label, for_clip, is_default, resolve
 from codec.eval.peers import PEERS, parse_peers
 from codec.eval.peer_configs import Config, repeat_frames
 from codec.eval.rd_markdown import format_markdown
@@ -117,9 +117,13 @@ def test_sweep_keywords_take_encode_defaults():
     d = encode_defaults()
     assert {"mode", "keyframe_quality"} <= set(d)
     assert is_default({}) and is_default({"mode": "freeze"})
-    assert not is_default({"keyframe_quality": d["keyframe_quality"] + 1})
+    assert not is_default({"mode": "model", "keyframe_quality": d["keyframe_quality"] + 1})
+    assert not is_default({"rate": 3})
+    assert is_default({"keyframe_quality": 99})  # appearance mode's keyframe is its base layer's
     assert "quality" not in resolve({"mode": "freeze"})  # freeze has no parameter quality
     assert fc_label({"mode": "freeze", "keyframe_quality": 7}) == "freeze Q=7"
+    assert fc_label({"rate": 3}) == "appearance 3 kbit/s q=25"
+    assert for_clip({"rate": 3}, 352, 288, 15.0)["rate"] == 6  # 4x the pixels, half the frame rate
 
 
 @needs_ffmpeg

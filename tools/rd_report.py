@@ -42,7 +42,7 @@ LONG_CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f", "bowing_cif_300f")
 #: and half size (at 25-30 fps all of them conversational, >= 10 fps and >= half size).
 LONG_GRID = {"fps_divisors": (1, 2, 3), "scale_divisors": (1, 2)}
 #: fc on the long clips: each mode at encode()'s defaults.
-LONG_FC = [{"mode": "model"}, {"mode": "freeze"}]
+LONG_FC = [{"mode": "appearance"}, {"mode": "model"}, {"mode": "freeze"}]
 #: The long clips' peers: the two fastest of the four, one per generation. CPU seconds to encode
 #: akiyo_cif_60f at full rate (x264 and x265 CRF 45, AV1 CRF 57, `/usr/bin/time ffmpeg ...` with
 #: the catalogue's options): x264 0.4, libaom 1.6, x265 2.8, SVT-AV1 2.9.
@@ -171,7 +171,7 @@ def write_report(results: list[dict], out: Path) -> None:
         "",
         "## Summary: what each curve gives at fc's default rate",
         "",
-        "fc at its defaults (model mode) and freeze at its defaults, then for each peer the best point at or below "
+        "fc at its defaults in each mode (appearance, the default; model, the thesis's pure mode; freeze), then for each peer the best point at or below "
         "fc's default rate on three curves: **all** = the upper envelope over every configuration (CRF x frame "
         "rate x size), **conversational** = the envelope over configurations a video call would accept (>= "
         f"{CALL_MIN_FPS:g} fps and at least half the width and height), **full rate** = the source's rate and "
@@ -184,7 +184,8 @@ def write_report(results: list[dict], out: Path) -> None:
         "## How it is measured",
         "",
         "codec/eval/compare.py and the modules it names. fc: `codec.eval.fc_sweep.FC_SWEEP` (keyframe "
-        "quality Q in both modes) plus each mode's point at `codec.encode`'s defaults, marked (default). Peers: "
+        "quality Q in model and freeze mode, `--rate` in appearance mode, scaled to the clip's pixels per second "
+        "from QCIF at 30 fps) plus each mode's point at `codec.encode`'s defaults, marked (default). Peers: "
         "one keyframe (GOP longer than the clip, no scene-cut keyframes), raw elementary streams without a "
         "container (`-f h264`, `-f hevc`, `-f obu`), x264's and x265's informational SEI removed; frames dropped "
         "with ffmpeg's `framestep` (frames 0, d, 2d, ...; the encoder is told the divided frame rate) and scaled "

@@ -28,7 +28,7 @@ from codec.eval.bdrate import bd_all
 from codec.eval.elementary import access_unit_sizes
 from codec.eval.envelope import ENVELOPE_KEY, best_within, envelope, nearest_rate, spread
 from codec.eval.face_box import face_box_from_landmarks, landmarks_beside
-from codec.eval.fc_sweep import FC_SWEEP, encode_defaults, fc_label, with_defaults
+from codec.eval.fc_sweep import FC_SWEEP, encode_defaults, fc_label, for_clip, with_defaults
 from codec.eval.metrics import similarity_db
 from codec.eval.peer_configs import CALL_MAX_SCALE_DIVISOR, CALL_MIN_FPS, FPS_DIVISORS, SCALE_DIVISORS, Config
 from codec.eval.peers import PEERS, CompareError, ffmpeg_path, peer_description
@@ -186,6 +186,7 @@ def compare(
             if lm is not None:
                 box = face_box_from_landmarks(lm, info.width, info.height, n)
         pool = Pool(jobs, lambda msg: say(f"{reference.stem}: {msg}"))
+        fc_sweep = [for_clip(kw, info.width, info.height, float(info.fps)) for kw in fc_sweep]
         fc: dict[str, list[dict]] = {}
         for point in pool.map([(f"fc {fc_label(kw)}", fc_point, (clip, kw, workdir, box)) for kw in fc_sweep]):
             fc.setdefault(point["codec"], []).append(point)

@@ -10,18 +10,33 @@ from __future__ import annotations
 import inspect
 from typing import Sequence
 
-__all__ = ["FC_SWEEP", "encode_defaults", "fc_curve", "fc_label", "is_default", "resolve", "with_defaults"]
+__all__ = ["FC_SWEEP", "encode_defaults", "fc_curve", "fc_label", "for_clip", "is_default", "resolve", "with_defaults"]
 
 #: The fc sweep: keyword dicts for :func:`codec.encode` (one RD point each). Both modes are swept
 #: over the keyframe's quality (the keyframe is most of their rate), model mode at the
 #: default --quality; four points a curve, enough for a cubic BD fit (each point costs an encode,
 #: a decode and VMAF: about 8 s on a QCIF clip of 4 s); add ``{"mode": "model", "quality": q}``
 #: entries for a parameter-quality sweep.
-FC_SWEEP: list[dict] = [{"mode": mode, "keyframe_quality": q} for mode in ("freeze", "model") for q in (5, 20, 45, 90)]
+#: Appearance mode is swept over ``--rate`` from its lowest point to the top of the range it must
+#: reach (16 kbit/s): the rates are for QCIF at 30 fps and :func:`for_clip` scales them to a clip's
+#: pixels and frame rate, as appearance mode's default rate is scaled.
+FC_SWEEP: list[dict] = ([{"mode": mode, "keyframe_quality": q} for mode in ("freeze", "model") for q in (5, 20, 45, 90)]
+                        + [{"mode": "appearance", "rate": r} for r in (2, 3, 6, 8, 12, 16)])
 #: The encode() keywords a sweep varies; the others keep their defaults.
-SWEPT = ("mode", "keyframe_quality", "quality")
-#: Keywords that do not apply to a mode (left out of its labels and of its default check).
-UNUSED = {"freeze": ("quality",)}
+SWEPT = ("mode", "rate", "keyframe_quality", "quality")
+#: Keywords that do not apply to a mode (left out of its labels and of its default check): the
+#: appearance channel's keyframe is the first picture of its base layer, rate-controlled.
+UNUSED = {"freeze": ("quality", "rate"), "model": ("rate",), "appearance": ("keyframe_quality",)}
+#: The pixels x frames per second the sweep's rates are given for (QCIF at 30 fps).
+QCIF_PIXEL_RATE = 176 * 144 * 30
+
+
+def for_clip(kwargs: dict, width: int, height: int, fps: float) -> dict:
+    """``kwargs`` with a swept ``rate`` (kbit/s for QCIF at 30 fps) scaled to the clip's pixels
+    per second, to 2 decimals."""
+    if kwargs.get("rate") is None:
+        return kwargs
+    return {**kwargs, "rate": round(kwargs["rate"] * width * height * fps / QCIF_PIXEL_RATE, 2)}
 
 
 def encode_defaults() -> dict:
@@ -56,10 +71,17 @@ def with_defaults(sweep: Sequence[dict]) -> list[dict]:
 
 
 def fc_label(kwargs: dict) -> str:
-    """``model Q=20 q=50``: mode, keyframe quality (Q) and parameter quality (q), then the rest."""
+    """``model Q=20 q=50``: mode, keyframe quality (Q) and parameter quality (q), then the rest;
+    ``appearance 6 kbit/s q=25`` for a target rate (``appearance default rate q=25`` without)."""
     short = {"keyframe_quality": "Q", "quality": "q"}
     r = resolve(kwargs)
-    return " ".join(str(v) if k == "mode" else f"{short.get(k, k)}={v}" for k, v in r.items())
+    def word(k, v):
+        if k == "mode":
+            return str(v)
+        if k == "rate":
+            return "default rate" if v is None else f"{v:g} kbit/s"
+        return f"{short.get(k, k)}={v}"
+    return " ".join(word(k, v) for k, v in r.items())
 
 
 def fc_curve(kwargs: dict) -> str:
