@@ -1,8 +1,9 @@
 """Encode, decode and report the bundled sample clip: ``python -m codec.demo [OUTDIR]``.
 
 The sample is the first 50 frames of Foreman (QCIF, 25 fps) that ship with the package.  It is
-encoded in model mode and, for comparison, as the freeze baseline; the streams, their decodes
-and a JSON report land in OUTDIR (default ``fc-demo``).
+encoded in appearance mode at its default rate and at 8 kbit/s (``--rate 8``), in the thesis's pure
+model mode and as the freeze baseline; the streams, their decodes and a JSON report land in
+OUTDIR (default ``fc-demo``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,15 @@ from codec.eval.report import format_report, measure
 SAMPLE_FACE_BOX = (48, 27, 127, 130)
 
 
+#: The demo's encodes: name, encode() keywords, the fc-encode flags that give the same.
+RUNS = (
+    ("appearance", {}, "(defaults: appearance mode)"),
+    ("appearance8", {"rate": 8}, "--rate 8"),
+    ("model", {"mode": "model"}, "--mode model"),
+    ("freeze", {"mode": "freeze"}, "--mode freeze"),
+)
+
+
 def sample_clip() -> Path:
     """Path of the bundled sample clip."""
     return Path(str(resources.files("codec") / "data" / "foreman_qcif_50f.y4m"))
@@ -32,16 +42,17 @@ def main(argv: list[str] | None = None) -> int:
     outdir.mkdir(parents=True, exist_ok=True)
     clip = sample_clip()
     reports = {}
-    for mode in ("model", "freeze"):
-        stream, decoded = outdir / f"sample.{mode}.fcb", outdir / f"sample.{mode}.y4m"
-        summary = encode(clip, stream, mode=mode)
-        print(f"fc-encode --mode {mode} {clip.name}: {summary.line()}")
+    for name, options, flags in RUNS:
+        stream, decoded = outdir / f"sample.{name}.fcb", outdir / f"sample.{name}.y4m"
+        summary = encode(clip, stream, **options)
+        print(f"fc-encode {flags} {clip.name}: {summary.line()}")
         decode_to_file(stream, decoded)
-        reports[mode] = measure(clip, stream, decoded=decoded, box=SAMPLE_FACE_BOX)
+        reports[name] = measure(clip, stream, decoded=decoded, box=SAMPLE_FACE_BOX)
     (outdir / "report.json").write_text(json.dumps(reports, indent=1))
-    print(format_report(reports["model"]))
-    freeze = reports["freeze"]
-    print(f"  freeze baseline: {freeze['kbps']['total']:.3f} kbit/s, face-region PSNR Y {freeze['face_psnr_y']:.2f} dB")
+    print(format_report(reports["appearance"]))
+    for name, _, flags in RUNS[1:]:
+        r = reports[name]
+        print(f"  {flags}: {r['kbps']['total']:.3f} kbit/s, face-region PSNR Y {r['face_psnr_y']:.2f} dB")
     print(f"streams, decodes and report.json are in {outdir}/")
     return 0
 

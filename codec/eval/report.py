@@ -32,7 +32,7 @@ from codec.bitstream.packets import Keyframe
 from codec.bitstream.params import decode_fit, params_bits
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
-from codec.bitstream.walk import EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
+from codec.bitstream.walk import BasePacket, EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
 from codec.eval.frame_quality import check_box, compare_frames
@@ -41,7 +41,7 @@ from codec.face.fit import keyframe_points
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, kbit_per_s
 
-COMPONENTS = ("header", "keyframe", "pose", "contours", "overhead")
+COMPONENTS = ("header", "keyframe", "base", "pose", "contours", "overhead")
 
 
 @dataclass
@@ -50,7 +50,7 @@ class StreamBreakdown:
 
     ``frames`` counts the frames the decoder shows, coded and concealed; ``frame_bits[n]`` is
     the size in bits of the FRAME packet that coded frame n, shared out evenly over the frames
-    of its group (0 for a concealed frame).
+    of its group (0 for a concealed frame), plus the BASE packet of frame n, if any.
     """
 
     frames: int
@@ -72,6 +72,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
     frame_bits: list[float] = []
     after_keyframe = 0
     seen_keyframe = False
+    base_bits: dict[int, int] = {}  # BASE packets of frames still to come
     with FcbReader(path) as reader:
         counts["header"] += reader.header_bytes
         for event in walk_packets(reader):
@@ -87,8 +88,12 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
                 image_and_fit = len(event.keyframe.image) + len(event.keyframe.fit)
                 counts["keyframe"] += image_and_fit
                 counts["overhead"] += packet.size - image_and_fit
+            elif isinstance(event, BasePacket):
+                counts["base"] += len(event.base.image)
+                counts["overhead"] += packet.size - len(event.base.image)
+                base_bits[event.base.frame_number] = base_bits.get(event.base.frame_number, 0) + packet.size * 8
             elif isinstance(event, FramePacket):
-                frame_bits.extend(packet.size * 8 / len(event.numbers) for _ in event.numbers)
+                frame_bits.extend(packet.size * 8 / len(event.numbers) + base_bits.pop(n, 0) for n in event.numbers)
                 split = _params_split(reader.header.mode, event.params, len(event.numbers), reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
