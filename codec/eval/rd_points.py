@@ -144,7 +144,7 @@ def fc_point(reference: Path, kwargs: dict, workdir: Path, box: Box | None) -> d
     from codec.encoder import encode
     from codec.eval.report import measure, stream_breakdown
 
-    name = fc_label(kwargs).replace(" ", "_").replace("=", "")
+    name = fc_label(kwargs).replace(" kbit/s", "kbps").replace(" ", "_").replace("=", "")
     stream = workdir / f"{reference.stem}.fc.{name}.fcb"
     encode(reference, stream, quiet=True, **kwargs)
     rep = measure(reference, stream, box=box, perceptual=True)
