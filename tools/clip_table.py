@@ -1,5 +1,6 @@
 """The README's results table: each shared clip coded at the default settings, in freeze mode,
-in model mode without the pose search, and in model mode (the default), measured with
+in model mode without the pose search, in model mode, and in appearance mode (the default, at
+its default rate), measured with
 ``fc-report``'s code against the face box of the clip's reference landmarks.
 
     .venv/bin/python tools/clip_table.py [--data DIR]
@@ -26,7 +27,8 @@ from codec.eval.face_box import face_box_from_landmarks  # noqa: E402
 from codec.eval.report import measure  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
-MODES = (("freeze", {"mode": "freeze"}), ("model `--no-pose-search`", {"search_rounds": None}), ("model", {}))
+MODES = (("freeze", {"mode": "freeze"}), ("model `--no-pose-search`", {"mode": "model", "search_rounds": None}),
+         ("model", {"mode": "model"}), ("appearance", {}))
 
 
 def main() -> int:
@@ -48,7 +50,7 @@ def main() -> int:
                     encode(ref, out, **options)
                     r = measure(ref, out, box=face_box_from_landmarks(marks, *size))
                 k = r["kbps"]
-                params = k["pose"] + k["contours"]
+                params = k["pose"] + k["contours"]  # base pictures are in the total, not here
                 print(f"| {clip} | {mode} | {k['total']:.2f} | {r['bytes']['keyframe']} | {params:.2f} "
                       f"({params * 30 / r['fps']:.2f}) | {k['steady_state']:.2f} | {r['psnr']['y']:.2f} "
                       f"| {r['face_psnr_y']:.2f} | {r['ssim_y']:.2f} |", flush=True)

@@ -5,8 +5,10 @@ face-region Y PSNR against the original clip.
     python tools/loss_sim.py --clips suzie_qcif_120f --rates 0 10 --seeds 8 --json
     python tools/loss_sim.py --intra-periods 10 20 --damage corrupt
 
-Streams: ``codec.encode(clip, mode="model", intra_period=P)`` of each shared clip (the tracker's
-real encode), or with ``--stream FILE.fcb --reference CLIP.y4m`` a given stream.
+Streams: ``codec.encode(clip, mode=MODE, intra_period=P)`` of each shared clip (the tracker's
+real encode; ``--mode``, default model; in appearance mode at its default rate: a lost BASE
+packet breaks the base layer until the next keyframe, spec §4.4), or with ``--stream FILE.fcb
+--reference CLIP.y4m`` a given stream.
 
 Damage (seeded, per packet, independently with probability N %): ``drop`` removes the packet;
 ``corrupt`` flips one random bit anywhere in the packet's bytes (type, length, payload or CRC) —
@@ -104,12 +106,12 @@ def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, li
     return float(np.mean(per)), per
 
 
-def encode_model(clip: Path, intra_period: int, out: Path) -> dict:
+def encode_stream(clip: Path, mode: str, intra_period: int, out: Path) -> dict:
     import codec
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        summary = codec.encode(clip, out, mode="model", intra_period=intra_period)
+        summary = codec.encode(clip, out, mode=mode, intra_period=intra_period)
     return {"frames": summary.frames, "bytes": summary.total_bytes, "keyframes": summary.keyframes}
 
 
@@ -125,7 +127,7 @@ def run(args) -> dict:
             for period in args.intra_periods:
                 out = tmp / f"{name}_p{period}.fcb"
                 t = time.perf_counter()
-                info = encode_model(clip, period, out)
+                info = encode_stream(clip, args.mode, period, out)
                 print(f"encoded {name} intra period {period}: {info} in {time.perf_counter() - t:.1f} s", file=sys.stderr)
                 jobs.append((name, clip, out, period))
     for name, clip, stream, period in jobs:
@@ -194,6 +196,7 @@ def main(argv=None) -> int:
     ap.add_argument("--intra-periods", nargs="+", type=int, default=[DEFAULT_INTRA_PERIOD],
                     help="encoder --intra-period values (default: the encoder's %(default)s)")
     ap.add_argument("--damage", choices=("drop", "corrupt"), default="drop")
+    ap.add_argument("--mode", choices=("model", "appearance"), default="model", help="the encodes' mode (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
     args = ap.parse_args(argv)
     if args.stream and not args.reference:
