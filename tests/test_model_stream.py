@@ -30,6 +30,7 @@ from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import (
     COEFFS_PER_GROUP,
     CONTOUR_GROUPS,
+    FIT_OFFSET_STEP,
     SIGNATURE,
     PacketType,
 )
@@ -70,17 +71,18 @@ def test_parameter_coding_round_trip_with_intra_refresh():
     for i in range(40):
         pose = pose + rng.normal(0, [0.01, 0.01, 0.005, 0.5, 0.5])
         coeffs = rng.normal(0, 0.5, (4, 4)) * (rng.random((4, 1)) < 0.5)
-        bits, pose_hat, coeffs_hat = enc.encode(pose, coeffs)
-        data = pack_group([bits])
-        intras.append(bits[0])
+        fields, pose_hat, coeffs_hat = enc.encode(pose, coeffs)
+        data = pack_group([fields])
+        intras.append(fields["intra"])
         [levels] = dec.decode(data, 1, "t")
-        assert levels.intra == bool(bits[0])
+        assert levels.intra == fields["intra"]
         got_pose, got_coeffs = q.dequantise(levels.pose, levels.coeffs)
         assert np.array_equal(got_pose, pose_hat) and np.array_equal(got_coeffs, coeffs_hat)
         assert np.all(np.abs(pose_hat - pose) <= q.pose_steps / 2 + 1e-12)
         assert np.all(np.abs(coeffs_hat - coeffs) <= q.contour_step / 2 + 1e-12)
         split = params_bits(data, 1, "t")
-        assert split["pose"] + split["contours"] == len(bits) and split["padding"] == 8 * len(data) - len(bits) < 8
+        assert split["pose"] >= 0 and split["contours"] >= 0
+        assert split["pose"] + split["contours"] == pytest.approx(8 * len(data))
     assert [i for i, flag in enumerate(intras) if flag] == [0, 7, 14, 21, 28, 35]
 
 
@@ -88,15 +90,15 @@ def test_hysteresis_holds_levels_against_jitter():
     q = Quantiser(1000, 100, 200)
     enc = ParamEncoder(q, intra_period=100, hysteresis=0.5)
     rng = np.random.default_rng(1)
-    sizes, errors = [], []
+    moves, errors = [], []
     for i in range(50):
         pose = np.array([0.02, 0.0, 0.0, 1.0, 0.0]) + rng.uniform(-0.0009, 0.0009, 5) * [1, 1, 1, 100, 100]
-        bits, pose_hat, _ = enc.encode(pose, np.zeros((4, 4)))
-        sizes.append(len(bits))
+        fields, pose_hat, _ = enc.encode(pose, np.zeros((4, 4)))
+        moves.append(np.abs(fields["pose"]))
         errors.append(np.abs(pose_hat - pose) / q.pose_steps)
-    # Jitter under a step: an inter frame is all zeros (10 bits), or moves a level or two by one
-    # step where the first level sat near a half step (3 bits each instead of 1).
-    assert max(sizes[1:]) <= 14
+    # Jitter under a step: an inter frame is all zeros, or moves its levels by two steps in all
+    # where the first level sat near a half step.
+    assert max(int(m.sum()) for m in moves[1:]) <= 2
     assert np.max(errors) <= 1.0 + 1e-9
 
 
@@ -138,12 +140,13 @@ def test_fit_round_trip_and_reference_fit_matches_landmarks():
     reader, fit = reference_fit("suzie_qcif_120f")
     q = quantised_fit(fit)
     assert abs(q.scale - fit.scale) <= 1 / 2048 and abs(q.roll - fit.roll) <= 1 / 8192
-    assert np.abs(q.origin - fit.origin).max() <= 1 / 32 and np.abs(q.offsets - fit.offsets).max() <= 1 / 8
+    assert np.abs(q.origin - fit.origin).max() <= 1 / 32
+    assert np.abs(q.offsets - fit.offsets).max() <= FIT_OFFSET_STEP / 2 + 1e-12  # rounded to the step
     assert decode_fit(encode_fit(q), "t").offsets.tolist() == q.offsets.tolist()
     lm = landmarks("suzie_qcif_120f")["landmarks"][0][MODEL.mediapipe_index]
-    assert np.abs(keyframe_points(MODEL, q) - lm).max() < 0.2
+    assert np.abs(keyframe_points(MODEL, q) - lm).max() < FIT_OFFSET_STEP / 2 + 0.05  # the step's rounding, and the scale's and origin's
     with pytest.raises(BitstreamError, match="malformed keyframe fit"):
-        decode_fit(encode_fit(q)[:20], "t")
+        decode_fit(encode_fit(q)[:9], "t")  # the fixed fields cut short (the offsets' code never runs out)
 
 
 def test_contour_coefficients_invert_the_displacements():
@@ -304,14 +307,15 @@ def test_listing_refuses_a_fit_the_decoder_refuses():
 
 
 def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
-    """Frame 2's params are 32 zero bits (an Exp-Golomb code with more than 24 leading zeros):
+    """Frame 2's params are 16 bytes of ones (every bin decodes as 1: a magnitude prefix of more
+    than 24 one bins):
     the decoder conceals that frame, and the listing shows it as undecodable and goes on, exit 0
     (it once stopped with exit 2)."""
     from codec.cli import inspect_main
 
     data, _ = model_stream("suzie_qcif_120f", [[0, 0, 0, float(i), 0] for i in range(5)])
     third = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][2]
-    bad = build_packet(PacketType.FRAME, FrameGroup(2, 1, bytes(4)).to_payload())
+    bad = build_packet(PacketType.FRAME, FrameGroup(2, 1, b"\xff" * 16).to_payload())
     data = data[: third["offset"]] + bad + data[third["offset"] + third["size"]:]
     with pytest.warns(DecodeWarning, match="malformed frame parameters in frame 2"):
         decoder = Decoder(io.BytesIO(data))

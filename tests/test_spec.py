@@ -9,23 +9,21 @@ import numpy as np
 import pytest
 from conftest import REPO
 from construct import (
-    Aligned,
     Array,
     Bytes,
     Enum,
-    Flag,
     FormatField,
     GreedyBytes,
     IfThenElse,
     Prefixed,
-    Restreamed,
     StringEncoded,
     Struct,
     VarInt,
 )
 
 from codec.bitstream import syntax
-from codec.bitstream.bits import SeBits
+from codec.bitstream.bits import AeFlag, AeSigned, ArithCoded
+from codec.bitstream.contexts import PROBABILITIES
 from codec.eval.packet_listing import inspect_packets
 
 SPEC = (REPO / "spec" / "bitstream.md").read_text()
@@ -46,10 +44,10 @@ FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32", "<h": "i16"}
 
 def spec_type(con) -> str:
     """The spec's type name of a construct field."""
-    if con is SeBits:
-        return "se(v)"
-    if con is Flag:
-        return "u(1)"
+    if isinstance(con, AeFlag):
+        return f"af({con.kind})"
+    if isinstance(con, AeSigned):
+        return f"as({con.kind})"
     if isinstance(con, FormatField):
         return FORMATS[con.fmtstr]
     if isinstance(con, Enum):
@@ -89,7 +87,7 @@ def count_name(count) -> str:
 
 def flatten(con, prefix: str = "", condition: str = "") -> list[tuple[str, str]]:
     """(field, type) rows of a construct, nested arrays and structs written a[n].b."""
-    while isinstance(con, (Restreamed, Aligned)):  # bit-level wrapping: Bitwise and byte alignment
+    while isinstance(con, ArithCoded):  # one arithmetic code of the elements
         con = con.subcon
     if isinstance(con, Struct):
         rows = []
@@ -107,6 +105,13 @@ def flatten(con, prefix: str = "", condition: str = "") -> list[tuple[str, str]]
 @pytest.mark.parametrize("heading", sorted(TABLES))
 def test_spec_table_matches_construct(heading):
     assert spec_table(heading) == flatten(TABLES[heading])
+
+
+def test_spec_context_table_matches_the_coder():
+    """§5.1's table of context probabilities is the one the coder uses."""
+    start = SPEC.index("**Context probabilities.**")
+    rows = re.findall(r"^\| `([\w.]+)` \| ([\d, ]+) \|$", SPEC[start:], re.M)
+    assert {name: tuple(int(v) for v in probs.split(",")) for name, probs in rows} == PROBABILITIES
 
 
 def test_packet_type_table_matches_enum():

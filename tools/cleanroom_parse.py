@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Clean-room parser of the .fcb bitstream, version 2.0.
+"""Clean-room parser of the .fcb bitstream, version 2.2.
 
 Written from spec/bitstream.md and spec/conformance.md alone (no code of the
 ``codec`` package was read or imported), to show that the written
@@ -14,28 +14,17 @@ one JSON object on stdout and exits 0.  On input that is not a .fcb stream
 (bad signature, §6 step 1) or whose header is unusable (§6 step 3, §3), it
 prints one line on stderr and exits 2.
 
-Map of the code onto the specification:
-
-* §1      ``read_varint`` (LEB128, at most 4 bytes), ``BitReader`` (u(1),
-          ue(v) with at most 24 leading zeros, se(v) as H.264).
-* §2.1    ``crc8`` (CRC-8/SMBUS, poly 0x07, init 0, no reflection, no xorout)
-          for FRAME packets; ``zlib.crc32`` (ISO-HDLC) for every other type.
-          The CRC covers the type byte, the length bytes and the payload.
-* §2.2    packet types HEADER 0x01, KEYFRAME 0x02, FRAME 0x03, END 0x0F;
-          others are skipped by their length (§6 step 9).
-* §3      ``parse_header`` and the checks that make a header unusable.
-* §4, §4.2 ``parse_keyframe`` and the fit's bit-level offsets.
-* §5      a FRAME packet codes frame_count consecutive frames; the full
-          number of its first from frame_lsb; a FRAME whose frame_lsb is that
-          of the first frame of the group just numbered (since the last
-          KEYFRAME) is a duplicate and is discarded.
-* §5.1    ``parse_model_frame`` (the frames' bit strings back to back) and
-          the level prediction L = values (intra)
-          or L' + values; L' is kept over lost frames (§6 step 5) and reset
-          to zero by an undamaged keyframe (§5.1, §6 step 5a).
-* §6      ``parse_stream``: the decoding process, damaged packets (CRC
-          mismatch) listed by their byte offset and discarded, truncation.
-* §7      payload bytes beyond the known fields are ignored.
+Map onto the specification: §1 ``read_varint`` (at most 4 bytes) and
+``ArithReader`` (af(c), as(c); the context probabilities are read from the
+table of spec/bitstream.md §5.1 itself); §2.1 ``crc8`` (CRC-8/SMBUS) for
+FRAME packets, ``zlib.crc32`` for the others, over type, length and payload;
+§2.2 types 0x01, 0x02, 0x03 (and short heads), 0x0F, others skipped (§6 step
+9); §3 ``parse_header``; §4, §4.2 ``parse_keyframe`` (each moved vertex's d
+added to the previous vertex's offset); §5 frame numbers from frame_lsb, a
+FRAME repeating the frame_lsb of the group just numbered is a duplicate;
+§5.1 ``parse_model_frame`` and the prediction L = values (intra) or L' +
+values, L' kept over lost frames and reset by a keyframe; §6
+``parse_stream``; §7 payload bytes beyond the known fields are ignored.
 
 Where the specification is silent, this parser does what the reference
 trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
@@ -44,28 +33,38 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
   complete HEADER; a HEADER failing §3 (version_major, size, frame rate,
   chroma_siting, mode; short payload; non-ASCII model_id); and, anywhere in
   the stream, an undamaged KEYFRAME with image_codec != 2 or a malformed
-  undamaged KEYFRAME, FRAME or END payload (too short, a bit string that
-  runs out, an Exp-Golomb code with more than 24 leading zeros, a varint
-  over 4 bytes).
+  undamaged KEYFRAME, FRAME or END payload (too short, a magnitude prefix
+  of more than 24 one bins, a varint over 4 bytes).
 * Not checked (decoder-level, not parse-level): zero quantiser steps,
   unknown face model, fit vertex_count, keyframe order, a FRAME before any
   KEYFRAME, a damaged first KEYFRAME (it is listed in "damaged").
 * A packet length field over 4 bytes or over 16,777,216 after the HEADER
   ends the trace as truncated.
-* A KEYFRAME sets the previous frame number for §5 to
-  max(previous, frame_number - 1), so the next FRAME codes its own frame.
-* "damaged" offsets are from the start of the file (the signature is 0-3).
+* A KEYFRAME sets the previous frame number for §5 to max(previous,
+  frame_number - 1); "damaged" offsets count from the start of the file.
 """
 
 import json
+import re
 import sys
 import zlib
+from pathlib import Path
 
 SIGNATURE = b"\x89FCB"                       # §2
 T_HEADER, T_KEYFRAME, T_FRAME, T_END = 0x01, 0x02, 0x03, 0x0F   # §2.2
 MAX_LENGTH = 16_777_216                      # §2.1
 MODE_FREEZE, MODE_MODEL = 0, 1               # §3
 N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
+SPEC = Path(__file__).resolve().parents[1] / "spec" / "bitstream.md"
+
+
+def context_table(text):
+    """§5.1 "Context probabilities": context name -> probabilities of a 0 bin."""
+    rows = re.findall(r"^\| `([\w.]+)` \| ([\d, ]+) \|$", text[text.index("**Context probabilities.**"):], re.M)
+    return {name: [int(v) for v in probs.split(",")] for name, probs in rows}
+
+
+CONTEXTS = context_table(SPEC.read_text(encoding="utf-8"))
 
 
 class Reject(Exception):
@@ -108,42 +107,48 @@ def crc8(data):
     return crc
 
 
-def crc32(data):
-    """CRC-32/ISO-HDLC (§2.1), as zlib and PNG."""
-    return zlib.crc32(data) & 0xFFFFFFFF
-
-
-class BitReader:
-    """Bit-level syntax of §1: MSB first within each byte."""
+class ArithReader:
+    """The arithmetic decoder of §1: bits MSB first, zeros past the end."""
 
     def __init__(self, data):
-        self.data = data
-        self.pos = 0                      # in bits
+        self.data, self.pos = data, 0     # pos in bits
+        self.R, self.V = 65536, 0
+        for _ in range(16):
+            self.V = 2 * self.V + self.bit()
+        self.previous_moved = 0           # §4.2: the context of a moved flag
 
-    def u1(self):
-        if self.pos >= 8 * len(self.data):
-            raise BadSyntax("bit string ends early")
-        bit = (self.data[self.pos >> 3] >> (7 - (self.pos & 7))) & 1
+    def bit(self):
+        b = (self.data[self.pos >> 3] >> (7 - (self.pos & 7))) & 1 if self.pos < 8 * len(self.data) else 0
         self.pos += 1
-        return bit
+        return b
 
-    def bits(self, n):
-        v = 0
-        for _ in range(n):
-            v = (v << 1) | self.u1()
-        return v
+    def bin(self, p):
+        s = (self.R * p) >> 8
+        if self.V < s:
+            b, self.R = 0, s
+        else:
+            b, self.V, self.R = 1, self.V - s, self.R - s
+        while self.R < 32768:
+            self.R, self.V = 2 * self.R, 2 * self.V + self.bit()
+        return b
 
-    def ue(self):
+    def af(self, context):                # §1: a flag
+        return self.bin(CONTEXTS[context][0])
+
+    def as_(self, context):
+        c = CONTEXTS[context]
+        if not self.bin(c[0]):
+            return 0
+        negative = self.bin(128)
         z = 0
-        while self.u1() == 0:
+        while self.bin(c[1 + min(z, 3)]):
             z += 1
             if z > 24:
-                raise BadSyntax("Exp-Golomb code with more than 24 leading zeros")
-        return (1 << z) - 1 + self.bits(z)
-
-    def se(self):
-        n = self.ue()
-        return (n + 1) // 2 if n & 1 else -(n // 2)
+                raise BadSyntax("magnitude prefix of more than 24 one bins")
+        m = 1
+        for _ in range(z):
+            m = 2 * m + self.bin(128)
+        return -m if negative else m
 
 
 class Bytes:
@@ -184,8 +189,8 @@ class Bytes:
 def parse_header(payload):
     r = Bytes(payload)
     major, minor = r.uint(1), r.uint(1)
-    if major != 2:
-        raise Reject(f"unsupported version_major {major}")
+    if major != 2 or minor < 2:             # §3: 2.0 and 2.1 coded MODEL values otherwise
+        raise Reject(f"unsupported version {major}.{minor}")
     width, height = r.uint(2), r.uint(2)
     fps = [r.uint(4), r.uint(4)]
     aspect = [r.uint(2), r.uint(2)]
@@ -235,28 +240,32 @@ def parse_keyframe(payload, mode):
         fit = {"scale_q": f.uint(2), "roll_q": f.int16(),
                "origin_x_q": f.int16(), "origin_y_q": f.int16()}
         n = f.uint(2)
-        bits = BitReader(f.rest())
-        offsets = []
+        code = ArithReader(f.rest())
+        offsets, prev = [], [0, 0]
         for _ in range(n):
-            if bits.u1():
-                offsets.append([bits.se(), bits.se()])
+            moved = code.af("moved.after_moved" if code.previous_moved else "moved.after_still")
+            code.previous_moved = moved
+            if moved:
+                prev = [prev[0] + code.as_("offset"), prev[1] + code.as_("offset")]
             else:
-                offsets.append([0, 0])
+                prev = [0, 0]
+            offsets.append(prev)
         fit["offsets"] = offsets
     return {"frame": frame, "image_codec": image_codec,
             "image_bytes": len(image), "fit": fit}
 
 
 # ------------------------------------------------------------------ §5.1
-def parse_model_frame(bits):
-    """One frame's fields from the group's bit string: (intra, pose values[5],
+def parse_model_frame(code):
+    """One frame's fields from the group's code: (intra, pose values[5],
     contour values[4][4]) as coded."""
-    intra = bits.u1()
-    pose = [bits.se() for _ in range(N_POSE)]
+    intra = code.af("intra")
+    kind = "intra" if intra else "inter"
+    pose = [code.as_("pose.intra" if intra else f"pose.inter.{i}") for i in range(N_POSE)]
     contours = []
     for _ in range(N_GROUPS):
-        if bits.u1():
-            contours.append([bits.se() for _ in range(N_COEFFS)])
+        if code.af(f"changed.{kind}"):
+            contours.append([code.as_(f"coeff.{kind}") for _ in range(N_COEFFS)])
         else:
             contours.append([0] * N_COEFFS)
     return intra, pose, contours
@@ -283,7 +292,7 @@ def read_packet(data, pos):
     if ptype == T_FRAME:
         ok = crc8(covered) == stored[0]
     else:
-        ok = crc32(covered) == int.from_bytes(stored, "little")
+        ok = zlib.crc32(covered) == int.from_bytes(stored, "little")  # CRC-32/ISO-HDLC
     return ptype, data[p:end], ok, end + crc_len
 
 
@@ -385,13 +394,13 @@ def parse_stream(data):
                 continue                    # §5: a duplicate (retransmission)
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
             group_start, prev_frame = number, number + count - 1
-            bits = BitReader(r.rest())
-            for i in range(count):          # §5.1: the frames' bit strings follow each other
+            code = ArithReader(r.rest())
+            for i in range(count):          # §5.1: the frames' fields follow each other in one code
                 entry = {"frame": number + i, "intra": None, "pose": None,
                          "contours": None}
                 if face:
                     try:
-                        intra, pose, contours = parse_model_frame(bits)
+                        intra, pose, contours = parse_model_frame(code)
                     except BadSyntax as e:
                         raise Reject(f"FRAME at {start}: {e}") from None
                     values = pose + [c for g in contours for c in g]

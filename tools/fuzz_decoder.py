@@ -15,7 +15,7 @@ packets, huge keyframe frame numbers and END counts, random parameter bits).
 Two layers are fuzzed:
 
 * ``trace``: the parameter layer (:func:`codec.bitstream.param_trace.stream_trace`: framing, header, keyframe
-  fit, Exp-Golomb parameters and prediction) — fast, every case;
+  fit, arithmetic-coded parameters and prediction) — fast, every case;
 * ``decode``: the full :class:`codec.Decoder` (AV1 keyframe, face animation, concealment).
   FREEZE decodes run to the end; MODEL decodes render pictures and are slow, so they consume at
   most ``--max-frames`` frames (counted as ``capped``), and only ``--model-share`` of the cases

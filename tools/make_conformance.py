@@ -178,7 +178,7 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["model_one_frame"] = (model_stream(1), "MODEL stream of a single frame", MODEL_LIMITS)
     fine = Quantiser(1, 1, 1)
     cases["model_fine_steps"] = (model_stream(12, quantiser=fine, intra_period=4),
-                                 "MODEL stream with the smallest quantiser steps: large levels, long Exp-Golomb codes", MODEL_LIMITS)
+                                 "MODEL stream with the smallest quantiser steps: large levels, long magnitude codes", MODEL_LIMITS)
     coarse = Quantiser(65535, 65535, 65535)
     poses = np.tile([[0.0, 0.0, 0.0, 65.535, -65.535]], (6, 1))
     poses[::2, 3:] = 0

@@ -1,55 +1,88 @@
-"""Bit-level syntax elements for construct: Exp-Golomb codes, as H.264's ue(v) and se(v).
+"""Arithmetic-coded syntax elements for construct (spec §1): ``af(c)`` flags and ``as(c)``
+signed values, read from and written to one arithmetic code (:mod:`codec.bitstream.arith`).
 
-These are used inside ``construct.Bitwise`` (or ``BitStruct``), where every bit is one byte of
-value 0 or 1, most significant bit first.  ``ue`` codes an unsigned n as ``z`` zero bits, a one
-bit, then the ``z`` low bits of n + 1 (z = floor(log2(n + 1))).  ``se`` maps a signed k to
-2k - 1 for k > 0 and -2k otherwise, then codes that with ``ue``.
+:class:`ArithCoded` wraps a structure whose elements are :class:`AeFlag` and :class:`AeSigned`:
+it takes the rest of the payload as one code and hands its subconstruct the coder in place of
+the byte stream, so construct's Struct, Array and If work over decisions as they work over
+bytes.  Each element names its probability context with ``select(this, history)``: ``this`` is
+construct's context (the fields parsed so far), ``history`` what earlier elements left with
+``remember``.
 """
 
 from __future__ import annotations
 
-from construct import Construct, ExplicitError, stream_read, stream_write
+from typing import Callable
 
-#: Longest accepted run of leading zeros (values below 2^24): bounds the work on damaged data.
-MAX_LEADING_ZEROS = 24
+from construct import Construct, ExplicitError, Subconstruct, stream_read_entire, stream_write
 
+from codec.bitstream.arith import ArithmeticDecoder, ArithmeticEncoder, MalformedCode
 
-class UnsignedExpGolomb(Construct):
-    """ue(v): unsigned Exp-Golomb code."""
-
-    def _parse(self, stream, context, path):
-        zeros = 0
-        while stream_read(stream, 1, path) == b"\x00":
-            zeros += 1
-            if zeros > MAX_LEADING_ZEROS:
-                raise ExplicitError(f"Exp-Golomb code with more than {MAX_LEADING_ZEROS} leading zeros", path=path)
-        value = 1
-        for bit in stream_read(stream, zeros, path):
-            value = (value << 1) | bit
-        return value - 1
-
-    def _build(self, obj, stream, context, path):
-        n = int(obj)
-        if n < 0 or n + 1 >= 1 << (MAX_LEADING_ZEROS + 1):
-            raise ExplicitError(f"ue(v) value {n} out of range", path=path)
-        code = n + 1
-        z = code.bit_length() - 1
-        stream_write(stream, bytes(z) + bytes((code >> i) & 1 for i in range(z, -1, -1)), 2 * z + 1, path)
-        return obj
+Select = Callable[[object, dict], str]
 
 
-class SignedExpGolomb(Construct):
-    """se(v): signed Exp-Golomb code (1, -1, 2, -2, ... map to 1, 2, 3, 4, ...)."""
+class ArithCoded(Subconstruct):
+    """The rest of the payload as one arithmetic code of the subconstruct's elements."""
 
     def _parse(self, stream, context, path):
-        n = UeBits._parse(stream, context, path)
-        return (n + 1) // 2 if n % 2 else -(n // 2)
+        decoder = ArithmeticDecoder(stream_read_entire(stream, path))
+        try:
+            return self.subcon._parsereport(decoder, context, path)
+        except MalformedCode as exc:
+            raise ExplicitError(str(exc), path=path) from None
 
     def _build(self, obj, stream, context, path):
-        k = int(obj)
-        UeBits._build(2 * k - 1 if k > 0 else -2 * k, stream, context, path)
-        return obj
+        # A caller may count the bins instead (``build(..., arith_encoder=Tally)``: tools/param_contexts.py).
+        encoder = context._params.get("arith_encoder", ArithmeticEncoder)()
+        built = self.subcon._build(obj, encoder, context, path)
+        data = encoder.finish()
+        stream_write(stream, data, len(data), path)
+        return built
 
 
-UeBits = UnsignedExpGolomb()
-SeBits = SignedExpGolomb()
+class AeFlag(Construct):
+    """``af(kind)``: one bin, with the probability of the context ``select`` names; with
+    ``remember``, the flag is left in the coder's history under that name."""
+
+    def __init__(self, kind: str, select: Select, remember: str | None = None):
+        super().__init__()
+        self.kind, self.select, self.remember = kind, select, remember
+
+    def _context(self, coder, context) -> int:
+        return coder.probabilities(self.select(context, coder.history))[0]
+
+    def _parse(self, stream, context, path):
+        flag = bool(stream.decode(self._context(stream, context)))
+        if self.remember:
+            stream.history[self.remember] = flag
+        return flag
+
+    def _build(self, obj, stream, context, path):
+        flag = bool(obj)
+        stream.encode(flag, self._context(stream, context))
+        if self.remember:
+            stream.history[self.remember] = flag
+        return flag
+
+
+class AeSigned(Construct):
+    """``as(kind)``: a signed value (spec §1), with the probabilities of the context ``select``
+    names."""
+
+    def __init__(self, kind: str, select: Select):
+        super().__init__()
+        self.kind, self.select = kind, select
+
+    def _parse(self, stream, context, path):
+        return stream.decode_signed(stream.probabilities(self.select(context, stream.history)))
+
+    def _build(self, obj, stream, context, path):
+        try:
+            stream.encode_signed(int(obj), stream.probabilities(self.select(context, stream.history)))
+        except ValueError as exc:
+            raise ExplicitError(str(exc), path=path) from None
+        return int(obj)
+
+
+def fixed(context: str) -> Select:
+    """A ``select`` that always names ``context``."""
+    return lambda this, history: context

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from fractions import Fraction
 
 from codec.bitstream.syntax import (
+    MIN_VERSION_MINOR,
     VERSION_MAJOR,
     VERSION_MINOR,
     ChromaSiting,
@@ -114,9 +115,10 @@ class StreamHeader:
 
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "StreamHeader":
-        if len(payload) >= 2 and payload[0] != VERSION_MAJOR:
+        if len(payload) >= 2 and (payload[0] != VERSION_MAJOR or payload[1] < MIN_VERSION_MINOR):
             raise BitstreamError(
-                f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} (this decoder reads {VERSION_MAJOR}.x)"
+                f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} "
+                f"(this decoder reads {VERSION_MAJOR}.{MIN_VERSION_MINOR} and later {VERSION_MAJOR}.x)"
             )
         p = parse_payload(HeaderPayload, payload, name, "stream header")
         if isinstance(p.chroma_siting, int) or isinstance(p.mode, int):

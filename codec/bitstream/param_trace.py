@@ -11,7 +11,7 @@ import json
 import os
 import sys
 
-from codec.bitstream.params import ParamDecoder, parse_fit
+from codec.bitstream.params import ParamDecoder, fit_offset_levels, parse_fit
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.walk import Damaged, EndPacket, FramePacket, KeyframePacket, walk_packets
@@ -43,7 +43,7 @@ def _fit(data: bytes, name: str) -> dict:
         "roll_q": p.roll_q,
         "origin_x_q": p.origin_x_q,
         "origin_y_q": p.origin_y_q,
-        "offsets": [list(o.d) if o.moved else [0, 0] for o in p.offsets],
+        "offsets": fit_offset_levels(p).tolist(),
     }
 
 

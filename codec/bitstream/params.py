@@ -15,8 +15,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from construct import bits2bytes
 
+from codec.bitstream.arith import BinTally, signed_cost
+from codec.bitstream.contexts import PROBABILITIES
 from codec.bitstream.syntax import (
     COEFFS_PER_GROUP,
     CONTOUR_GROUPS,
@@ -26,7 +27,6 @@ from codec.bitstream.syntax import (
     FIT_SCALE_STEP,
     POSE_PARAMS,
     FitPayload,
-    ModelFrame,
     ModelGroup,
     parse_payload,
 )
@@ -73,25 +73,22 @@ class Quantiser:
         return q_pose * self.pose_steps, q_coef * self.contour_step
 
 
-def frame_bits(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray) -> bytes:
-    """One frame's :data:`ModelFrame` bit string (one byte of value 0 or 1 a bit) for
-    already-predicted integer levels; :func:`pack_group` joins a packet's frames."""
-    return ModelFrame.build(
-        {
-            "intra": bool(intra),
-            "pose": [int(v) for v in pose_levels],
-            "contours": [
-                {"changed": bool(np.any(c)), "coeffs": [int(v) for v in c] if np.any(c) else None}
-                for c in coeff_levels
-            ],
-        }
-    )
+def frame_fields(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray) -> dict:
+    """One frame's :data:`ModelFrame` fields for already-predicted integer levels;
+    :func:`pack_group` codes a packet's frames."""
+    return {
+        "intra": bool(intra),
+        "pose": [int(v) for v in pose_levels],
+        "contours": [
+            {"changed": bool(np.any(c)), "coeffs": [int(v) for v in c] if np.any(c) else None}
+            for c in coeff_levels
+        ],
+    }
 
 
-def pack_group(frames: list[bytes]) -> bytes:
-    """The FRAME ``params`` bytes of frames' bit strings: joined, padded with zeros to a byte."""
-    bits = b"".join(frames)
-    return bits2bytes(bits + bytes(-len(bits) % 8))
+def pack_group(frames: list[dict]) -> bytes:
+    """The FRAME ``params`` bytes of frames' fields (:func:`frame_fields`): one arithmetic code."""
+    return ModelGroup.build(frames, frame_count=len(frames))
 
 
 class FrameLevels(NamedTuple):
@@ -116,25 +113,28 @@ def parse_group(data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
     ]
 
 
-def se_bits(k: int) -> int:
-    """Length in bits of the se(v) code of ``k``."""
-    return int(se_lengths(np.asarray(k)))
+def pose_inter_bits(values: np.ndarray) -> np.ndarray:
+    """Bits (information content) of inter-coded pose values (..., 5): what the pose search
+    charges a candidate."""
+    values = np.asarray(values, dtype=np.int64)
+    return sum(signed_cost(values[..., i], PROBABILITIES[f"pose.inter.{i}"]) for i in range(POSE_PARAMS))
 
 
-def se_lengths(k: np.ndarray) -> np.ndarray:
-    """Lengths in bits of the se(v) codes of an integer array (elementwise :func:`se_bits`)."""
-    k = np.asarray(k, dtype=np.int64)
-    code_num = np.where(k > 0, 2 * k - 1, -2 * k)
-    return 2 * np.frexp(code_num + 1.0)[1] - 1  # frexp's exponent is the bit length
+#: Contexts whose bins code the pose (with the intra flag), the rest coding the contours.
+POSE_CONTEXTS = ("intra", "pose.")
 
 
-def params_bits(data: bytes, frame_count: int, name: str) -> dict[str, int]:
-    """Bits of a FRAME packet's ``params`` spent on the pose (with the intra flags), the
-    contours, and padding."""
-    frames = parse_group(data, frame_count, name)
-    pose_bits = sum(1 + sum(se_bits(int(v)) for v in f.pose) for f in frames)
-    contour_bits = sum(1 + (sum(se_bits(int(v)) for v in c) if np.any(c) else 0) for f in frames for c in f.coeffs)
-    return {"pose": pose_bits, "contours": contour_bits, "padding": 8 * len(data) - pose_bits - contour_bits}
+def params_bits(data: bytes, frame_count: int, name: str) -> dict[str, float]:
+    """Bits of a FRAME packet's ``params`` spent on the pose (with the intra flags) and on the
+    contours: the code's 8 x len(data) bits shared in proportion to the information content of
+    each one's bins."""
+    frames = parse_payload(ModelGroup, data, name, "frame parameters", frame_count=frame_count)
+    tally = BinTally()
+    ModelGroup.build(frames, frame_count=frame_count, arith_encoder=lambda: tally)
+    pose = sum(b for c, b in tally.bits.items() if c.startswith(POSE_CONTEXTS))
+    total = sum(tally.bits.values())
+    share = pose / total if total else 1.0
+    return {"pose": 8 * len(data) * share, "contours": 8 * len(data) * (1 - share)}
 
 
 def zero_levels() -> tuple[np.ndarray, np.ndarray]:
@@ -174,8 +174,10 @@ def _clamped(value: float, step: float, lo: int, hi: int, what: str) -> int:
 
 
 def encode_fit(fit: KeyframeFit) -> bytes:
-    """KEYFRAME ``fit`` bytes of a keyframe fit (quantised with the fixed FIT_* steps)."""
+    """KEYFRAME ``fit`` bytes of a keyframe fit (quantised with the fixed FIT_* steps); each
+    moved vertex codes its offset's difference from the previous vertex's (spec §4.2)."""
     levels = np.rint(fit.offsets / FIT_OFFSET_STEP).astype(np.int64)
+    previous = np.vstack([np.zeros((1, 2), np.int64), levels[:-1]])
     return FitPayload.build(
         {
             "scale_q": _clamped(fit.scale, FIT_SCALE_STEP, 1, 65535, "scale"),
@@ -184,7 +186,8 @@ def encode_fit(fit: KeyframeFit) -> bytes:
             "origin_y_q": _clamped(fit.origin[1], FIT_ORIGIN_STEP, -32768, 32767, "origin y"),
             "vertex_count": len(levels),
             "offsets": [
-                {"moved": bool(np.any(d)), "d": [int(v) for v in d] if np.any(d) else None} for d in levels
+                {"moved": bool(np.any(d)), "d": [int(v) for v in d - p] if np.any(d) else None}
+                for d, p in zip(levels, previous)
             ],
         }
     )
@@ -195,6 +198,16 @@ def parse_fit(data: bytes, name: str):
     return parse_payload(FitPayload, data, name, "keyframe fit")
 
 
+def fit_offset_levels(parsed) -> np.ndarray:
+    """The offsets (vertex_count, 2) in levels of a parsed fit: each moved vertex's coded
+    difference added to the previous vertex's offset, zero where not moved (spec §4.2)."""
+    offsets, previous = [], np.zeros(2, np.int64)
+    for o in parsed.offsets:
+        previous = previous + np.array(o.d, np.int64) if o.moved else np.zeros(2, np.int64)
+        offsets.append(previous)
+    return np.array(offsets, dtype=np.int64).reshape(-1, 2)
+
+
 def decode_fit(data: bytes, name: str, vertex_count: int | None = None) -> KeyframeFit:
     """The keyframe fit of KEYFRAME ``fit`` bytes; with ``vertex_count`` (the face model's), a fit
     of another count is refused (spec §4.2)."""
@@ -203,12 +216,11 @@ def decode_fit(data: bytes, name: str, vertex_count: int | None = None) -> Keyfr
         raise BitstreamError(f"{name}: keyframe fit has {p.vertex_count} vertices, the model {vertex_count}")
     if p.scale_q == 0:
         raise BitstreamError(f"{name}: keyframe fit has a zero scale")
-    offsets = np.array([o.d if o.moved else [0, 0] for o in p.offsets], dtype=np.float64).reshape(-1, 2)
     return KeyframeFit(
         p.scale_q * FIT_SCALE_STEP,
         p.roll_q * FIT_ROLL_STEP,
         np.array([p.origin_x_q, p.origin_y_q]) * FIT_ORIGIN_STEP,
-        offsets * FIT_OFFSET_STEP,
+        fit_offset_levels(p) * FIT_OFFSET_STEP,
     )
 
 

@@ -26,13 +26,17 @@ os.environ.setdefault("SVT_LOG", "1")
 
 import av  # noqa: E402  (after SVT_LOG, which SVT-AV1 reads)
 
-#: Default keyframe quality (1-100, :func:`crf_for_quality`): 20 is CRF 51.  Chosen by
-#: measurement (``tools/clip_table.py`` at qualities 1, 12, 20, 30; README): face PSNR on suzie
-#: 21.31 / 21.68 / 21.84 / 21.84 dB for a keyframe picture of 127 / 298 / 409 / 606 bytes, so 20
-#: is where the face stops gaining; foreman's face PSNR moves by under 0.4 dB and not with the
-#: quality.  The pose search needs it too: it renders from the decoded keyframe, and at 12 it
-#: no longer beats the tracked pose on the synthetic clip of tests/test_refine.py.
-DEFAULT_QUALITY = 20
+#: Default keyframe quality (1-100, :func:`crf_for_quality`): 18 is CRF 52.  A rate choice,
+#: bounded below by the pose search.  Measured as ``tools/clip_table.py`` measures (model mode,
+#: qualities 12 / 17 / 18 / 20 / 23): face PSNR on suzie 21.69 / 21.96 / 21.89 / 21.83 / 22.02 dB
+#: and on foreman 20.82 / 20.79 / 20.79 / 20.89 / 20.75 dB for keyframe pictures of 280 to 700
+#: bytes, so over 17-23 the keyframe's quality buys the QCIF face nothing measurable, while each
+#: step costs bytes (the totals at 18: 1.58 / 1.98 kbit/s, at 20: 1.63 / 2.13); akiyo (CIF) has
+#: 22.69 / 22.98 / 22.91 / 22.93 / 23.08 dB.  The search renders from the decoded keyframe:
+#: at 17 it no longer beats the tracked pose on the synthetic clip of tests/test_refine.py
+#: (mean rotation error 0.0314 rad against 0.0305), at 18 it does (0.0292).  The top chroma rows
+#: stay within 12 levels of the source on every shared clip (tests/test_keyframe_picture.py).
+DEFAULT_QUALITY = 18
 
 #: SVT-AV1 preset (0 slowest - 13 fastest): 4 codes suzie's frame 0 in 300 bytes (32 ms), preset
 #: 8 in 389 bytes (13 ms), preset 12 in 651 bytes (8 ms), all at CRF 56: keyframes are rare, the

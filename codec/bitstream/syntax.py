@@ -15,14 +15,11 @@ from __future__ import annotations
 import enum
 
 from construct import (
-    Aligned,
     Array,
-    Bitwise,
     Bytes,
     Construct,
     ConstructError,
     Enum,
-    Flag,
     GreedyBytes,
     If,
     Int8ul,
@@ -36,7 +33,7 @@ from construct import (
     this,
 )
 
-from codec.bitstream.bits import SeBits
+from codec.bitstream.bits import AeFlag, AeSigned, ArithCoded, fixed
 from codec.errors import BitstreamError
 
 #: First four bytes of every .fcb stream.  The high first byte catches 7-bit transfers.
@@ -44,7 +41,10 @@ SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
 VERSION_MAJOR = 2
-VERSION_MINOR = 0
+VERSION_MINOR = 2
+#: The first minor version this implementation reads: 2.0 and 2.1 coded the MODEL parameters
+#: and fit offsets with Exp-Golomb codes, which this version replaced (spec §1).
+MIN_VERSION_MINOR = 2
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
 MAX_PAYLOAD = 1 << 24
@@ -122,45 +122,62 @@ KeyframePayload = Struct(
     "fit" / Prefixed(VarInt, GreedyBytes),
 )
 
-#: KEYFRAME ``fit`` in MODEL mode: where the face model lies in the keyframe.
+#: KEYFRAME ``fit`` in MODEL mode: where the face model lies in the keyframe.  The offsets are
+#: one arithmetic code (spec §4.2); each moved vertex codes its offset's difference from the
+#: previous vertex's (:func:`codec.bitstream.params.decode_fit` adds them up), and the context of
+#: its ``moved`` flag is the previous vertex's.
 FitPayload = Struct(
     "scale_q" / Int16ul,
     "roll_q" / Int16sl,
     "origin_x_q" / Int16sl,
     "origin_y_q" / Int16sl,
     "vertex_count" / Int16ul,
-    "offsets" / Bitwise(Aligned(8, Array(this.vertex_count, Struct(
-        "moved" / Flag,
-        "d" / If(this.moved, Array(2, SeBits)),
-    )))),
+    "offsets" / ArithCoded(Array(this.vertex_count, Struct(
+        "moved" / AeFlag("moved", lambda this, history: "moved.after_moved" if history.get("moved") else "moved.after_still",
+                         remember="moved"),
+        "d" / If(this.moved, Array(2, AeSigned("offset", fixed("offset")))),
+    ))),
 )
 
 #: Fixed quantiser steps of the keyframe fit.
 FIT_SCALE_STEP = 1 / 1024  #: px per model unit
 FIT_ROLL_STEP = 1 / 4096  #: radians
 FIT_ORIGIN_STEP = 1 / 16  #: px
-FIT_OFFSET_STEP = 1 / 4  #: px
+#: px: half a pixel rounds the contour vertices' offsets by at most 1/4 px, under the tracker's
+#: error (five-point NME 0.04-0.06 of the inter-ocular distance, 1-2 px at QCIF; README).
+#: Measured as tools/clip_table.py measures: from 1/4 px to 1/2 px the keyframe fit shrinks by
+#: 10-12 bytes and the face PSNR moves by +0.04 / -0.01 / -0.02 dB (suzie / foreman / akiyo).
+FIT_OFFSET_STEP = 1 / 2
 
 #: Pose parameters and tracked contour groups in every MODEL-mode FRAME packet.
 POSE_PARAMS = 5
 CONTOUR_GROUPS = 4
 COEFFS_PER_GROUP = 4
 
-#: One frame's MODEL parameters, bit-level: quantised pose and contour coefficients, absolute
-#: (``intra``) or as residuals against the previous frame's values.
+
+
+def _by_frame_type(name: str):
+    """The ``select`` of a field whose context is ``name.intra`` or ``name.inter`` by the frame's
+    ``intra`` flag, from inside a contour group (spec §5.1)."""
+    return lambda this, history: f"{name}.intra" if this._.intra else f"{name}.inter"
+
+
+#: One frame's MODEL parameters: quantised pose and contour coefficients, absolute (``intra``)
+#: or as residuals against the previous frame's values; arithmetic-coded flags and values whose
+#: contexts are named in spec §5.1 (:mod:`codec.bitstream.contexts`).
 ModelFrame = Struct(
-    "intra" / Flag,
-    "pose" / Array(POSE_PARAMS, SeBits),
+    "intra" / AeFlag("intra", fixed("intra")),
+    "pose" / Array(POSE_PARAMS, AeSigned(
+        "pose", lambda this, history: "pose.intra" if this.intra else f"pose.inter.{this._index}")),
     "contours" / Array(CONTOUR_GROUPS, Struct(
-        "changed" / Flag,
-        "coeffs" / If(this.changed, Array(COEFFS_PER_GROUP, SeBits)),
+        "changed" / AeFlag("changed", _by_frame_type("changed")),
+        "coeffs" / If(this.changed, Array(COEFFS_PER_GROUP, AeSigned("coeff", _by_frame_type("coeff")))),
     )),
 )
 
-#: FRAME ``params`` in MODEL mode: the ``frame_count`` frames' :data:`ModelFrame` bit strings
-#: one after another, with no padding between them, padded to a byte at the end.  Parse with
-#: ``ModelGroup.parse(data, frame_count=n)``.
-ModelGroup = Bitwise(Aligned(8, Array(this.frame_count, ModelFrame)))
+#: FRAME ``params`` in MODEL mode: the ``frame_count`` frames' :data:`ModelFrame` fields, one
+#: after another, as one arithmetic code.  Parse with ``ModelGroup.parse(data, frame_count=n)``.
+ModelGroup = ArithCoded(Array(this.frame_count, ModelFrame))
 
 #: FRAME payload: a group of ``frame_count`` consecutive frames, the first numbered by
 #: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode and after a scene keyframe (§4.3).

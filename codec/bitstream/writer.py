@@ -17,7 +17,7 @@ class FcbWriter:
     Frames are grouped ``frames_per_packet`` to a FRAME packet (spec §5); a keyframe or the end
     of the stream closes the group early.  ``bytes_by_component`` counts what was written under
     the names the report uses: ``header`` (signature and header packet), ``keyframe`` (picture
-    and fit bytes), ``params`` (frame parameters, with the padding of each packet's bit string)
+    and fit bytes), ``params`` (frame parameters: each packet's arithmetic code)
     and ``overhead`` (framing, CRCs, frame numbers and counts, end packet).
     """
 
@@ -28,7 +28,7 @@ class FcbWriter:
         self.frames_per_packet = frames_per_packet
         self.bytes_by_component: Counter[str] = Counter()
         self.frames_written = 0
-        self._group: list[bytes] = []  # bit strings of the frames not yet written
+        self._group: list[dict | None] = []  # fields of the frames not yet written
         self._group_start = 0
 
     def _packet(self, ptype: PacketType, payload: bytes) -> int:
@@ -47,15 +47,15 @@ class FcbWriter:
         self.bytes_by_component["keyframe"] += content
         self.bytes_by_component["overhead"] += size - content
 
-    def frame(self, frame_number: int, bits: bytes = b"") -> None:
-        """Add a frame to the current group: its number and, in MODEL mode, its parameters' bit
-        string (:func:`codec.bitstream.params.frame_bits`).  A frame that does not follow the
+    def frame(self, frame_number: int, fields: dict | None = None) -> None:
+        """Add a frame to the current group: its number and, in MODEL mode, its parameters'
+        fields (:func:`codec.bitstream.params.frame_fields`; None: no parameters).  A frame that does not follow the
         group's last one starts a new group."""
         if self._group and frame_number != self._group_start + len(self._group):
             self.flush()
         if not self._group:
             self._group_start = frame_number
-        self._group.append(bits)
+        self._group.append(fields)
         self.frames_written += 1
         if len(self._group) == self.frames_per_packet:
             self.flush()
@@ -64,7 +64,7 @@ class FcbWriter:
         """Write the frames grouped so far as one FRAME packet (nothing if there are none)."""
         if not self._group:
             return
-        params = pack_group(self._group) if any(self._group) else b""
+        params = pack_group(self._group) if self._group[0] is not None else b""
         size = self._packet(PacketType.FRAME, FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
         self.bytes_by_component["params"] += len(params)
         self.bytes_by_component["overhead"] += size - len(params)

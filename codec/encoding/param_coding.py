@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codec.bitstream.params import Quantiser, frame_bits, zero_levels
+from codec.bitstream.params import Quantiser, frame_fields, zero_levels
 
 __all__ = ["hold_levels", "ParamEncoder"]
 
@@ -64,19 +64,19 @@ class ParamEncoder:
         shaped = np.reshape(coeffs, self._prev[1].shape)
         return hold_levels(shaped, self.quantiser.contour_step, self._prev[1], self.hysteresis)
 
-    def encode(self, pose, coeffs) -> tuple[bytes, np.ndarray, np.ndarray]:
-        """The frame's coded bit string (:func:`codec.bitstream.params.frame_bits`) and the
+    def encode(self, pose, coeffs) -> tuple[dict, np.ndarray, np.ndarray]:
+        """The frame's coded fields (:func:`codec.bitstream.params.frame_fields`) and the
         reconstructed (dequantised) pose and coefficients."""
         return self.encode_levels(self.pose_levels(pose), self.coeff_levels(coeffs))
 
-    def encode_levels(self, q_pose: np.ndarray, q_coef: np.ndarray) -> tuple[bytes, np.ndarray, np.ndarray]:
-        """Code chosen levels; returns the frame's bit string and the dequantised pose and coefficients."""
+    def encode_levels(self, q_pose: np.ndarray, q_coef: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray]:
+        """Code chosen levels; returns the frame's fields and the dequantised pose and coefficients."""
         intra = self._since_intra is None or self._since_intra + 1 >= self.intra_period
         if intra:
-            data = frame_bits(True, q_pose, q_coef)
+            data = frame_fields(True, q_pose, q_coef)
             self._since_intra = 0
         else:
-            data = frame_bits(False, q_pose - self._prev[0], q_coef - self._prev[1])
+            data = frame_fields(False, q_pose - self._prev[0], q_coef - self._prev[1])
             self._since_intra += 1
         self._prev = (q_pose, q_coef)
         return (data, *self.quantiser.dequantise(q_pose, q_coef))

@@ -19,7 +19,8 @@ start one quantiser step away (each of the five parameters up or down): the firs
 further move, up to ``rounds`` in all, goes from the best so far to the best of its ten
 neighbours while that lowers the cost.  The cost is the sum of squared luma differences between
 the source frame and the decoder's picture inside the face's bounding box, plus :data:`LAMBDA`
-times the box's area times the bits of the pose's inter code (J = D + λR, as in the
+times the box's area times the bits of the pose's inter code (the information content of its
+arithmetic-coded bins, :func:`codec.bitstream.params.pose_inter_bits`) (J = D + λR, as in the
 rate-distortion optimisation of block coders).  Inside that box the decoder's picture is the
 warped keyframe alone (the feathered seam lies beyond the head rings), so the search samples
 the warp without compositing; the box's triangle map is drawn once per frame, for the tracked
@@ -35,7 +36,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from codec.bitstream.params import se_lengths
+from codec.bitstream.params import pose_inter_bits
 from codec.frame import Frame
 from codec.synthesis.animator import FaceAnimator
 from codec.synthesis.warp import inverse_affines, rasterise
@@ -163,7 +164,7 @@ class PoseRefiner:
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
 
         def costs(levels: np.ndarray) -> np.ndarray:  # J = D + λR
-            bits = se_lengths(levels - previous).sum(axis=1)
+            bits = pose_inter_bits(levels - previous)
             return self.errors(target, skin, levels, box, triangle_map) + lam * bits
 
         moves = np.concatenate([k * np.eye(5, dtype=np.int64) for k in MOVES])
@@ -179,6 +180,6 @@ class PoseRefiner:
             if cost.min() >= best_cost:
                 break
             best, best_cost = neighbours[int(np.argmin(cost))], float(cost.min())
-        rate = lam * float(se_lengths(best[None] - previous).sum())
+        rate = lam * float(pose_inter_bits(best - previous))
         self.face_error = float(np.sqrt(max(best_cost - rate, 0.0) / ((box[2] - box[0]) * (box[3] - box[1]))))
         return best

@@ -1,0 +1,92 @@
+"""Measure the probabilities of the arithmetic coder's contexts (codec/bitstream/contexts.py).
+
+    .venv/bin/python tools/param_contexts.py [--data DIR] [--clips NAME ...]
+
+Encodes each clip at the default settings (``fc-encode``'s defaults, model mode), counts the
+bins of every context in its FRAME params and keyframe fits, and prints the table of
+``codec/bitstream/contexts.py``: for each context and bin, the probability of a 0 in 1/256 by
+Laplace's rule of succession, round(256 (n0 + 1) / (n0 + n1 + 2)), held within 1-255.  It also
+prints what the clips' parameters cost under the current table and under the measured one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from codec.bitstream.arith import PROB_BITS, SIGNED_PROBABILITIES, BinTally, bin_cost  # noqa: E402
+from codec.bitstream.params import parse_fit  # noqa: E402
+from codec.bitstream.reader import FcbReader  # noqa: E402
+from codec.bitstream.syntax import FitPayload, ModelGroup, parse_payload  # noqa: E402
+from codec.bitstream.walk import FramePacket, KeyframePacket, walk_packets  # noqa: E402
+from codec.encoder import encode  # noqa: E402
+
+CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
+
+
+def tally_stream(path: Path, tally: BinTally) -> None:
+    """Add the bins of a MODEL stream's fits and FRAME params (after face keyframes) to ``tally``."""
+    with FcbReader(path) as reader:
+        face = False
+        for event in walk_packets(reader):
+            if isinstance(event, KeyframePacket):
+                face = bool(event.keyframe.fit)
+                if face:
+                    FitPayload.build(parse_fit(event.keyframe.fit, reader.name), arith_encoder=lambda: tally)
+            elif isinstance(event, FramePacket) and face:
+                n = len(event.numbers)
+                frames = parse_payload(ModelGroup, event.params, reader.name, "frame parameters", frame_count=n)
+                ModelGroup.build(frames, frame_count=n, arith_encoder=lambda: tally)
+
+
+def measured_table(tally: BinTally) -> dict[str, tuple[int, ...]]:
+    """Each context's probabilities of a 0 bin, in 1/256 (Laplace's rule, within 1-255)."""
+    table = {}
+    for context in sorted({c for c, _ in tally.counts}):
+        row = []
+        for k in range(SIGNED_PROBABILITIES if context in tally.signed else 1):
+            n0, n1 = tally.counts.get((context, k), [0, 0])
+            row.append(min(255, max(1, round((1 << PROB_BITS) * (n0 + 1) / (n0 + n1 + 2)))))
+        table[context] = tuple(row)
+    return table
+
+
+def cost(tally: BinTally, table: dict[str, tuple[int, ...]]) -> float:
+    """Bits of the tallied context bins under ``table`` (sign and suffix bits left out)."""
+    return sum(n0 * float(bin_cost(table[c][k], 0)) + n1 * float(bin_cost(table[c][k], 1))
+               for (c, k), (n0, n1) in tally.counts.items())
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data", help="folder of the clips")
+    parser.add_argument("--clips", nargs="+", default=CLIPS, help="clip names (without .y4m)")
+    args = parser.parse_args()
+    tally = BinTally()
+    with tempfile.TemporaryDirectory() as tmp:
+        for clip in args.clips:
+            out = Path(tmp) / f"{clip}.fcb"
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                encode(args.data / f"{clip}.y4m", out)
+            tally_stream(out, tally)
+    from codec.bitstream.contexts import PROBABILITIES
+
+    table = measured_table(tally)
+    print(f"# context bins of {', '.join(args.clips)}: {cost(tally, PROBABILITIES):.0f} bits under the current "
+          f"table, {cost(tally, table):.0f} under the measured one")
+    print("PROBABILITIES = {")
+    for context, row in table.items():
+        print(f'    "{context}": {row},')
+    print("}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
