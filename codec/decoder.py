@@ -4,7 +4,7 @@
 per coded frame.  FREEZE streams show the keyframe throughout; MODEL streams animate the face
 model from each frame's pose and contour coefficients (:mod:`codec.synthesis.animator`), and
 show a scene keyframe (one with an empty fit) as it is until the next keyframe.  In a stream
-with an appearance channel (version 2.1, spec §4.4), BASE packets carry the later frames of the
+with an appearance channel (spec §4.4), BASE packets carry the later frames of the
 AV1 sequence the keyframe picture began: each is shown as it is for its own frame, and the face
 model animates the latest one until the next (model-based frame interpolation); a scene shows
 the latest one.  A lost or undecodable BASE packet breaks that sequence: the decoder animates

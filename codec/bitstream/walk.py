@@ -13,7 +13,7 @@ Events, in stream order:
 * :class:`KeyframePacket`, :class:`FramePacket`, :class:`EndPacket`: an intact packet of that
   type, with the frames the stream shows missing before it (``missing``, a range: frames a
   decoder conceals, spec §6 steps 5, 5a and 7);
-* :class:`BasePacket`: an intact BASE packet (version 2.1, spec §4.4): a base-layer picture for
+* :class:`BasePacket`: an intact BASE packet (spec §4.4): a base-layer picture for
   a frame a later FRAME packet codes; it changes no frame number;
 * :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered (a
   retransmission, §5): dropped;
