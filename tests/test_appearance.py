@@ -46,15 +46,16 @@ def test_upsampling_is_the_9_3_3_1_filter_of_section_4_1_1():
             assert up.y[oy, ox] == want
 
 
-def test_plan_gives_each_picture_its_bits_and_half_size_at_low_rates():
-    low, high = plan_rate(3000, 176, 144, 30), plan_rate(12000, 176, 144, 30)
-    assert low.half and not high.half
-    assert high.interval < low.interval
-    for plan in (low, high):  # pictures as often as MIN_PICTURE_BITS allows
+def test_plan_gives_each_picture_its_bits_and_half_size_only_where_full_size_cannot():
+    lowest, low, high = (plan_rate(r, 176, 144, 30) for r in (1500, 3000, 12000))
+    assert lowest.half and not low.half and not high.half
+    assert high.interval < low.interval < lowest.interval
+    for plan in (lowest, low, high):  # pictures as often as MIN_PICTURE_BITS allows
         per_picture = plan.base_rate / (30 / plan.interval)
         assert per_picture >= MIN_PICTURE_BITS
-    assert not plan_rate(3000, 100, 100, 30).half  # 50x50 is too small for the rate control
-    assert not plan_rate(3000, 178, 144, 30).half  # 178 is not a multiple of 4
+    assert plan_rate(100000, 176, 144, 30).interval == 2  # at most 15 pictures a second
+    assert not plan_rate(1500, 100, 100, 30).half  # 50x50 is too small for the rate control
+    assert not plan_rate(1500, 178, 144, 30).half  # 178 is not a multiple of 4
 
 
 @pytest.fixture(scope="module")
@@ -92,25 +93,32 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
 
 
 def test_a_lost_base_packet_breaks_the_sequence_and_the_model_carries_on(suzie_appearance, tmp_path):
+    """With the third BASE packet lost, the decoder warns, shows every frame, and discards the
+    later BASE packets (they predict from the lost picture): its output is exactly that of the
+    stream without any BASE packet from the third on — the face model animating the last good
+    picture — and the frames before the loss are untouched."""
     frames, out, _ = suzie_appearance
     data = out.read_bytes()
     with FcbReader(out) as reader:
         bases = [e for e in walk_packets(reader) if isinstance(e, BasePacket)]
-    lost, first_lost = bases[2].packet, bases[2].base.frame_number
-    damaged = tmp_path / "lost.fcb"
-    damaged.write_bytes(data[: lost.offset] + data[lost.offset + lost.size :])
+    first_lost = bases[2].base.frame_number
+
+    def without(packets) -> bytes:
+        kept, pos = b"", 0
+        for p in packets:
+            kept, pos = kept + data[pos : p.offset], p.offset + p.size
+        return kept + data[pos:]
+
+    damaged, cut = tmp_path / "lost.fcb", tmp_path / "cut.fcb"
+    damaged.write_bytes(without([bases[2].packet]))
+    cut.write_bytes(without([e.packet for e in bases[2:]]))
     with pytest.warns(DecodeWarning, match="a base picture was lost"):
         decoded = list(Decoder(damaged))
-    intact = list(Decoder(out))
     assert len(decoded) == len(frames)
-    for n in range(first_lost):  # frames before the lost picture are untouched
-        np.testing.assert_array_equal(decoded[n].y, intact[n].y)
-    # After it, no garbage: the animation of the last good picture stays near the source.
-    box = face_box_from_landmarks(clip_path("suzie_qcif_120f").with_suffix(".landmarks.npz"), 176, 144, len(frames))
-    x0, y0, x1, y1 = box
-    err = [np.sqrt(np.mean((d.y[y0:y1, x0:x1].astype(float) - s.y[y0:y1, x0:x1]) ** 2))
-           for d, s in zip(decoded[first_lost:], frames[first_lost:])]
-    assert max(err) < 40
+    for a, b in zip(decoded, Decoder(cut)):
+        np.testing.assert_array_equal(a.y, b.y)
+    for a, b in zip(decoded[:first_lost], Decoder(out)):
+        np.testing.assert_array_equal(a.y, b.y)
 
 
 @pytest.mark.parametrize("clip", ["suzie_qcif_120f", "foreman_qcif_100f"])

@@ -237,7 +237,7 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["appearance_qcif"] = (appearance, "MODEL stream with an appearance channel (version 2.1): full-size BASE "
                                 "pictures, an AV1 sequence begun by the keyframe, animated by the face model in between "
                                 "(spec §4.4); 40 frames grouped 6 to a packet", MODEL_LIMITS)
-    cases["appearance_half"] = (appearance_stream(40, 3000), "the appearance channel at half size (image_codec 3): "
+    cases["appearance_half"] = (appearance_stream(40, 1500), "the appearance channel at half size (image_codec 3): "
                                 "pictures upsampled as spec §4.1.1 says", MODEL_LIMITS)
     bases = [r for r in packets(appearance) if r["type"] == "base"]
     cases["appearance_lost_base"] = (without_packets(appearance, bases[3:4]),

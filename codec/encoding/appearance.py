@@ -29,26 +29,26 @@ from codec.bitstream.picture import half_size
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
-#: measured on the shared QCIF clips in model mode (``tools/clip_table.py``: steady state
-#: 0.71-0.75 kbit/s at 30 fps, 24-25 bits a frame).  The rate control sets this much aside.
-PARAM_BITS_PER_FRAME = 25
+#: measured on the shared QCIF clips in model mode (``tools/clip_table.py``: steady state 0.57 /
+#: 0.64 kbit/s on suzie at 30 fps / foreman at 25 fps, 19-26 bits a frame with the arithmetic
+#: code).  The rate control sets this much aside.
+PARAM_BITS_PER_FRAME = 20
 #: Bits of framing per BASE packet: type, length, frame number, sequence, CRC-8 (spec §4.4).
 BASE_FRAMING_BITS = 6 * 8
 #: Fewest bits a base picture should get: the base frame rate is the highest that leaves each
 #: picture this much.  Measured with tools/appearance_grid.py on suzie and foreman (QCIF, 3-16
 #: kbit/s, pictures every 2, 3, 4 or 6 frames, full and half size; README, "The appearance
-#: channel"): the best interval at each rate gave its pictures 480-720 bits, at either size —
-#: fewer, and an AV1 inter picture cannot follow the face's changes; more, and the model must
-#: carry the frames in between too far.
+#: channel"): planned this way, the interval is the best of the four or within 0.3 dB of it in 10
+#: of the 12 clip-and-rate cells — fewer bits, and an AV1 inter picture cannot follow the face's
+#: changes; more, and the model must carry the frames in between too far.
 MIN_PICTURE_BITS = 500
-#: Below this target, in bits per luma pixel per frame (5 kbit/s for QCIF at 30 fps), the base
-#: layer codes half-size pictures (``image_codec`` 3): measured as above, half size gave 0.3-0.8
-#: dB more face PSNR than full size at 3 and 4 kbit/s on both clips; from 6 kbit/s up full size
-#: was ahead on suzie and half size on foreman (more motion, so more pictures count more).
-HALF_SIZE_BELOW_BITS_PER_PIXEL = 5000 / (176 * 144 * 30)
 #: Longest time between base pictures, in seconds: beyond it the face model's picture is too
 #: old (eyes and mouth in another state) whatever the rate.
 MAX_BASE_INTERVAL_S = 0.5
+#: Shortest time between base pictures, in seconds (two frames at 25-30 fps): the grid above
+#: measured intervals from two frames up, and SVT-AV1 at the base layer's preset takes 4-8 ms a
+#: QCIF picture, 20-40 ms a CIF one, which at every frame would leave no time for the analysis.
+MIN_BASE_INTERVAL_S = 1 / 15
 #: Fewest bits per second the base layer is given (SVT-AV1 needs a positive rate).
 MIN_BASE_RATE = 1000
 #: The base layer's rate control is asked for this much more than its share: the budget line
@@ -82,14 +82,18 @@ def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
     """The interval, base-layer rate and picture size for a total of ``target`` bits per second.
 
     The parameters take PARAM_BITS_PER_FRAME a frame; the rest goes to base pictures, as many a
-    second as give each MIN_PICTURE_BITS (at most one a frame, at least one every
-    MAX_BASE_INTERVAL_S), half size below HALF_SIZE_BELOW_BITS_PER_PIXEL where the frame allows it and
-    the half-size picture is still large enough for the base layer's rate control.
+    second as give each MIN_PICTURE_BITS (at least one every
+    MAX_BASE_INTERVAL_S, at most one every MIN_BASE_INTERVAL_S), at half size where even the longest interval leaves a full-size picture
+    short of its bits (the frame allowing it, and the half-size picture still large enough for the
+    base layer's rate control).
     """
     base = max(MIN_BASE_RATE, target - PARAM_BITS_PER_FRAME * fps)
     longest = max(1, round(MAX_BASE_INTERVAL_S * fps))
-    interval = min(longest, max(1, math.ceil(fps * (MIN_PICTURE_BITS + BASE_FRAMING_BITS) / base)))
-    half = (target < HALF_SIZE_BELOW_BITS_PER_PIXEL * width * height * fps and half_size(width, height) is not None
+    shortest = max(1, round(MIN_BASE_INTERVAL_S * fps))
+    interval = min(longest, max(shortest, math.ceil(fps * (MIN_PICTURE_BITS + BASE_FRAMING_BITS) / base)))
+    # Half size only where full-size pictures cannot get their bits even at the longest interval:
+    # above that the grid found half and full size level (within 0.4 dB, either way round).
+    half = (base * MAX_BASE_INTERVAL_S < MIN_PICTURE_BITS + BASE_FRAMING_BITS and half_size(width, height) is not None
             and min(half_size(width, height)) >= MIN_RATE_CONTROLLED_SIDE)
     pictures = base - BASE_FRAMING_BITS * fps / interval
     return RatePlan(interval, int(max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures)), half)
