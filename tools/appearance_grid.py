@@ -19,16 +19,13 @@ import tempfile
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import codec.encoder as encoder_module  # noqa: E402
 from codec.encoding import appearance  # noqa: E402
-from codec.eval.face_box import face_box_from_landmarks  # noqa: E402
+from codec.eval.face_box import clip_with_face_box  # noqa: E402
 from codec.eval.report import measure  # noqa: E402
-
 
 def forced_plan(interval: int, half: bool):
     """A stand-in for :func:`appearance.plan_rate` that keeps its split of the rate but fixes the
@@ -39,7 +36,6 @@ def forced_plan(interval: int, half: bool):
         rate = int(max(appearance.MIN_BASE_RATE, appearance.BASE_RATE_HEADROOM * pictures))
         return appearance.RatePlan(interval, rate, half and appearance.half_size(width, height) is not None)
     return plan
-
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -52,9 +48,7 @@ def main() -> int:
     print("|---|---|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for clip in args.clips.split(","):
-            ref, marks = args.data / f"{clip}.y4m", args.data / f"{clip}.landmarks.npz"
-            with np.load(marks) as data:
-                box = face_box_from_landmarks(marks, int(data["width"]), int(data["height"]))
+            ref, box = clip_with_face_box(args.data, clip)
             for half in (True, False):
                 for rate in (float(r) for r in args.rates.split(",")):
                     for interval in (int(n) for n in args.intervals.split(",")):
@@ -68,7 +62,6 @@ def main() -> int:
                         print(f"| {clip} | {'half' if half else 'full'} | {rate:g} | {interval} | "
                               f"{report['kbps']['total']:.2f} | {bits:.0f} | {report['face_psnr_y']:.2f} |", flush=True)
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.encoder import encode  # noqa: E402
-from codec.eval.face_box import face_box_from_landmarks  # noqa: E402
+from codec.eval.face_box import clip_with_face_box  # noqa: E402
 from codec.eval.report import measure  # noqa: E402
 from codec.frame import Frame  # noqa: E402
 from codec.synthesis.animator import FaceAnimator  # noqa: E402
@@ -45,9 +45,7 @@ def main() -> int:
     print("| clip | --rate | kbit/s | face PSNR Y, animated | held | gain dB |\n|---|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for clip in args.clips.split(","):
-            ref, marks = args.data / f"{clip}.y4m", args.data / f"{clip}.landmarks.npz"
-            with np.load(marks) as data:
-                box = face_box_from_landmarks(marks, int(data["width"]), int(data["height"]))
+            ref, box = clip_with_face_box(args.data, clip)
             for rate in (float(r) for r in args.rates.split(",")):
                 out = Path(tmp) / "s.fcb"
                 with warnings.catch_warnings():

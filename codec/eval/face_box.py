@@ -32,6 +32,15 @@ def face_box_from_landmarks(path: str | os.PathLike, width: int, height: int, fr
     return (int(max(0, x0)), int(max(0, y0)), int(min(width, x1)), int(min(height, y1)))
 
 
+def clip_with_face_box(data: str | os.PathLike, clip: str) -> tuple[Path, tuple[int, int, int, int]]:
+    """The ``CLIP.y4m`` in folder ``data`` and the face box of its ``CLIP.landmarks.npz`` over all
+    frames (the landmarks file gives the frame size)."""
+    ref, marks = Path(data) / f"{clip}.y4m", Path(data) / f"{clip}.landmarks.npz"
+    with np.load(marks) as landmarks:
+        size = int(landmarks["width"]), int(landmarks["height"])
+    return ref, face_box_from_landmarks(marks, *size)
+
+
 def landmarks_beside(reference: str | os.PathLike) -> Path | None:
     """``CLIP.landmarks.npz`` next to ``CLIP.y4m``, if it exists."""
     p = Path(reference)
