@@ -34,7 +34,7 @@ from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.param_coding import ParamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
-from codec.encoding.refit import SynthesisErrorWatch
+from codec.encoding.refit import MAX_DRIFT, SynthesisErrorWatch
 from codec.encoding.scene_policy import ScenePolicy
 from codec.errors import AnalysisError, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
@@ -298,21 +298,24 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         analysis = tracker.track(frame)
         lost_for = lost_for + 1 if analysis.lost else 0
         if (analysis.lost or refit_due) and not is_key:
-            watch.reset()  # a failed re-fit waits for another jump
             found = find_face(tracker, frame, first=False)
             if found is not None:
+                watch.reset()
                 fit, keyframes, is_key, lost_for = face_keyframe(number, frame, found), keyframes + 1, True, 0
                 analysis = tracker.track(frame)
-            elif analysis.lost and lost_for >= policy.lost_frames:  # the face is gone: code the scene
+            elif analysis.lost and (lost_for >= policy.lost_frames or watch.off):
+                # the face is gone, or the last render missed it: code the scene
                 fit, keyframes, lost_for = None, keyframes + 1, 0
                 scene_frame(number, frame, True)
                 bar.update()
                 number, frame, is_key = number + 1, next(frames, None), False
                 continue
+            elif refit_due:
+                watch.relearn()  # a failed re-fit waits for another jump
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
         refit_due = (coder.refiner is not None and watch.observe(coder.refiner.face_error)
-                     and tracker.detector_disagrees(frame))
+                     and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame)))
         if trace is not None:
             trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:

@@ -36,3 +36,29 @@ def test_reset_starts_over():
         watch.observe(e)
     watch.reset()
     assert not watch.observe(30.0)
+
+
+def test_the_render_is_off_while_the_error_jumps_and_on_again_after():
+    watch = SynthesisErrorWatch()
+    for e in [10.0] * WINDOW:
+        watch.observe(e)
+    assert not watch.off
+    watch.observe(10.0 * JUMP * 1.5)
+    assert watch.off                       # one jumped frame: off, though no re-fit yet
+    watch.observe(10.0)
+    assert not watch.off
+
+
+def test_relearning_keeps_the_verdict_until_a_frame_is_judged_and_reset_clears_it():
+    watch = SynthesisErrorWatch()
+    for e in [10.0] * WINDOW + [30.0] * HOLD:
+        watch.observe(e)
+    watch.relearn()                        # a re-fit was due and found no face
+    assert watch.off
+    for e in [30.0] * WINDOW:              # the new level is learned: no jump, no longer off
+        assert not watch.observe(e)
+    assert watch.observe(30.0) is False and not watch.off
+    watch.observe(30.0 * JUMP * 1.5)
+    assert watch.off
+    watch.reset()
+    assert not watch.off

@@ -200,6 +200,15 @@ class FaceTracker:
         d = detector_disagreement(self._luma(frame), self._last.points5)
         return d is None or d > MAX_DISAGREEMENT
 
+    def drift(self) -> float:
+        """How far the last tracked face lies from its keyframe place: the distance between
+        the eyes' midpoints, in the keyframe's iod (0 before a frame is tracked).  The encoder
+        re-fits a face that has drifted far (:data:`codec.encoding.refit.MAX_DRIFT`)."""
+        if self._last is None or self._key is None:
+            return 0.0
+        moved = self._last.points5[:2].mean(0) - self._key.points[:2].mean(0)
+        return float(np.hypot(*moved) / self._key.iod)
+
     @staticmethod
     def _luma(frame) -> np.ndarray:
         y = getattr(frame, "y", frame)

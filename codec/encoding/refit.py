@@ -15,6 +15,18 @@ puts the face elsewhere: suzie's head turn raises the error as much as a lost tr
 against 3.4x on bowing as the man bows out of view), and a new keyframe there cost 0.9 dB of
 face PSNR and 1.4 kbit/s.  A lighting change raises the error once and for good: it re-keys
 once, and the new keyframe's window then holds the new level.
+
+A second reason to re-fit is the face's *drift*
+(:meth:`codec.analysis.face_tracker.FaceTracker.drift`): a face that has moved far
+from its keyframe place uncovers background the keyframe does not hold, and the decoder can
+only stretch the rings of background around the head over it (a smeared band behind a person
+who walks across the room).  The detector agrees with such a track, so a jump re-fits where
+the face has drifted over :data:`MAX_DRIFT` as well as where the detector disagrees.
+
+And the watch says whether the render is *off* (:attr:`SynthesisErrorWatch.off`): the last
+judged frame's error was a jump.  When the tracker has lost the face and the detector finds
+none, an off render is the upright face animated over a person who has bowed or turned away:
+the encoder codes the scene at once instead of waiting for the lost face to come back.
 """
 
 from __future__ import annotations
@@ -23,7 +35,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["HOLD", "JUMP", "WINDOW", "SynthesisErrorWatch"]
+__all__ = ["HOLD", "JUMP", "MAX_DRIFT", "WINDOW", "SynthesisErrorWatch"]
 
 #: Frames of recent synthesis error the baseline is the median of: half a second at 30 fps,
 #: long enough that one blink (100-150 ms, 3-5 frames) does not move a median.
@@ -35,6 +47,16 @@ WINDOW = 15
 JUMP = 2.0
 #: ... on this many frames in a row (a blink or a flash is shorter: 100 ms at 30 fps).
 HOLD = 3
+#: A face drifted from its keyframe place: its eyes' midpoint over this many keyframe
+#: inter-ocular distances (iod) away.  Measured on the encoder's traces of the shared clips
+#: (``fc-encode --trace``, default settings): the faces stay within 1.05 iod of their keyframe
+#: places (foreman's camera pan; 95th percentiles 0.54-0.85), while the man who walks into
+#: bowing_cif_300f drifts 3.7 iod from the keyframe taken as he came in.  The decoder stretches
+#: the background between its head rings, at 1.6 and 3.5 face radii
+#: (:data:`codec.synthesis.animator.HEAD_RING_MOVING`, ``HEAD_RING_STATIC``): a band 2.3 iod
+#: wide beside the face (the model's outline lies 1.2 iod from its centre there), which a drift
+#: of 1.5 iod squeezes to a third on one side and stretches by two thirds on the other.
+MAX_DRIFT = 1.5
 
 
 class SynthesisErrorWatch:
@@ -45,6 +67,14 @@ class SynthesisErrorWatch:
 
     def reset(self) -> None:
         """Start over (a new keyframe)."""
+        self.relearn()
+        #: Whether the last frame the watch could judge had jumped: the render is off the face.
+        self.off = False
+
+    def relearn(self) -> None:
+        """Learn the error's level anew, keeping :attr:`off` until a frame is judged (a re-fit
+        was due and found no face: the new level is the one to watch, a lighting change's
+        level included)."""
         self.recent: deque[float] = deque(maxlen=WINDOW)
         self.over = 0
 
@@ -52,9 +82,11 @@ class SynthesisErrorWatch:
         """Count one frame's error (None: not measured); True when a re-fit is due."""
         if face_error is None:
             return False
-        if len(self.recent) == WINDOW and face_error > JUMP * float(np.median(self.recent)):
-            self.over += 1
-            return self.over >= HOLD     # the jumped frames stay out of the baseline
+        if len(self.recent) == WINDOW:
+            self.off = face_error > JUMP * float(np.median(self.recent))
+            if self.off:
+                self.over += 1
+                return self.over >= HOLD     # the jumped frames stay out of the baseline
         self.over = 0
         self.recent.append(face_error)
         return False

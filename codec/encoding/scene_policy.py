@@ -14,7 +14,8 @@ rules hold in seconds, not frames:
   keyframe), so a person walking through the room refreshes it about once a second and a
   still room never;
 * when a lost face is gone: the tracker has stayed lost, and the face initialisation found
-  nothing, for LOST_SECONDS.
+  nothing, for LOST_SECONDS; or at once where the last render was already off the face
+  (:attr:`codec.encoding.refit.SynthesisErrorWatch.off`: a person who bows or turns away).
 """
 
 from __future__ import annotations

@@ -1,0 +1,60 @@
+"""The encoder's answers to a face it can no longer animate well: one that drifts far from its
+keyframe place (re-fit), and one that bows out of view (the scene, at once), on bowing_cif_300f
+and on a shifted akiyo."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from codec.analysis.face_tracker import FaceTracker
+from codec.encoder import encode
+from codec.encoding.refit import WINDOW
+from codec.encoding.scene_policy import ScenePolicy
+from codec.eval.variants import load_variant
+from codec.files.y4m import Y4MReader
+from conftest import SHARED_DATA as DATA
+from conftest import clip_path
+
+
+def test_drift_is_the_faces_move_from_its_keyframe_place_in_iod():
+    frames, _ = load_variant("akiyo_cif_60f", None, DATA, 1)
+    frame = frames[0]
+    tracker = FaceTracker()
+    tracker.start(frame)
+    points = tracker.track(frame).points5
+    assert tracker.drift() == 0.0
+    iod = np.linalg.norm(points[1] - points[0])
+    shift = 8                               # px to the right: the whole picture moves
+    moved = type(frame)(*(np.roll(p, s, axis=1) for p, s in ((frame.y, shift), (frame.u, shift // 2),
+                                                             (frame.v, shift // 2))))
+    analysis = tracker.track(moved)
+    assert not analysis.lost
+    assert abs(tracker.drift() - shift / iod) < 0.1
+
+
+def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at_once(tmp_path):
+    """Bowing's first appearance (reference face on frames 56-130): the face keyframe taken as he
+    walks in is re-fitted once he has drifted across the room (at most 2 face keyframes, a
+    watch window apart), and when he bows (the tracker loses his face, the detector finds none,
+    the render is off) the scene is coded from that frame on, not LOST_SECONDS later: the upright
+    face is no longer animated over the bowed head."""
+    with Y4MReader(clip_path("bowing_cif_300f")) as reader:
+        info, frames = reader.info, [f for _, f in zip(range(150), reader)]
+    ref = np.load(DATA / "bowing_cif_300f.landmarks.npz")["keypoints5"][:150]
+    trace = tmp_path / "bowing.jsonl"
+    encode(frames, tmp_path / "bowing.fcb", info=info, trace=trace)
+    rows = [json.loads(line) for line in trace.read_text().splitlines()]
+    faces = [r["frame"] for r in rows if r["keyframe"] and r["mode"] == "face"]
+    assert 1 <= len(faces) <= 2, faces
+    assert len(faces) == 1 or faces[1] - faces[0] > WINDOW
+    last_face = max(i for i in range(150) if np.isfinite(ref[i]).all())
+    first_lost = next(r["frame"] for r in rows if r["frame"] > faces[-1] and r["lost"])
+    scene = next(r["frame"] for r in rows if r["frame"] > faces[-1] and r["mode"] == "scene")
+    assert rows[scene]["keyframe"]
+    assert scene < first_lost + ScenePolicy(float(info.fps)).lost_frames - 1, (first_lost, scene)
+    assert scene <= last_face + 3
+    face_frames = [i for i in range(150) if np.isfinite(ref[i]).all()]
+    coded = sum(rows[i]["points5"] is not None for i in face_frames)
+    assert coded >= 0.9 * len(face_frames)
