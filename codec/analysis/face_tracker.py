@@ -4,7 +4,9 @@ Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at intege
 the five feature points are in the order of :data:`codec.face.model.FEATURE_GROUPS` (right-eye
 centre, left-eye centre, nose tip, right mouth corner, left mouth corner; the subject's right
 is the image left).  Only the luma plane is analysed.  Sizes scale with the keyframe's
-inter-ocular distance (iod), so QCIF and CIF faces are handled alike.
+inter-ocular distance (iod), so QCIF and CIF faces are handled alike; a face smaller than the
+shared clips' is analysed on its region enlarged to their size
+(:mod:`codec.analysis.working_scale`), and everything the tracker returns is in frame pixels.
 
 This module orchestrates; each step lives in its own module and the tracker's state in typed,
 immutable objects (:mod:`codec.analysis.tracker_state`): a :class:`~codec.analysis.tracker_state.Keyframe`
@@ -84,6 +86,7 @@ from codec.analysis.pose import PoseEstimator
 from codec.analysis.rigid_motion import anchor_depth, anchor_flow, follow_face, predict_points
 from codec.analysis.track_check import MAX_DISAGREEMENT, TrackCheck, detector_disagreement
 from codec.analysis.tracker_state import Keyframe, Motion
+from codec.analysis.working_scale import WorkingScale
 from codec.errors import AnalysisError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
 from codec.face.model import FaceModel, default_model
@@ -158,6 +161,8 @@ class FaceTracker:
         self._fresh = False                          # no frame tracked since the keyframe
         self._mismatch = False                       # the previous frame's face region did not match
         self._check = TrackCheck()                   # the detector's second opinion
+        self._scale = WorkingScale()                 # frame <-> the picture a small face is analysed on
+        self._frame_shape: tuple[int, int] | None = None
 
     # ------------------------------------------------------------------ keyframe
     def start(self, frame: Frame) -> KeyframeFit:
@@ -175,7 +180,7 @@ class FaceTracker:
             except AnalysisError as exc:
                 raise AnalysisError(f"{exc} in frame 0") from None
             given = {}
-        return self._set_keyframe(y, pts, given)
+        return self._keyframe_on(y, pts, given)
 
     def restart(self, frame: Frame) -> KeyframeFit:
         """Re-initialise on ``frame`` (automatic detection); it becomes the new keyframe.
@@ -188,7 +193,7 @@ class FaceTracker:
             pts = initial_points(y, self.face).points5
         except AnalysisError as exc:
             raise AnalysisError(f"{exc} while restarting") from None
-        return self._set_keyframe(y, pts, {})
+        return self._keyframe_on(y, pts, {})
 
     def detector_disagrees(self, frame: Frame) -> bool:
         """Whether the face detector, run on ``frame``, puts the last tracked points elsewhere
@@ -197,7 +202,7 @@ class FaceTracker:
         head turn that the track follows does not cost a keyframe."""
         if self._last is None:
             return True
-        d = detector_disagreement(self._luma(frame), self._last.points5)
+        d = detector_disagreement(self._luma(frame), self._scale.to_frame(self._last.points5))
         return d is None or d > MAX_DISAGREEMENT
 
     def drift(self) -> float:
@@ -216,6 +221,15 @@ class FaceTracker:
         if y.ndim != 2 or y.dtype != np.uint8:
             raise AnalysisError(f"expected a frame with a uint8 luma plane, got {y.dtype} {y.shape}")
         return np.ascontiguousarray(y)
+
+    def _keyframe_on(self, y: np.ndarray, pts: np.ndarray, given: dict) -> KeyframeFit:
+        """Make the frame luma ``y`` with points ``pts`` (and contours ``given``, frame pixels)
+        the keyframe, analysed at the face's working scale; the fit in frame pixels."""
+        scale = WorkingScale.for_face(pts, y.shape)
+        fit = self._set_keyframe(scale.plane(y), scale.to_working(pts),
+                                 {g: scale.to_working(c) for g, c in given.items()})
+        self._scale, self._frame_shape = scale, y.shape
+        return scale.fit_to_frame(fit)
 
     def _set_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> KeyframeFit:
         self._key = self._analyse_keyframe(y, pts, given)
@@ -267,13 +281,23 @@ class FaceTracker:
 
     # ------------------------------------------------------------------ per frame
     def track(self, frame: Frame) -> FrameAnalysis:
-        """Measure one frame (call it on the keyframe too: pose ≈ 0 there)."""
+        """Measure one frame (call it on the keyframe too: pose ≈ 0 there); frame pixels."""
         if self._key is None:
             raise AnalysisError("FaceTracker.track called before start()")
-        y = self._luma(frame)
+        frame_y = self._luma(frame)
+        if frame_y.shape != self._frame_shape:
+            raise AnalysisError(f"frame size {frame_y.shape[::-1]} differs from the keyframe's {self._frame_shape[::-1]}")
+        res, scale = self._track(frame_y), self._scale
+        if scale.identity:
+            return res
+        return FrameAnalysis(points5=scale.to_frame(res.points5), pose=scale.pose_to_frame(res.pose),
+                             contours={g: scale.to_frame(c) for g, c in res.contours.items()}, lost=res.lost,
+                             reason=res.reason, quality=res.quality)
+
+    def _track(self, frame_y: np.ndarray) -> FrameAnalysis:
+        """:meth:`track` on the working picture of ``frame_y``; working pixels."""
+        y = self._scale.plane(frame_y)
         key, motion = self._key, self._motion
-        if y.shape != key.y.shape:
-            raise AnalysisError(f"frame size {y.shape[::-1]} differs from the keyframe's {key.y.shape[::-1]}")
         if self._lost:
             return self._lost_result("lost earlier; waiting for restart")
         if self._fresh and np.array_equal(y, key.y):
@@ -319,7 +343,7 @@ class FaceTracker:
         if np.abs(res.pose[:3]).max() > MAX_ANGLE:
             self._last = None
             return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
-        wrong = self._check.observe(y, pts)
+        wrong = self._check.observe(frame_y, self._scale.to_frame(pts))
         if wrong is not None:
             return self._declare_lost(wrong)
         return res

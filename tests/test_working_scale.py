@@ -1,0 +1,84 @@
+"""The working scale of the tracker (codec.analysis.working_scale): small faces analysed on an
+enlarged picture, every output mapped back to frame pixels; faces of the shared clips' size
+analysed as they are."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codec.analysis.face_tracker import FaceTracker
+from codec.analysis.working_scale import MIN_WORKING_IOD, WorkingScale
+from codec.eval.variants import load_variant
+from codec.face.fit import KeyframeFit, keyframe_points
+from codec.face.model import default_model
+from conftest import SHARED_DATA as DATA
+
+
+def _points(iod: float, centre=(80.0, 60.0)) -> np.ndarray:
+    c = np.asarray(centre)
+    return c + iod * np.array([[-0.5, 0.0], [0.5, 0.0], [0.0, 0.6], [-0.4, 1.1], [0.4, 1.1]])
+
+
+def test_a_face_of_the_shared_clips_size_is_analysed_as_it_is():
+    scale = WorkingScale.for_face(_points(MIN_WORKING_IOD), (144, 176))
+    assert scale.identity
+    y = np.arange(144 * 176, dtype=np.uint8).reshape(144, 176)
+    assert scale.plane(y) is y
+
+
+def test_a_small_face_is_enlarged_to_the_working_size_and_points_map_both_ways():
+    pts = _points(MIN_WORKING_IOD / 2.5)
+    scale = WorkingScale.for_face(pts, (72, 88))
+    assert scale.factor == 3                            # the smallest whole factor: 10.4 px -> 31 px
+    working = scale.to_working(pts)
+    assert np.hypot(*(working[1] - working[0])) >= MIN_WORKING_IOD
+    assert np.allclose(scale.to_frame(working), pts)
+    # the picture: a bright dot at a frame pixel lands where its point maps
+    y = np.zeros((72, 88), np.uint8)
+    y[60, 80] = 255
+    w = scale.plane(y).astype(float)
+    peak = np.array(np.unravel_index(np.argmax(w), w.shape))[::-1]
+    assert np.linalg.norm(peak - scale.to_working(np.array([80.0, 60.0]))) <= 1.0
+
+
+def test_a_fit_made_on_the_working_picture_lies_on_the_same_face_in_the_frame():
+    model = default_model()
+    scale = WorkingScale(3.0, (12, 7), (60, 50))
+    rng = np.random.default_rng(0)
+    fit = KeyframeFit(2.5, 0.1, np.array([95.0, 80.0]), rng.normal(0, 0.5, (len(model.vertices), 2)))
+    framed = scale.fit_to_frame(fit)
+    assert np.allclose(keyframe_points(model, framed), scale.to_frame(keyframe_points(model, fit)))
+    assert np.allclose(scale.pose_to_frame(np.array([0.1, -0.2, 0.05, 6.0, -3.0])), [0.1, -0.2, 0.05, 2.0, -1.0])
+
+
+def _track(clip: str, variant: str):
+    frames, ref = load_variant(clip, variant, DATA)
+    tracker = FaceTracker()
+    fit = tracker.start(frames[0])
+    errs, restarts = [], 0
+    for i, frame in enumerate(frames):
+        a = tracker.track(frame)
+        if a.lost:
+            restarts += 1
+            tracker.restart(frame)
+            a = tracker.track(frame)
+        iod = np.linalg.norm(ref[i, 0] - ref[i, 1])
+        errs.append(np.linalg.norm(a.points5 - ref[i], axis=1).mean() / iod)
+        for g, contour in a.contours.items():      # each contour on the face, in frame pixels
+            assert np.linalg.norm(contour.mean(0) - ref[i].mean(0)) < 1.5 * iod, (i, g)
+    return fit, ref, np.array(errs), restarts
+
+
+def test_half_size_faces_are_tracked_on_the_enlarged_picture_in_frame_pixels():
+    """suzie and foreman at half size (iod 15 and 13 px) are analysed at twice their size, and
+    what the tracker returns (points, contours, the keyframe fit) lies on the half-size frame.
+    Measured: mean / worst NME 0.069 / 0.14 and 0.072 / 0.17, no restart; analysed as they are,
+    0.078 / 0.17 and 0.088 / 0.25 with 5 restarts on foreman (at half size a 7 px window takes
+    in half the mouth: suzie's mouth corners slid along her lips)."""
+    model = default_model()
+    fit, ref, errs, restarts = _track("suzie_qcif_120f", "half")
+    assert errs.mean() < 0.075 and errs.max() < 0.20
+    nose = keyframe_points(model, fit)[model.groups["nose_tip"][0]]
+    assert np.linalg.norm(nose - ref[0, 2]) < 0.3 * np.linalg.norm(ref[0, 0] - ref[0, 1])
+    _, _, errs, restarts = _track("foreman_qcif_100f", "half")
+    assert errs.max() < 0.20 and restarts == 0
