@@ -1,10 +1,11 @@
 """The encoder's answers to a face it can no longer animate well: one that drifts far from its
 keyframe place (re-fit), and one that bows out of view (the scene, at once), on bowing_cif_300f
-and on a shifted akiyo."""
+and on a shifted akiyo; and the hysteresis that keeps a lighting change from re-keying."""
 
 from __future__ import annotations
 
 import json
+from fractions import Fraction
 
 import numpy as np
 
@@ -12,8 +13,9 @@ from codec.analysis.face_tracker import FaceTracker
 from codec.encoder import encode
 from codec.encoding.refit import WINDOW
 from codec.encoding.scene_policy import ScenePolicy
-from codec.eval.variants import load_variant
+from codec.eval.variants import VARIANTS, load_variant
 from codec.files.y4m import Y4MReader
+from codec.frame import StreamInfo
 from conftest import SHARED_DATA as DATA
 from conftest import clip_path
 
@@ -58,3 +60,18 @@ def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at
     face_frames = [i for i in range(150) if np.isfinite(ref[i]).all()]
     coded = sum(rows[i]["points5"] is not None for i in face_frames)
     assert coded >= 0.9 * len(face_frames)
+
+
+def test_a_lighting_change_keys_at_most_once_and_never_codes_the_scene(tmp_path):
+    """akiyo lit up or dimmed from frame 30 on (the bright and dark variants' gains): the face is
+    still there, so the encoder keeps the face model (measured: no new keyframe when lit up, one
+    when dimmed) and never falls back to the scene."""
+    frames, _ = load_variant("akiyo_cif_60f", None, DATA)
+    h, w = frames[0].y.shape
+    for change in ("bright", "dark"):
+        relit = frames[:30] + [VARIANTS[change].frame(f, w, h) for f in frames[30:]]
+        trace = tmp_path / f"{change}.jsonl"
+        encode(relit, tmp_path / f"{change}.fcb", info=StreamInfo(w, h, Fraction(30)), trace=trace)
+        rows = [json.loads(line) for line in trace.read_text().splitlines()]
+        assert all(r["mode"] == "face" for r in rows), change
+        assert sum(r["keyframe"] for r in rows) <= 2, change
