@@ -46,9 +46,9 @@ def test_upsampling_is_the_9_3_3_1_filter_of_section_4_1_1():
             assert up.y[oy, ox] == want
 
 
-def test_plan_gives_each_picture_its_bits_and_half_size_only_where_full_size_cannot():
+def test_plan_gives_each_picture_its_bits_and_half_size_at_low_rates():
     lowest, low, high = (plan_rate(r, 176, 144, 30) for r in (1500, 3000, 12000))
-    assert lowest.half and not low.half and not high.half
+    assert lowest.half and low.half and not high.half
     assert high.interval < low.interval < lowest.interval
     for plan in (lowest, low, high):  # pictures as often as MIN_PICTURE_BITS allows
         per_picture = plan.base_rate / (30 / plan.interval)
