@@ -20,7 +20,7 @@ import sys
 import warnings
 from typing import Callable, Sequence
 
-from codec.bitstream.picture import DEFAULT_QUALITY
+from codec.bitstream.picture import DEFAULT_QUALITY, crf_for_quality
 from codec.decoder import decode_to_file
 from codec.bitstream.syntax import MAX_GROUP_FRAMES
 from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, DEFAULT_RATE_BITS_PER_PIXEL, MODES, PACKET_MS, encode
@@ -190,7 +190,7 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_percent,
         default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
-        help="parameter quality 0-100 (model mode): every 25 points halve the quantiser steps of pose "
+        help="parameter quality 0-100 (appearance and model modes): every 25 points halve the quantiser steps of pose "
         "and contours; default %(default)s (24 mrad, 1.5 px, 3 px)",
     )
     p.add_argument(
@@ -220,8 +220,8 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_quality,
         default=DEFAULT_QUALITY,
         metavar="Q",
-        help="quality of the keyframe picture, 1-100, mapped to AV1 CRF round(63 (100 - Q) / 99) "
-        "(default %(default)s: CRF 51)",
+        help="model and freeze modes: quality of the keyframe picture, 1-100, mapped to AV1 CRF "
+        f"round(63 (100 - Q) / 99) (default %(default)s: CRF {crf_for_quality(DEFAULT_QUALITY)})",
     )
     p.add_argument(
         "--pose-search",
