@@ -212,9 +212,9 @@ def encode_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
-                   "(model mode)")
+                   "(appearance and model modes)")
     p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
-                   "on it (model mode)")
+                   "on it (appearance and model modes)")
     p.add_argument(
         "--keyframe-quality",
         type=_quality,
@@ -228,7 +228,7 @@ def encode_parser() -> argparse.ArgumentParser:
         type=_int_in(0, None),
         default=DEFAULT_ROUNDS,
         metavar="N",
-        help="model mode: render candidate poses as the decoder will and code the best match, moving at "
+        help="appearance and model modes: render candidate poses as the decoder will and code the best match, moving at "
         "most N quantiser steps from the tracked or previous pose (0: only choose between those two); "
         "default %(default)s",
     )
