@@ -42,13 +42,14 @@ BASE_FRAMING_BITS = 6 * 8
 #: of the 12 clip-and-rate cells — fewer bits, and an AV1 inter picture cannot follow the face's
 #: changes; more, and the model must carry the frames in between too far.
 MIN_PICTURE_BITS = 500
-#: Below this target, in bits per luma pixel per frame (5 kbit/s for QCIF at 30 fps), the base
-#: layer codes half-size pictures (``image_codec`` 3).  Measured with tools/appearance_grid.py
-#: (README, "The appearance channel"): on suzie, half size at its best interval beat full size as
-#: planned by 1.1, 0.4, 0.6 and 0.1 dB of face PSNR at 2, 3, 4 and 6 kbit/s, and full size led from
-#: 8 up; on foreman (measured before the arithmetic code) the two were within 0.2 dB at 4-8 kbit/s
-#: and full size 0.4 dB ahead at 3.
-HALF_SIZE_BELOW_BITS_PER_PIXEL = 5000 / (176 * 144 * 30)
+#: Below this target, in bits per frame (5 kbit/s at 30 fps), the base layer codes half-size
+#: pictures (``image_codec`` 3).  Measured with tools/appearance_grid.py (README, "The appearance
+#: channel"): on suzie (QCIF), half size at its best interval beat full size as planned by 1.1,
+#: 0.4, 0.6 and 0.1 dB of face PSNR at 2, 3, 4 and 6 kbit/s, and full size led from 8 up; on
+#: foreman (QCIF, before the arithmetic code) the two were within 0.2 dB at 4-8 kbit/s and full
+#: size 0.4 dB ahead at 3.  On akiyo (CIF) full size led at 8 and 16 kbit/s by 0.6-0.9 dB: the
+#: crossover does not grow with the picture's size, so the threshold is a rate, not a rate per pixel.
+HALF_SIZE_BELOW_BITS_PER_FRAME = 5000 / 30
 #: Longest time between base pictures, in seconds: beyond it the face model's picture is too
 #: old (eyes and mouth in another state) whatever the rate.
 MAX_BASE_INTERVAL_S = 0.5
@@ -91,14 +92,14 @@ def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
     The parameters take PARAM_BITS_PER_FRAME a frame; the rest goes to base pictures, as many a
     second as give each MIN_PICTURE_BITS (at least one every
     MAX_BASE_INTERVAL_S, at most one every MIN_BASE_INTERVAL_S), at half size below
-    HALF_SIZE_BELOW_BITS_PER_PIXEL (the frame allowing it, and the half-size picture still large
+    HALF_SIZE_BELOW_BITS_PER_FRAME (the frame allowing it, and the half-size picture still large
     enough for the base layer's rate control).
     """
     base = max(MIN_BASE_RATE, target - PARAM_BITS_PER_FRAME * fps)
     longest = max(1, round(MAX_BASE_INTERVAL_S * fps))
     shortest = max(1, round(MIN_BASE_INTERVAL_S * fps))
     interval = min(longest, max(shortest, math.ceil(fps * (MIN_PICTURE_BITS + BASE_FRAMING_BITS) / base)))
-    half = (target < HALF_SIZE_BELOW_BITS_PER_PIXEL * width * height * fps and half_size(width, height) is not None
+    half = (target < HALF_SIZE_BELOW_BITS_PER_FRAME * fps and half_size(width, height) is not None
             and min(half_size(width, height)) >= MIN_RATE_CONTROLLED_SIDE)
     pictures = base - BASE_FRAMING_BITS * fps / interval
     return RatePlan(interval, int(max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures)), half)
