@@ -185,3 +185,35 @@ def test_keyframe_of_an_appearance_stream_is_a_standalone_av1_key_frame(suzie_ap
         key: Keyframe = next(e.keyframe for e in walk_packets(reader) if isinstance(e, KeyframePacket))
     picture = decode_keyframe(key.image, *((176, 144) if key.image_codec == 2 else (88, 72)))
     assert picture.y.shape in ((144, 176), (72, 88))
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--mode", "model", "--rate", "3"], "--rate needs --mode appearance"),
+    (["--rate", "0"], "outside 0-100000"),
+    (["--rate", "fast"], "is not a number"),
+])
+def test_fc_encode_refuses_a_rate_it_cannot_honour(tmp_path, small_clip, capsys, argv, message):
+    from cli_checks import check_one_line
+
+    from codec.cli import encode_main
+
+    out = tmp_path / "out.fcb"
+    if message.startswith("--rate needs"):
+        assert encode_main([str(small_clip), str(out), *argv]) == 2
+        check_one_line(capsys.readouterr().err, message)
+    else:  # refused while the arguments are parsed: argparse's usage line and exit status 2
+        with pytest.raises(SystemExit) as stop:
+            encode_main([str(small_clip), str(out), *argv])
+        assert stop.value.code == 2 and message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_fc_encode_summary_names_the_target_and_warns_when_it_cannot_be_met(tmp_path, small_clip, capsys):
+    """32x24: the keyframe alone is over a 0.1 kbit/s budget; the summary says so."""
+    from codec.cli import encode_main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert encode_main([str(small_clip), str(tmp_path / "o.fcb"), "--rate", "0.1"]) == 0
+    err = capsys.readouterr().err
+    assert "(target 0.1)" in err and "warning:" in err and "--mode model goes lower" in err
