@@ -308,6 +308,9 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
 
     model, policy = coder.model, ScenePolicy(fps)
     watch, refit_due = SynthesisErrorWatch(), False
+    # model mode re-fits a drifted face without a jump (codec.encoding.refit), and after a
+    # re-fit that found no face waits this frame before it tries again
+    drift_retry = 0
 
     def face_keyframe(number: int, frame: Frame, found: KeyframeFit) -> KeyframeFit:
         return coder.keyframe(number, frame, contour_only_fit(model, found))
@@ -355,10 +358,13 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
                 continue
             elif refit_due:
                 watch.relearn()  # a failed re-fit waits for another jump
+                drift_retry = number + policy.check_frames
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
         pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
-        refit_due = (coder.refiner is not None and watch.observe(coder.refiner.face_error)
-                     and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame)))
+        jumped = coder.refiner is not None and watch.observe(coder.refiner.face_error)
+        drifted = tracker.drift() > MAX_DRIFT
+        refit_due = ((drifted and not coder.codes_scene and number >= drift_retry)
+                     or (jumped and (drifted or tracker.detector_disagrees(frame))))
         if trace is not None:
             trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
         if overlay is not None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from codec.analysis.face_tracker import FaceTracker
 from codec.encoder import encode
-from codec.encoding.refit import WINDOW
+from codec.encoding.refit import MAX_DRIFT, WINDOW
 from codec.encoding.scene_policy import ScenePolicy
 from codec.eval.variants import VARIANTS, load_variant
 from codec.files.y4m import Y4MReader
@@ -60,6 +60,38 @@ def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at
     face_frames = [i for i in range(150) if np.isfinite(ref[i]).all()]
     coded = sum(rows[i]["points5"] is not None for i in face_frames)
     assert coded >= 0.9 * len(face_frames)
+
+
+def test_in_model_mode_a_man_who_drifts_slowly_is_refitted_without_a_jump(tmp_path):
+    """Model mode has no base pictures to bring what a moving person uncovers: bowing's man,
+    who walks slowly across the room after his keyframe (no jump of the synthesis error), is
+    re-fitted as soon as he has drifted MAX_DRIFT from his keyframe place, so no frame is
+    animated from much farther (the head rings would shear his body), with at most 2 face
+    keyframes in his first appearance."""
+    with Y4MReader(clip_path("bowing_cif_300f")) as reader:
+        info, frames = reader.info, [f for _, f in zip(range(130), reader)]
+    trace = tmp_path / "bowing.jsonl"
+    encode(frames, tmp_path / "bowing.fcb", info=info, mode="model", trace=trace)
+    rows = [json.loads(line) for line in trace.read_text().splitlines()]
+    faces = [r["frame"] for r in rows if r["keyframe"] and r["mode"] == "face"]
+    assert 1 <= len(faces) <= 2, faces
+    drift, steps, key, last = [], [], None, None
+    for r in rows:
+        if r["mode"] != "face" or r["points5"] is None:
+            last = None
+            continue
+        eyes = np.array(r["points5"][:2])
+        if r["keyframe"]:
+            key = eyes
+        iod = np.linalg.norm(key[1] - key[0])
+        drift.append(np.linalg.norm(eyes.mean(0) - key.mean(0)) / iod)
+        if last is not None:
+            steps.append(np.linalg.norm(eyes.mean(0) - last.mean(0)) / iod)
+        last = eyes
+    assert len(drift) > 50
+    # the re-fit comes on the frame after the one that passes the threshold: one frame's move
+    # past it (up to 0.4 iod as he walks in) is the most the drift may exceed it by
+    assert max(drift) <= MAX_DRIFT + max(steps), (max(drift), max(steps))
 
 
 def test_a_lighting_change_keys_at_most_once_and_never_codes_the_scene(tmp_path):
