@@ -15,7 +15,7 @@ from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
 from codec.bitstream.reader import FcbReader
 from codec.decoder import Decoder
 from codec.encoder import encode
-from codec.encoding.appearance import MIN_PICTURE_BITS, plan_rate
+from codec.encoding.appearance import KEYFRAME_LOAN_S, MIN_PICTURE_BITS, AppearanceLayer, plan_rate
 from codec.errors import DecodeWarning
 from codec.eval.face_box import face_box_from_landmarks
 from codec.eval.report import measure
@@ -67,6 +67,26 @@ def suzie_appearance(tmp_path_factory):
         warnings.simplefilter("ignore")
         summary = encode(frames, out, info=info, rate=8)
     return frames, out, summary
+
+
+def test_every_keyframes_bits_are_lent_over_the_loan_time():
+    """The budget line lends a keyframe's bits over KEYFRAME_LOAN_S, a later keyframe's as the
+    first's: right after one the stream may be past ``target x time`` by the keyframe, and base
+    pictures still come; KEYFRAME_LOAN_S later it must be back on the line."""
+    info, frames = frames_of("suzie_qcif_120f", 120)
+    fps = float(info.fps)
+    layer = AppearanceLayer(176, 144, fps, 4000, plan_rate(4000, 176, 144, fps))
+    try:
+        for number in (0, 90):
+            key = 8 * len(layer.key(number, frames[number])[0])
+            assert key > 1000
+            later = number + layer.plan.interval
+            on_line = layer.target * (later + 1) / fps / 8   # bytes: exactly on the line
+            assert layer.due(later, int(on_line + 0.8 * key / 8))
+            past_loan = number + round(KEYFRAME_LOAN_S * fps)
+            assert not layer.due(past_loan, int(layer.target * (past_loan + 1) / fps / 8 + 0.2 * key / 8))
+    finally:
+        layer.close()
 
 
 def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appearance):

@@ -13,8 +13,8 @@ picture is too coarse to be worth its framing, and the face model carries the fr
 pictures further instead.  The base layer's constant-bit-rate control holds its share, and a
 budget line over the whole stream holds the total: a base picture waits while the stream's
 bytes are past ``target x elapsed time`` (:meth:`AppearanceLayer.due`), so keyframes, which
-the base layer's control does not see in full, are paid for by later pictures (the first one
-over KEYFRAME_LOAN_S).
+the base layer's control does not see in full, are paid for by later pictures, over
+KEYFRAME_LOAN_S.
 """
 
 from __future__ import annotations
@@ -64,9 +64,13 @@ MIN_BASE_RATE = 1000
 #: than leave the budget unspent (SVT-AV1's control lands 2-9 % under its rate on the shared
 #: clips from 6 kbit/s up).
 BASE_RATE_HEADROOM = 1.1
-#: Seconds over which the budget line lends the first keyframe's bits: the stream may run that
-#: far ahead of ``target x time`` at the start and must be back on the line by then, so the
-#: keyframe does not hold back the first base pictures for a second at high rates.
+#: Seconds over which the budget line lends a keyframe's bits: the stream may run that far
+#: ahead of ``target x time`` after a keyframe and must be back on the line by then, so the
+#: keyframe does not hold back the next base pictures for a second or more.  Lent for the first
+#: keyframe only, a later one (a face that comes, or a scene after it has gone) stopped the base
+#: pictures while the person moved: on bowing_cif_300f none came for 8 frames after the scene
+#: keyframe at 132, and the upright man stayed on screen while he bowed; lent for every
+#: keyframe, 12.80 kbit/s at 34.20 dB of face PSNR against 14.12 at 33.78.
 KEYFRAME_LOAN_S = 2.0
 
 
@@ -121,7 +125,7 @@ class AppearanceLayer:
         self._sequence = 0
         self._last = -plan.interval
         self.pictures = 0  # base pictures sent
-        self._loan = 0.0  # bits of the first keyframe lent by the budget line
+        self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
 
     def key(self, number: int, frame: Frame) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence;
@@ -129,8 +133,7 @@ class AppearanceLayer:
         data = self._encoder.encode(frame, key=True)
         self._decoder = BaseLayerDecoder(self.width, self.height, image_codec=self.image_codec)
         self._sequence, self._last = 0, number
-        if number == 0:  # the first keyframe's bits are lent (KEYFRAME_LOAN_S)
-            self._loan = 8 * len(data)
+        self._loan, self._loan_from = 8 * len(data), number
         return data, self._decoder.decode(data, "keyframe picture")
 
     def due(self, number: int, spent_bytes: int) -> bool:
@@ -140,7 +143,7 @@ class AppearanceLayer:
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
         elapsed = (number + 1) / self.fps
-        loan = self._loan * max(0.0, 1.0 - elapsed / KEYFRAME_LOAN_S)
+        loan = self._loan * max(0.0, 1.0 - (number - self._loan_from + 1) / self.fps / KEYFRAME_LOAN_S)
         return 8 * spent_bytes <= self.target * elapsed + loan
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
