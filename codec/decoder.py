@@ -112,7 +112,7 @@ class Decoder:
         self._model = stream_model(self.header, self.name) if self.header.mode == Mode.MODEL else None
         if self._model is not None:
             self._quantiser = Quantiser.from_header(self.header, self.name)
-            self._params = ParamDecoder()
+            self._params = ParamDecoder(self.header.level_interval)
         self._picture: Frame | None = None  # the last frame delivered
         self._animator: FaceAnimator | None = None
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows

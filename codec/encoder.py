@@ -1,4 +1,5 @@
-"""The encoder: Y4M frames in, a .fcb stream out, one frame in memory at a time.
+"""The encoder: Y4M frames in, a .fcb stream out, a few frames in memory at a time (those held
+until the next frame that carries levels, :mod:`codec.encoding.model_stream`).
 
 ``encode`` is the API behind ``fc-encode``.  Two modes:
 
@@ -6,7 +7,8 @@
   (sent with the keyframe); every frame the tracker measures the five feature points, the pose
   (θx, θy, θz, Tx, Ty) and the eye and lip contours, the pose is refined by rendering it as the
   decoder will (:mod:`codec.encoding.pose_search`), and the FRAME packet carries the quantised pose and
-  contour coefficients (:mod:`codec.bitstream.params`).  When tracking is lost, or the face
+  contour coefficients (:mod:`codec.bitstream.params`) of every :data:`LEVEL_MS` of frames, the
+  decoder interpolating those between.  When tracking is lost, or the face
   region's synthesis error jumps (:mod:`codec.encoding.refit`), the encoder re-initialises and
   sends a new keyframe.  While there is no face — from the first
   frame on, or once a lost face is not found again — it codes the scene: scene keyframes (an
@@ -28,13 +30,13 @@ from typing import BinaryIO, Iterable, Iterator
 import numpy as np
 
 from codec.bitstream.packets import Keyframe, StreamHeader, codable_info
-from codec.bitstream.params import Quantiser, encode_fit, quantised_fit
-from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
+from codec.bitstream.params import Quantiser
+from codec.bitstream.picture import DEFAULT_QUALITY, encode_keyframe
 from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.appearance import AppearanceLayer, plan_rate
-from codec.encoding.param_coding import ParamEncoder
-from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner
+from codec.encoding.model_stream import DEFAULT_INTRA_PERIOD, ModelStreamEncoder
+from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.encoding.refit import MAX_DRIFT, SynthesisErrorWatch
 from codec.encoding.scene_policy import ScenePolicy
 from codec.errors import AnalysisError, Y4MError
@@ -44,7 +46,6 @@ from codec.files.atomic import OutputFiles
 from codec.files.progress import progress_bar
 from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import Frame, StreamInfo, kbit_per_s
-from codec.synthesis.animator import FaceAnimator
 
 MODES = ("appearance", "model", "freeze")
 #: Default target rate of appearance mode, in bits per luma pixel per frame: 4 kbit/s for QCIF
@@ -57,17 +58,22 @@ DEFAULT_RATE_BITS_PER_PIXEL = 4000 / (176 * 144 * 30)
 #: the face PSNR moves from 22.16 / 20.75 to 21.84 / 20.76 dB: the coarser steps cost the face
 #: little, since the hysteresis and the pose search (which renders) choose the levels.
 DEFAULT_PARAM_QUALITY = 25
-#: Default distance between intra-coded frames, in frames: after a lost packet the inter
-#: prediction is wrong until the next intra frame.  tools/loss_sim.py (10 % of 200 ms packets
-#: dropped, 5 seeds, suzie / foreman): worst face-PSNR loss 0.75 / 0.48 dB at 10 against
-#: 1.21 / 0.57 dB at 20.
-DEFAULT_INTRA_PERIOD = 10
 #: Default length of a FRAME packet's group, in milliseconds of frames (:func:`packet_frames`):
 #: 6 frames at 30 fps.  Per frame, grouping saves the head, frame number, count and CRC of the
 #: other packets of the group and the padding of each frame's bit string: on suzie (quality 25)
 #: the steady state falls from 0.87 kbit/s at 3 frames a packet to 0.70 at 6, and 10 % lost
 #: packets still cost the face under 1 dB with DEFAULT_INTRA_PERIOD (README, "Framing").
 PACKET_MS = 200
+#: Default time between the frames that carry levels in model mode, in milliseconds
+#: (:func:`default_level_interval`; the frames between are interpolated by the decoder, spec §5.1): 3
+#: frames at 25 and 30 fps.  A group holds its frames until its last anyway, so this adds no
+#: delay.  Measured on the encoder's traces (``fc-encode --trace``, tracked pose against the
+#: straight line between every k-th frame): foreman, the fastest head of the shared clips (a
+#: median 0.05 inter-ocular distances a frame, 0.28 at the 95th percentile), strays from the
+#: line by 0.04 / 0.075 / 0.09 iod rms at k = 2 / 3 / 4, where a translation step is 0.06 iod
+#: and the hysteresis lets a level lag by up to one step; suzie and akiyo by 0.005-0.012.  The
+#: face PSNR of model mode moved by -0.1 to +0.2 dB at k = 3 (README, "Framing").
+LEVEL_MS = 100
 #: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
 
@@ -97,105 +103,10 @@ def packet_frames(fps: float, frames_per_packet: int | None = None) -> int:
     return int(min(MAX_GROUP_FRAMES, max(1, round(fps * PACKET_MS / 1000))))
 
 
-def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
-    """The HEADER fields that name the face model and the quantiser of a MODEL stream."""
-    return {
-        "model_id": model.model_id,
-        "model_hash": bytes.fromhex(model.content_hash)[:8],
-        "angle_step_urad": quantiser.angle_step_urad,
-        "translation_step_mpx": quantiser.translation_step_mpx,
-        "contour_step_mpx": quantiser.contour_step_mpx,
-    }
-
-
-class ModelStreamEncoder:
-    """Writes the packets of a MODEL stream from measured parameters.
-
-    The tracker-driven :func:`encode` uses it, and so does ``fc-synth`` to encode a synthetic
-    sequence from its ground truth.  ``keyframe`` returns the fit as the decoder will see it,
-    which is what the contour coefficients must be measured against.
-    """
-
-    def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
-                 keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
-                 hysteresis: float = 0.0, search_rounds: int | None = None,
-                 appearance: AppearanceLayer | None = None):
-        self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
-        self.chroma, self.search_rounds, self.appearance = info.chroma, search_rounds, appearance
-        self.params = ParamEncoder(quantiser, intra_period, hysteresis)
-        self.refiner: PoseRefiner | None = None
-        #: The decoder's synthesis, frame by frame (appearance channel): the mesh of each frame
-        #: is where a base picture is texture-mapped from.
-        self.animator: FaceAnimator | None = None
-        writer.header(StreamHeader.for_stream(info, Mode.MODEL, **model_header_fields(model, quantiser)))
-
-    def _picture(self, number: int, frame: Frame, decoded: bool, fit: bytes = b"") -> Frame | None:
-        """Write a KEYFRAME of ``frame`` with ``fit``; returns, if ``decoded`` or in appearance
-        mode, the picture the decoder will show (a key frame of the base layer's sequence in
-        appearance mode)."""
-        if self.appearance is not None:
-            picture, shown = self.appearance.key(number, frame)
-            self.writer.keyframe(Keyframe(number, picture, fit, self.appearance.image_codec))
-            return shown
-        picture = encode_keyframe(frame, self.keyframe_quality)
-        self.writer.keyframe(Keyframe(number, picture, fit))
-        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
-
-    def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
-        fit = quantised_fit(fit)
-        texture = self._picture(number, frame, self.search_rounds is not None, encode_fit(fit))
-        self.params.force_intra()
-        self.animator = self.refiner = None
-        if texture is not None:  # the decoder's texture and mesh, from what it receives
-            self.animator = FaceAnimator(texture, self.model, fit, self.chroma)
-        if self.search_rounds is not None:
-            self.refiner = PoseRefiner(self.animator, self.params.quantiser.pose_steps, self.search_rounds)
-        return fit
-
-    def scene_keyframe(self, number: int, frame: Frame) -> Frame:
-        """Send ``frame`` as a scene keyframe (an empty fit, spec §4.3); returns the picture as
-        the decoder will show it."""
-        shown = self._picture(number, frame, True)
-        self.animator = self.refiner = None
-        return shown
-
-    @property
-    def codes_scene(self) -> bool:
-        """Whether base pictures keep a scene up to date (appearance mode), so that scene
-        keyframes are needed only where a face comes or goes."""
-        return self.appearance is not None
-
-    def scene_frame(self, number: int, frame: Frame) -> None:
-        """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
-        latest base picture in appearance mode)."""
-        if self.appearance is not None and self.appearance.due(number, self.writer.total_bytes):
-            self.writer.base(self.appearance.picture(number, frame)[0])
-        self.writer.frame(number)
-
-    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray,
-              source: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Code one frame; returns the reconstructed (pose, coeffs) a decoder will use.
-
-        With a pose search (``search_rounds``) and the ``source`` frame, the pose levels are
-        chosen by rendering (:class:`codec.encoding.pose_search.PoseRefiner`), starting from ``pose``.
-        """
-        q_coef = self.params.coeff_levels(coeffs)
-        q_pose = self.params.pose_levels(pose)
-        if self.refiner is not None and source is not None:
-            _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
-            face = self.refiner.animator.targets(coeffs_hat)
-            q_pose = self.refiner.choose(source, face, q_pose, self.params.previous_levels[0])
-        data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
-        if self.appearance is not None:
-            vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
-            if source is not None and self.appearance.due(number, self.writer.total_bytes):
-                base, shown = self.appearance.picture(number, source)
-                self.writer.base(base)
-                self.animator.retexture(shown, vertices)
-                if self.refiner is not None:
-                    self.refiner.retexture()
-        self.writer.frame(number, data)
-        return pose_hat, coeffs_hat
+def default_level_interval(fps: float) -> int:
+    """Frames from one frame that carries levels to the next in model mode: LEVEL_MS of frames,
+    rounded half up, at least 1."""
+    return max(1, int(fps * LEVEL_MS / 1000 + 0.5))
 
 
 @dataclass
@@ -307,7 +218,15 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
     from codec.analysis.overlay import draw_overlay
 
     model, policy = coder.model, ScenePolicy(fps)
-    watch, refit_due = SynthesisErrorWatch(), False
+    watch, refit_due = SynthesisErrorWatch(coder.level_interval), False
+    held: dict[int, tuple] = {}  # what the trace rows of frames not yet given levels need
+
+    def trace_row(number: int, pose_hat: np.ndarray, coeffs_hat: np.ndarray) -> None:
+        analysis, is_key, shape = held.pop(number)
+        trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, shape)) + "\n")
+
+    if trace is not None:
+        coder.on_levels = trace_row
 
     def face_keyframe(number: int, frame: Frame, found: KeyframeFit) -> KeyframeFit:
         return coder.keyframe(number, frame, contour_only_fit(model, found))
@@ -356,11 +275,12 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
             elif refit_due:
                 watch.relearn()  # a failed re-fit waits for another jump
         coeffs = contour_coefficients(model, fit, analysis.pose, analysis.contours)
-        pose_hat, coeffs_hat = coder.frame(number, analysis.pose, coeffs, frame)
-        refit_due = (coder.refiner is not None and watch.observe(coder.refiner.face_error)
-                     and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame)))
         if trace is not None:
-            trace.write(json.dumps(_trace_row(number, analysis, pose_hat, coeffs_hat, is_key, frame.y.shape)) + "\n")
+            held[number] = (analysis, is_key, frame.y.shape)
+        coder.frame(number, analysis.pose, coeffs, frame)
+        searched = coder.refiner is not None and coder.last_coded == number  # the watch judges searched frames
+        refit_due = (searched and watch.observe(coder.refiner.face_error)
+                     and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame)))
         if overlay is not None:
             overlay.write(draw_overlay(frame, analysis, model, fit))
         bar.update()
@@ -391,6 +311,7 @@ def encode(
     quality: int = DEFAULT_PARAM_QUALITY,
     intra_period: int = DEFAULT_INTRA_PERIOD,
     frames_per_packet: int | None = None,
+    level_interval: int | None = None,
     init: dict | None = None,
         face: int = 0,
     trace: str | os.PathLike | None = None,
@@ -410,7 +331,9 @@ def encode(
     the tracked features drawn on it.  Both need model mode (``freeze`` with either raises
     ``ValueError``).  All outputs appear together when the stream is complete (:class:`OutputFiles`); one
     file named for two of them raises :class:`codec.errors.CodecError`.  ``frames_per_packet``
-    groups frames into FRAME packets (default :func:`packet_frames`).  ``search_rounds`` is the pose
+    groups frames into FRAME packets (default :func:`packet_frames`); in model mode every
+    ``level_interval``-th frame of a group and its last carry levels, the decoder interpolating
+    the rest (default :func:`default_level_interval`; 1 in appearance mode, which needs it).  ``search_rounds`` is the pose
     search by synthesis (:mod:`codec.encoding.pose_search`): at most that many quantiser-step moves per frame,
     or ``None`` to code the tracked pose as measured.
     """
@@ -449,10 +372,13 @@ def encode(
             if mode == "appearance":
                 appearance = appearance_layer(info, rate)
                 stack.callback(appearance.close)
+            if level_interval is None:
+                level_interval = 1 if appearance is not None else default_level_interval(float(info.fps))
             coder = ModelStreamEncoder(writer, info, model, quantiser_for_quality(quality), keyframe_quality, intra_period,
-                                       DEFAULT_HYSTERESIS, search_rounds, appearance)
+                                       DEFAULT_HYSTERESIS, search_rounds, appearance, level_interval)
             keyframes = _encode_model(coder, FaceTracker(model, init=init, face=face), first, frames, float(info.fps), bar,
                                       trace_file, overlay_writer)
+            coder.finish()
         writer.end()
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),
                          time.perf_counter() - start, keyframes,

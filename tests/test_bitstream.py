@@ -124,8 +124,9 @@ def test_header_round_trip():
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda p: bytes([4, 0]) + p[2:], "unsupported .fcb version 4.0"),
-        (lambda p: bytes([2, 1]) + p[2:], "unsupported .fcb version 2.1"),
+        (lambda p: bytes([5, 0]) + p[2:], "unsupported .fcb version 5.0"),
+        (lambda p: bytes([3, 0]) + p[2:], "unsupported .fcb version 3.0"),
+        (lambda p: p[:-1] + bytes([0]), "level interval of 0"),
         (lambda p: p[:4] + (0).to_bytes(2, "little") + p[6:], "empty"),
         (lambda p: p[:4] + (177).to_bytes(2, "little") + p[6:], "odd"),
         (lambda p: p[:4] + (5000).to_bytes(2, "little") + p[6:], "limit"),

@@ -107,10 +107,10 @@ def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
         (data[:20], "truncated packet at offset 4"),
         (data[:4], "no header packet"),
         (data[:10] + bytes([data[10] ^ 0xFF]) + data[11:], "header is damaged"),
-        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:41]) + data[45:], "unsupported .fcb version 9.0"),
-        (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], "KEYFRAME packet at offset 45 is damaged"),
+        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:42]) + data[46:], "unsupported .fcb version 9.0"),
+        (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], "KEYFRAME packet at offset 46 is damaged"),
         (data[:4] + build_packet(PacketType.FRAME, b"\x00") + data[4:], "not HEADER"),
-        (data[:50], "truncated packet at offset 45"),
+        (data[:50], "truncated packet at offset 46"),
     ]
     for content, message in cases:
         bad = damaged(good_stream, content)

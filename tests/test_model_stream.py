@@ -36,7 +36,8 @@ from codec.bitstream.syntax import (
 )
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
-from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.encoder import quantiser_for_quality
+from codec.encoding.model_stream import ModelStreamEncoder
 from codec.encoding.param_coding import ParamEncoder
 from codec.errors import BitstreamError, DecodeWarning
 from codec.eval.metrics import psnr

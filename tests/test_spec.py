@@ -132,15 +132,15 @@ def spec_hex_dump() -> bytes:
 
 def test_worked_example_parses_as_stated(tmp_path):
     data = spec_hex_dump()
-    assert len(data) == 91
+    assert len(data) == 92
     path = tmp_path / "example.fcb"
     path.write_bytes(data)
     rows = list(inspect_packets(path))
     assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
-        (4, "header", 41, True),
-        (45, "keyframe", 35, True),
-        (80, "frame", 4, True),
-        (84, "end", 7, True),
+        (4, "header", 42, True),
+        (46, "keyframe", 35, True),
+        (81, "frame", 4, True),
+        (85, "end", 7, True),
     ]
     assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
     assert rows[1]["image_bytes"] == 25 and rows[2]["frames"] == 2 and rows[3]["frame_count"] == 2

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Clean-room parser of the .fcb bitstream, version 3.0.
+"""Clean-room parser of the .fcb bitstream, version 4.0.
 
 Written from spec/bitstream.md and spec/conformance.md alone (no code of the
 ``codec`` package was read or imported), to show that the written
@@ -23,7 +23,9 @@ skipped (§6 step 9); §3 ``parse_header``; §4, §4.2 ``parse_keyframe`` (each
 moved vertex's d added to the previous vertex's offset); §4.4 a BASE packet:
 frame_number (varint), sequence (u8), image (rest); §5 frame numbers from
 frame_lsb, a FRAME repeating the frame_lsb of the group just numbered is a
-duplicate; §5.1 ``parse_model_frame`` and the prediction L = values (intra) or
+duplicate; §5 the frames that carry levels (position i mod level_interval =
+level_interval - 1, or the group's last), the others listed with nulls;
+§5.1 ``parse_model_frame`` and the prediction L = values (intra) or
 L' + values, L' kept over lost frames and reset by a keyframe; §6
 ``parse_stream``; §7 payload bytes beyond the known fields are ignored.
 
@@ -190,7 +192,7 @@ class Bytes:
 def parse_header(payload):
     r = Bytes(payload)
     major, minor = r.uint(1), r.uint(1)
-    if major != 3:                          # §3: version 3.x
+    if major != 4:                          # §3: version 4.x
         raise Reject(f"unsupported version {major}.{minor}")
     width, height = r.uint(2), r.uint(2)
     fps = [r.uint(4), r.uint(4)]
@@ -199,12 +201,15 @@ def parse_header(payload):
     model_id_raw = r.take(r.uint(1))
     model_hash = r.take(8).hex()
     steps = [r.uint(2), r.uint(2), r.uint(2)]
+    level_interval = r.uint(1)
     # fields appended by a later minor version are ignored (§7)
     for name, v in (("width", width), ("height", height)):
         if v == 0 or v % 2 or v > 4096:
             raise Reject(f"bad {name} {v}")
     if 0 in fps:
         raise Reject("frame rate with a zero term")
+    if level_interval == 0:
+        raise Reject("level_interval 0")
     if chroma > 3:
         raise Reject(f"unknown chroma_siting {chroma}")
     if mode not in (MODE_FREEZE, MODE_MODEL):
@@ -222,7 +227,7 @@ def parse_header(payload):
         "fps": fps, "aspect": aspect, "chroma_siting": chroma, "mode": mode,
         "model_id": model_id, "model_hash": model_hash,
         "angle_step_urad": steps[0], "translation_step_mpx": steps[1],
-        "contour_step_mpx": steps[2],
+        "contour_step_mpx": steps[2], "level_interval": level_interval,
     }
 
 
@@ -396,10 +401,12 @@ def parse_stream(data):
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
             group_start, prev_frame = number, number + count - 1
             code = ArithReader(r.rest())
+            k = header["level_interval"]
             for i in range(count):          # §5.1: the frames' fields follow each other in one code
                 entry = {"frame": number + i, "intra": None, "pose": None,
                          "contours": None}
-                if face:
+                carries = i % k == k - 1 or i == count - 1    # §5: else interpolated
+                if face and carries:
                     try:
                         intra, pose, contours = parse_model_frame(code)
                     except BadSyntax as e:

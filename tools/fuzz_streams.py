@@ -25,7 +25,8 @@ from codec.bitstream.picture import encode_keyframe
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.bitstream.writer import FcbWriter
-from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.encoder import quantiser_for_quality
+from codec.encoding.model_stream import ModelStreamEncoder
 from codec.errors import CodecError
 from codec.face.fit import KeyframeFit
 from codec.face.model import default_model

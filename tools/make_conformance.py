@@ -33,7 +33,8 @@ from codec.bitstream.picture import encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
-from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+from codec.encoder import quantiser_for_quality
+from codec.encoding.model_stream import ModelStreamEncoder
 from codec.encoding.appearance import AppearanceLayer, plan_rate
 from codec.eval.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit, keyframe_points
@@ -84,19 +85,22 @@ def motion(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: int = 10,
-                 rekey_at: int | None = None, poses=None, coeffs=None, frames_per_packet: int = 1) -> bytes:
+                 rekey_at: int | None = None, poses=None, coeffs=None, frames_per_packet: int = 1,
+                 level_interval: int = 1) -> bytes:
     frame, info, fit = suzie_keyframe()
     if poses is None:
         poses, coeffs = motion(n)
     buf = io.BytesIO()
     writer = FcbWriter(buf, frames_per_packet)
-    enc = ModelStreamEncoder(writer, info, MODEL, quantiser or quantiser_for_quality(50), intra_period=intra_period)
+    enc = ModelStreamEncoder(writer, info, MODEL, quantiser or quantiser_for_quality(50), intra_period=intra_period,
+                             level_interval=level_interval)
     enc.keyframe(0, frame, fit)
     for i in range(n):
         if i == rekey_at:
             shifted = KeyframeFit(fit.scale * 1.01, fit.roll, fit.origin + [1.0, -0.5], fit.offsets)
             enc.keyframe(i, frame, shifted)
         enc.frame(i, poses[i], coeffs[i])
+    enc.finish()
     writer.end()
     return buf.getvalue()
 
@@ -156,6 +160,11 @@ def freeze_stream(frames: list[Frame], info: StreamInfo, quality: int = 60) -> b
 
 def packets(data: bytes) -> list[dict]:
     return list(inspect_packets(io.BytesIO(data)))
+
+
+def without_nth(data: bytes, kind: str, n: int) -> bytes:
+    """The stream without its ``n``-th packet (from 0) of type ``kind`` (as fc-inspect names it)."""
+    return without_packets(data, [r for r in packets(data) if r["type"] == kind][n:n + 1])
 
 
 def without_packets(data: bytes, rows: list[dict]) -> bytes:
@@ -230,6 +239,15 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["model_grouped_lost"] = (repeated(lost, {groups[10]["offset"] - groups[2]["size"]: 1}),
                                    "the grouped stream with the group of frames 6-8 missing, that of 22-24 damaged "
                                    "(concealed whole) and that of 28-30 repeated (dropped)", MODEL_LIMITS)
+    interpolated = model_stream(40, rekey_at=16, frames_per_packet=6, level_interval=3)
+    cases["model_interpolated"] = (interpolated, "MODEL stream of 40 frames grouped 6 to a FRAME packet with a "
+                                   "level_interval of 3 (spec §5.1): frames 2, 5, 8, ... carry levels and the decoder "
+                                   "interpolates the others; the group before a KEYFRAME at frame 16 ends early "
+                                   "(12-15, levels on 14 and 15)", MODEL_LIMITS)
+    cases["model_interpolated_lost"] = (without_nth(interpolated, "frame", 1),
+                                        "the interpolated stream with the group of frames 6-11 missing (concealed): "
+                                        "frames 12-13 lie between the levels the decoder kept from frame 5 and frame "
+                                        "14's", MODEL_LIMITS)
     cases["model_scene"] = (scene_stream(foreman[0]), "MODEL stream that starts with a scene keyframe (an empty fit: "
                             "foreman's frame 0 shown as it is, spec §4.3), a face keyframe at frame 5, a scene keyframe "
                             "at 15 and a face keyframe at 20; grouped 3 frames to a packet", MODEL_LIMITS)
@@ -239,8 +257,7 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                 "(spec §4.4); 40 frames grouped 6 to a packet", MODEL_LIMITS)
     cases["appearance_half"] = (appearance_stream(40, 1500), "the appearance channel at half size (image_codec 3): "
                                 "pictures upsampled as spec §4.1.1 says", MODEL_LIMITS)
-    bases = [r for r in packets(appearance) if r["type"] == "base"]
-    cases["appearance_lost_base"] = (without_packets(appearance, bases[3:4]),
+    cases["appearance_lost_base"] = (without_nth(appearance, "base", 3),
                                      "the appearance stream with its fourth BASE packet missing: the sequence breaks "
                                      "there, the later BASE packets are discarded and the face model animates the last "
                                      "picture until the end (spec §4.4, Loss)", MODEL_LIMITS)

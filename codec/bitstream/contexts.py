@@ -15,24 +15,25 @@ five for a signed value ``as(c)`` (its "not zero" bin, then its magnitude prefix
 * ``offset``: the difference of a moved fit vertex's offset (x, y) from the previous vertex's.
 
 Measured: ``python tools/param_contexts.py`` on the three shared 4 s clips (foreman, suzie and
-akiyo at the default settings), Laplace's rule of succession over their bins.  A table fitted to
+akiyo in appearance mode at its default rate and in model mode, each at the default settings),
+Laplace's rule of succession over their bins.  A table fitted to
 the clips it was measured on codes them best; another talking head pays for the difference of
 its statistics, a bin at most 8 bits (a probability of 1/256).
 """
 
 PROBABILITIES: dict[str, tuple[int, ...]] = {
-    "changed.inter": (249,),
-    "changed.intra": (191,),
-    "coeff.inter": (191, 222, 205, 128, 128),
-    "coeff.intra": (186, 248, 128, 128, 128),
-    "intra": (230,),
+    "changed.inter": (246,),
+    "changed.intra": (187,),
+    "coeff.inter": (191, 236, 205, 128, 128),
+    "coeff.intra": (184, 249, 171, 128, 128),
+    "intra": (213,),
     "moved.after_moved": (17,),
     "moved.after_still": (246,),
-    "offset": (129, 179, 239, 205, 128),
-    "pose.inter.0": (103, 144, 218, 233, 128),
-    "pose.inter.1": (138, 178, 152, 208, 192),
-    "pose.inter.2": (171, 172, 247, 128, 128),
-    "pose.inter.3": (174, 165, 188, 199, 171),
-    "pose.inter.4": (153, 204, 221, 192, 128),
-    "pose.intra": (69, 44, 96, 160, 207),
+    "offset": (134, 180, 240, 224, 128),
+    "pose.inter.0": (119, 132, 177, 199, 192),
+    "pose.inter.1": (136, 144, 164, 154, 233),
+    "pose.inter.2": (169, 184, 208, 219, 128),
+    "pose.inter.3": (165, 158, 171, 176, 213),
+    "pose.inter.4": (146, 187, 202, 199, 171),
+    "pose.intra": (59, 49, 95, 152, 225),
 }

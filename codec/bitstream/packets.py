@@ -77,6 +77,8 @@ class StreamHeader:
     angle_step_urad: int = 0
     translation_step_mpx: int = 0
     contour_step_mpx: int = 0
+    #: Frames per frame that carries levels in a FRAME group (spec §5.1): 1, every frame
+    level_interval: int = 1
     version: tuple[int, int] = (VERSION_MAJOR, VERSION_MINOR)
 
     @classmethod
@@ -110,6 +112,7 @@ class StreamHeader:
                 "angle_step_urad": self.angle_step_urad,
                 "translation_step_mpx": self.translation_step_mpx,
                 "contour_step_mpx": self.contour_step_mpx,
+                "level_interval": self.level_interval,
             }
         )
 
@@ -128,6 +131,8 @@ class StreamHeader:
             raise BitstreamError(str(exc)) from None
         if p.fps_num == 0 or p.fps_den == 0:
             raise BitstreamError(f"{name}: stream header has a zero frame rate")
+        if p.level_interval == 0:
+            raise BitstreamError(f"{name}: stream header has a level interval of 0")
         return cls(
             p.width,
             p.height,
@@ -140,6 +145,7 @@ class StreamHeader:
             p.angle_step_urad,
             p.translation_step_mpx,
             p.contour_step_mpx,
+            p.level_interval,
             (p.version_major, p.version_minor),
         )
 

@@ -11,7 +11,7 @@ import json
 import os
 import sys
 
-from codec.bitstream.params import ParamDecoder, fit_offset_levels, parse_fit
+from codec.bitstream.params import FrameLevels, ParamDecoder, fit_offset_levels, parse_fit
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.walk import BasePacket, Damaged, EndPacket, FramePacket, KeyframePacket, walk_packets
@@ -33,6 +33,7 @@ def _header(reader: FcbReader) -> dict:
         "angle_step_urad": h.angle_step_urad,
         "translation_step_mpx": h.translation_step_mpx,
         "contour_step_mpx": h.contour_step_mpx,
+        "level_interval": h.level_interval,
     }
 
 
@@ -47,13 +48,20 @@ def _fit(data: bytes, name: str) -> dict:
     }
 
 
+def _frame(number: int, levels: FrameLevels) -> dict:
+    """A frame's trace entry: its levels after prediction, or nulls where interpolated (§5.1)."""
+    if levels.intra is None:
+        return {"frame": number, "intra": None, "pose": None, "contours": None}
+    return {"frame": number, "intra": levels.intra, "pose": levels.pose.tolist(), "contours": levels.coeffs.tolist()}
+
+
 def stream_trace(path: str | os.PathLike) -> dict:
     """The parameter trace of a stream, as spec/conformance.md defines it."""
     with FcbReader(path) as reader:
         model = reader.header.mode == Mode.MODEL
         trace = {"header": _header(reader), "keyframes": [], "bases": [], "frames": [], "damaged": [], "frame_count": None,
                  "truncated": True}
-        levels = ParamDecoder()
+        levels = ParamDecoder(reader.header.level_interval)
         face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Damaged):
@@ -71,8 +79,7 @@ def stream_trace(path: str | os.PathLike) -> dict:
             elif isinstance(event, FramePacket):
                 if face:
                     group = levels.decode(event.params, len(event.numbers), reader.name)
-                    trace["frames"] += [{"frame": number, "intra": frame.intra, "pose": frame.pose.tolist(),
-                                         "contours": frame.coeffs.tolist()} for number, frame in zip(event.numbers, group)]
+                    trace["frames"] += [_frame(number, frame) for number, frame in zip(event.numbers, group)]
                 else:
                     trace["frames"] += [{"frame": number, "intra": None, "pose": None, "contours": None}
                                         for number in event.numbers]

@@ -86,23 +86,39 @@ def frame_fields(intra: bool, pose_levels: np.ndarray, coeff_levels: np.ndarray)
     }
 
 
+#: What a writer is given for a MODEL frame that carries no levels (interpolated, spec §5.1).
+INTERPOLATED = "interpolated"
+
+
+def level_frames(frame_count: int, interval: int) -> list[int]:
+    """The frames of a group of ``frame_count`` that carry levels (spec §5.1), as indices into
+    the group: every ``interval``-th frame counted from the group's first, and its last.  The
+    frames between are interpolated, so a writer may close a group early (before a keyframe)
+    without changing which of its earlier frames carry levels."""
+    if interval < 1:
+        raise ValueError(f"level interval {interval} must be at least 1")
+    return [i for i in range(frame_count) if i % interval == interval - 1 or i == frame_count - 1]
+
+
 def pack_group(frames: list[dict]) -> bytes:
-    """The FRAME ``params`` bytes of frames' fields (:func:`frame_fields`): one arithmetic code."""
-    return ModelGroup.build(frames, frame_count=len(frames))
+    """The FRAME ``params`` bytes of the fields (:func:`frame_fields`) of a group's frames that
+    carry levels: one arithmetic code."""
+    return ModelGroup.build(frames, coded_count=len(frames))
 
 
 class FrameLevels(NamedTuple):
     """The levels of one frame's params: as coded, or after prediction (spec §5.1)."""
 
-    intra: bool
-    pose: np.ndarray  #: (5,) int64: θx, θy, θz, Tx, Ty
-    coeffs: np.ndarray  #: (G, 4) int64: c_dx, c_dy, c_sx, c_sy of each contour group
+    #: True or False for a frame that carries levels; None for one interpolated between two
+    intra: bool | None
+    pose: np.ndarray  #: (5,) θx, θy, θz, Tx, Ty: int64, or float64 where interpolated
+    coeffs: np.ndarray  #: (G, 4) c_dx, c_dy, c_sx, c_sy of each contour group, as ``pose``
 
 
-def parse_group(data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
+def parse_group(data: bytes, coded_count: int, name: str) -> list[FrameLevels]:
     """The levels as coded in a FRAME packet's ``params`` bytes (differences when not intra),
-    one per frame of the group."""
-    frames = parse_payload(ModelGroup, data, name, "frame parameters", frame_count=frame_count)
+    one per frame that carries levels (:func:`level_frames`)."""
+    frames = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)
     return [
         FrameLevels(
             bool(p.intra),
@@ -111,6 +127,13 @@ def parse_group(data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
         )
         for p in frames
     ]
+
+
+def interpolated(start: np.ndarray, end: np.ndarray, steps: int) -> list[np.ndarray]:
+    """The ``steps - 1`` levels strictly between ``start`` and ``end`` on the straight line
+    from one to the other, at equal intervals (spec §5.1: the frames that carry no levels)."""
+    start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
+    return [start + (end - start) * (j / steps) for j in range(1, steps)]
 
 
 def pose_inter_bits(values: np.ndarray) -> np.ndarray:
@@ -124,13 +147,13 @@ def pose_inter_bits(values: np.ndarray) -> np.ndarray:
 POSE_CONTEXTS = ("intra", "pose.")
 
 
-def params_bits(data: bytes, frame_count: int, name: str) -> dict[str, float]:
-    """Bits of a FRAME packet's ``params`` spent on the pose (with the intra flags) and on the
+def params_bits(data: bytes, coded_count: int, name: str) -> dict[str, float]:
+    """Bits of a FRAME packet's ``params`` (of ``coded_count`` frames that carry levels) spent on the pose (with the intra flags) and on the
     contours: the code's 8 x len(data) bits shared in proportion to the information content of
     each one's bins."""
-    frames = parse_payload(ModelGroup, data, name, "frame parameters", frame_count=frame_count)
+    frames = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)
     tally = BinTally()
-    ModelGroup.build(frames, frame_count=frame_count, arith_encoder=lambda: tally)
+    ModelGroup.build(frames, coded_count=coded_count, arith_encoder=lambda: tally)
     pose = sum(b for c, b in tally.bits.items() if c.startswith(POSE_CONTEXTS))
     total = sum(tally.bits.values())
     share = pose / total if total else 1.0
@@ -143,10 +166,15 @@ def zero_levels() -> tuple[np.ndarray, np.ndarray]:
 
 
 class ParamDecoder:
-    """Decodes each frame's parameter levels, predicting inter packets from the previous frame's
-    (spec §5.1: L = values if intra, else L' + values; then L' = L)."""
+    """Decodes each frame's parameter levels (spec §5.1): a frame that carries levels predicts
+    an inter frame's from the previous such frame's (L = values if intra, else L' + values;
+    then L' = L); the frames between two of them lie on the straight line between their levels.
 
-    def __init__(self):
+    ``interval`` is the stream header's level_interval (:func:`level_frames`).
+    """
+
+    def __init__(self, interval: int = 1):
+        self.interval = interval
         self.levels = zero_levels()  #: L': the pose and contour levels of the last decoded frame
 
     def reset(self) -> None:
@@ -156,12 +184,16 @@ class ParamDecoder:
     def decode(self, data: bytes, frame_count: int, name: str) -> list[FrameLevels]:
         """The levels after prediction of each frame of one FRAME packet's params.  Params that
         do not parse raise :class:`BitstreamError` and leave the prediction state as it was."""
-        decoded = []
-        for coded in parse_group(data, frame_count, name):
+        carriers = level_frames(frame_count, self.interval)
+        decoded, before = [], -1  # the group index of the last frame with levels (-1: L')
+        for index, coded in zip(carriers, parse_group(data, len(carriers), name)):
             pose, coeffs = coded.pose, coded.coeffs
             if not coded.intra:
                 pose, coeffs = pose + self.levels[0], coeffs + self.levels[1]
-            self.levels = (pose, coeffs)
+            steps = index - before
+            decoded += [FrameLevels(None, p, c) for p, c in zip(interpolated(self.levels[0], pose, steps),
+                                                                 interpolated(self.levels[1], coeffs, steps))]
+            self.levels, before = (pose, coeffs), index
             decoded.append(FrameLevels(coded.intra, pose, coeffs))
         return decoded
 

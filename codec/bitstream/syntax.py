@@ -40,7 +40,7 @@ from codec.errors import BitstreamError
 SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
-VERSION_MAJOR = 3
+VERSION_MAJOR = 4
 VERSION_MINOR = 0
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
@@ -111,6 +111,7 @@ HeaderPayload = Struct(
     "angle_step_urad" / Int16ul,
     "translation_step_mpx" / Int16ul,
     "contour_step_mpx" / Int16ul,
+    "level_interval" / Int8ul,
 )
 
 #: KEYFRAME payload: the picture every later frame is rendered from, and the face-model fit.
@@ -174,9 +175,10 @@ ModelFrame = Struct(
     )),
 )
 
-#: FRAME ``params`` in MODEL mode: the ``frame_count`` frames' :data:`ModelFrame` fields, one
-#: after another, as one arithmetic code.  Parse with ``ModelGroup.parse(data, frame_count=n)``.
-ModelGroup = ArithCoded(Array(this.frame_count, ModelFrame))
+#: FRAME ``params`` in MODEL mode: the :data:`ModelFrame` fields of the group's frames that carry
+#: levels (:func:`codec.bitstream.params.level_frames`), one after another, as one arithmetic
+#: code.  Parse with ``ModelGroup.parse(data, coded_count=n)``.
+ModelGroup = ArithCoded(Array(this.coded_count, ModelFrame))
 
 #: FRAME payload: a group of ``frame_count`` consecutive frames, the first numbered by
 #: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode and after a scene keyframe (§4.3).

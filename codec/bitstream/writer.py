@@ -7,7 +7,7 @@ from typing import BinaryIO
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import BasePicture, FrameGroup, Keyframe, StreamHeader, end_payload
-from codec.bitstream.params import pack_group
+from codec.bitstream.params import INTERPOLATED, level_frames, pack_group
 from codec.bitstream.syntax import MAX_GROUP_FRAMES, SIGNATURE, PacketType
 
 
@@ -15,7 +15,8 @@ class FcbWriter:
     """Writes the signature and packets of one stream to a binary stream, in order.
 
     Frames are grouped ``frames_per_packet`` to a FRAME packet (spec §5); a keyframe or the end
-    of the stream closes the group early.  ``bytes_by_component`` counts what was written under
+    of the stream closes the group early.  In a MODEL group the frames that carry levels must be
+    those the header's level_interval names (:func:`codec.bitstream.params.level_frames`).  ``bytes_by_component`` counts what was written under
     the names the report uses: ``header`` (signature and header packet), ``keyframe`` (picture
     and fit bytes), ``params`` (frame parameters: each packet's arithmetic code), ``base``
     (base-layer pictures, spec §4.4) and ``overhead`` (framing, CRCs, frame numbers and counts,
@@ -31,6 +32,7 @@ class FcbWriter:
         self.frames_written = 0
         self._group: list[dict | None] = []  # fields of the frames not yet written
         self._group_start = 0
+        self._level_interval = 1
 
     def _packet(self, ptype: PacketType, payload: bytes) -> int:
         data = build_packet(ptype, payload)
@@ -39,6 +41,7 @@ class FcbWriter:
 
     def header(self, header: StreamHeader) -> None:
         self._stream.write(SIGNATURE)
+        self._level_interval = header.level_interval
         self.bytes_by_component["header"] += len(SIGNATURE) + self._packet(PacketType.HEADER, header.to_payload())
 
     def keyframe(self, keyframe: Keyframe) -> None:
@@ -55,9 +58,15 @@ class FcbWriter:
         self.bytes_by_component["base"] += len(picture.image)
         self.bytes_by_component["overhead"] += size - len(picture.image)
 
-    def frame(self, frame_number: int, fields: dict | None = None) -> None:
+    @property
+    def group_length(self) -> int:
+        """Frames in the group not yet written."""
+        return len(self._group)
+
+    def frame(self, frame_number: int, fields: dict | str | None = None) -> None:
         """Add a frame to the current group: its number and, in MODEL mode, its parameters'
-        fields (:func:`codec.bitstream.params.frame_fields`; None: no parameters).  A frame that does not follow the
+        fields (:func:`codec.bitstream.params.frame_fields`), or :data:`INTERPOLATED` for a frame
+        between two that carry levels; None: no parameters.  A frame that does not follow the
         group's last one starts a new group."""
         if self._group and frame_number != self._group_start + len(self._group):
             self.flush()
@@ -72,7 +81,12 @@ class FcbWriter:
         """Write the frames grouped so far as one FRAME packet (nothing if there are none)."""
         if not self._group:
             return
-        params = pack_group(self._group) if self._group[0] is not None else b""
+        coded = [i for i, fields in enumerate(self._group) if isinstance(fields, dict)]
+        model = any(fields is not None for fields in self._group)
+        if model and coded != level_frames(len(self._group), self._level_interval):
+            raise ValueError(f"frames {coded} of a group of {len(self._group)} carry levels, not those of "
+                             f"level interval {self._level_interval}")
+        params = pack_group([self._group[i] for i in coded]) if model else b""
         size = self._packet(PacketType.FRAME, FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
         self.bytes_by_component["params"] += len(params)
         self.bytes_by_component["overhead"] += size - len(params)

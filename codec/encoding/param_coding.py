@@ -47,8 +47,10 @@ class ParamEncoder:
         self._prev = zero_levels()
 
     def force_intra(self) -> None:
-        """Make the next packet intra (after a new keyframe)."""
+        """Make the next packet intra and the prediction zero levels, as a decoder's after a
+        new keyframe (spec §5.1)."""
         self._since_intra = None
+        self._prev = zero_levels()
 
     @property
     def previous_levels(self) -> tuple[np.ndarray, np.ndarray]:

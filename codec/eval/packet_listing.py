@@ -42,6 +42,7 @@ def _header_fields(reader: FcbReader) -> dict:
         "angle_step_urad": h.angle_step_urad,
         "translation_step_mpx": h.translation_step_mpx,
         "contour_step_mpx": h.contour_step_mpx,
+        "level_interval": h.level_interval,
     }
 
 
@@ -84,7 +85,7 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
         h, name = reader.header, reader.name
         model = stream_model(h, name) if h.mode == Mode.MODEL else None
         quantiser = Quantiser.from_header(h, name) if model is not None else None
-        levels = ParamDecoder()
+        levels = ParamDecoder(h.level_interval)
         face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
             if isinstance(event, Truncated):
@@ -126,7 +127,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
 
 def _params_fields(levels: ParamDecoder, quantiser: Quantiser, params: bytes, frame_count: int, name: str) -> dict:
     """The decoded fields of a MODEL FRAME's params, a list with one entry per frame of the
-    group under ``intra``, ``pose`` and ``contour_coeffs``; or why the decoder conceals the group."""
+    group under ``intra`` (None for a frame interpolated between two that carry levels, spec
+    §5.1), ``pose`` and ``contour_coeffs``; or why the decoder conceals the group."""
     try:
         group = levels.decode(params, frame_count, name)
     except BitstreamError as exc:

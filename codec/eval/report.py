@@ -29,7 +29,7 @@ from typing import Iterable
 import numpy as np
 
 from codec.bitstream.packets import Keyframe
-from codec.bitstream.params import decode_fit, params_bits
+from codec.bitstream.params import decode_fit, level_frames, params_bits
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode, PacketType
 from codec.bitstream.walk import BasePacket, EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
@@ -94,7 +94,8 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
                 base_bits[event.base.frame_number] = base_bits.get(event.base.frame_number, 0) + packet.size * 8
             elif isinstance(event, FramePacket):
                 frame_bits.extend(packet.size * 8 / len(event.numbers) + base_bits.pop(n, 0) for n in event.numbers)
-                split = _params_split(reader.header.mode, event.params, len(event.numbers), reader.name)
+                coded = len(level_frames(len(event.numbers), reader.header.level_interval))
+                split = _params_split(reader.header.mode, event.params, coded, reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
             else:
@@ -102,7 +103,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
         return StreamBreakdown(len(frame_bits), float(reader.header.fps), dict(counts), after_keyframe, frame_bits)
 
 
-def _params_split(mode: Mode, params: bytes, frame_count: int, name: str) -> dict[str, float]:
+def _params_split(mode: Mode, params: bytes, coded_count: int, name: str) -> dict[str, float]:
     """Bytes (multiples of 1/8) of pose and contours in one FRAME packet's params.
 
     FREEZE streams carry no parameters (a decoder ignores any); padding bits count as overhead.
@@ -110,7 +111,7 @@ def _params_split(mode: Mode, params: bytes, frame_count: int, name: str) -> dic
     if mode != Mode.MODEL or not params:
         return {"pose": 0, "contours": 0}
     try:
-        bits = params_bits(params, frame_count, name)
+        bits = params_bits(params, coded_count, name)
     except BitstreamError:
         return {"pose": 0, "contours": 0}
     return {"pose": bits["pose"] / 8, "contours": bits["contours"] / 8}

@@ -132,7 +132,8 @@ def encode_truth(texture: Frame, fit: KeyframeFit, trajectory: dict, out: str | 
                  quality: int, keyframe_quality: int) -> None:
     """Encode a trajectory's ground-truth parameters as a MODEL stream (no tracking)."""
     from codec.bitstream.writer import FcbWriter
-    from codec.encoder import ModelStreamEncoder, quantiser_for_quality
+    from codec.encoder import quantiser_for_quality
+    from codec.encoding.model_stream import ModelStreamEncoder
 
     fps, poses, coeffs = parse_trajectory(trajectory)
     h, w = texture.y.shape

@@ -1,0 +1,177 @@
+"""Writing the packets of a MODEL stream from measured parameters: :class:`ModelStreamEncoder`.
+
+The tracker-driven encoder (:func:`codec.encoder.encode`) drives it frame by frame, and so do
+``fc-synth`` and the conformance generator with known parameters.  It sends the keyframes
+(picture and fit), chooses each frame's pose levels by synthesis when asked
+(:mod:`codec.encoding.pose_search`), holds the frames between two that carry levels until the
+second is coded (spec §5.1: the decoder interpolates them), and, in appearance mode, sends the
+base pictures (:mod:`codec.encoding.appearance`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codec.bitstream.packets import Keyframe, StreamHeader
+from codec.bitstream.params import INTERPOLATED, Quantiser, encode_fit, interpolated, quantised_fit
+from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
+from codec.bitstream.syntax import Mode
+from codec.bitstream.writer import FcbWriter
+from codec.encoding.appearance import AppearanceLayer
+from codec.encoding.param_coding import ParamEncoder
+from codec.encoding.pose_search import PoseRefiner
+from codec.face.fit import KeyframeFit
+from codec.face.model import FaceModel
+from codec.frame import Frame, StreamInfo
+from codec.synthesis.animator import FaceAnimator
+
+__all__ = ["DEFAULT_INTRA_PERIOD", "ModelStreamEncoder", "model_header_fields"]
+
+#: Default distance between intra-coded frames, in frames: after a lost packet the inter
+#: prediction is wrong until the next intra frame.  tools/loss_sim.py (10 % of 200 ms packets
+#: dropped, 5 seeds, suzie / foreman): worst face-PSNR loss 0.75 / 0.48 dB at 10 against
+#: 1.21 / 0.57 dB at 20.
+DEFAULT_INTRA_PERIOD = 10
+
+def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
+    """The HEADER fields that name the face model and the quantiser of a MODEL stream."""
+    return {
+        "model_id": model.model_id,
+        "model_hash": bytes.fromhex(model.content_hash)[:8],
+        "angle_step_urad": quantiser.angle_step_urad,
+        "translation_step_mpx": quantiser.translation_step_mpx,
+        "contour_step_mpx": quantiser.contour_step_mpx,
+    }
+
+
+class ModelStreamEncoder:
+    """Writes the packets of a MODEL stream from measured parameters.
+
+    The tracker-driven :func:`encode` uses it, and so does ``fc-synth`` to encode a synthetic
+    sequence from its ground truth.  ``keyframe`` returns the fit as the decoder will see it,
+    which is what the contour coefficients must be measured against.
+
+    With a ``level_interval`` k over 1, only every k-th frame of a group and its last carry
+    levels (spec §5.1): the frames between wait until the next of them is coded and are then
+    given the levels the decoder will interpolate.  ``on_levels(number, pose, coeffs)`` is
+    called for each frame, in order, once its reconstructed pose and coefficients are known;
+    :attr:`last_coded` is the number of the last frame that carries levels.  Call
+    :meth:`finish` before the writer's ``end``.  The appearance channel needs k = 1 (a base
+    picture is animated from its own frame's mesh).  The intra period counts frames that carry
+    levels: ``intra_period // k`` of them, so that intra frames are at most ``intra_period``
+    frames apart.
+    """
+
+    def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
+                 keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
+                 hysteresis: float = 0.0, search_rounds: int | None = None,
+                 appearance: AppearanceLayer | None = None, level_interval: int = 1, on_levels=None):
+        if appearance is not None and level_interval != 1:
+            raise ValueError("the appearance channel needs levels on every frame (level interval 1)")
+        self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
+        self.chroma, self.search_rounds, self.appearance = info.chroma, search_rounds, appearance
+        self.level_interval, self.on_levels = level_interval, on_levels
+        self.last_coded: int | None = None
+        self._pending: list[tuple[int, np.ndarray, np.ndarray, Frame | None]] = []
+        self.params = ParamEncoder(quantiser, max(1, intra_period // level_interval), hysteresis)
+        self.refiner: PoseRefiner | None = None
+        #: The decoder's synthesis, frame by frame (appearance channel): the mesh of each frame
+        #: is where a base picture is texture-mapped from.
+        self.animator: FaceAnimator | None = None
+        writer.header(StreamHeader.for_stream(info, Mode.MODEL, level_interval=level_interval,
+                                              **model_header_fields(model, quantiser)))
+
+    def _picture(self, number: int, frame: Frame, decoded: bool, fit: bytes = b"") -> Frame | None:
+        """Write a KEYFRAME of ``frame`` with ``fit``; returns, if ``decoded`` or in appearance
+        mode, the picture the decoder will show (a key frame of the base layer's sequence in
+        appearance mode)."""
+        if self.appearance is not None:
+            picture, shown = self.appearance.key(number, frame)
+            self.writer.keyframe(Keyframe(number, picture, fit, self.appearance.image_codec))
+            return shown
+        picture = encode_keyframe(frame, self.keyframe_quality)
+        self.writer.keyframe(Keyframe(number, picture, fit))
+        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
+
+    def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
+        self.finish()
+        fit = quantised_fit(fit)
+        texture = self._picture(number, frame, self.search_rounds is not None, encode_fit(fit))
+        self.params.force_intra()
+        self.animator = self.refiner = None
+        if texture is not None:  # the decoder's texture and mesh, from what it receives
+            self.animator = FaceAnimator(texture, self.model, fit, self.chroma)
+        if self.search_rounds is not None:
+            # the search runs on the frames that carry levels: the moves of the frames between are theirs
+            self.refiner = PoseRefiner(self.animator, self.params.quantiser.pose_steps,
+                                       self.search_rounds * self.level_interval)
+        return fit
+
+    def scene_keyframe(self, number: int, frame: Frame) -> Frame:
+        """Send ``frame`` as a scene keyframe (an empty fit, spec §4.3); returns the picture as
+        the decoder will show it."""
+        self.finish()
+        shown = self._picture(number, frame, True)
+        self.animator = self.refiner = None
+        return shown
+
+    @property
+    def codes_scene(self) -> bool:
+        """Whether base pictures keep a scene up to date (appearance mode), so that scene
+        keyframes are needed only where a face comes or goes."""
+        return self.appearance is not None
+
+    def scene_frame(self, number: int, frame: Frame) -> None:
+        """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
+        latest base picture in appearance mode)."""
+        if self.appearance is not None and self.appearance.due(number, self.writer.total_bytes):
+            self.writer.base(self.appearance.picture(number, frame)[0])
+        self.writer.frame(number)
+
+    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None) -> None:
+        """Code one frame, or hold it until the next frame that carries levels.
+
+        With a pose search (``search_rounds``) and the ``source`` frame, the pose levels are
+        chosen by rendering (:class:`codec.encoding.pose_search.PoseRefiner`), starting from ``pose``.
+        """
+        position = self.writer.group_length + len(self._pending)
+        self._pending.append((number, pose, coeffs, source))
+        if (position % self.level_interval == self.level_interval - 1
+                or position == self.writer.frames_per_packet - 1):
+            self.finish()
+
+    def finish(self) -> None:
+        """Code the held frames, the last of them with levels (before a keyframe and at the end:
+        the writer then closes the group there)."""
+        if not self._pending:
+            return
+        *between, (number, pose, coeffs, source) = self._pending
+        self._pending = []
+        q_coef = self.params.coeff_levels(coeffs)
+        q_pose = self.params.pose_levels(pose)
+        if self.refiner is not None and source is not None:
+            _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
+            face = self.refiner.animator.targets(coeffs_hat)
+            q_pose = self.refiner.choose(source, face, q_pose, self.params.previous_levels[0])
+        before = self.params.previous_levels
+        data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
+        steps = len(between) + 1
+        for (held, *_), p, c in zip(between, interpolated(before[0], q_pose, steps), interpolated(before[1], q_coef, steps)):
+            self._write(held, INTERPOLATED, *self.params.quantiser.dequantise(p, c), None)
+        self.last_coded = number
+        self._write(number, data, pose_hat, coeffs_hat, source)
+
+    def _write(self, number: int, data, pose_hat: np.ndarray, coeffs_hat: np.ndarray, source: Frame | None) -> None:
+        """Hand a frame with its reconstructed parameters to the writer (and its base picture,
+        when one is due, in appearance mode)."""
+        if self.appearance is not None:
+            vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
+            if source is not None and self.appearance.due(number, self.writer.total_bytes):
+                base, shown = self.appearance.picture(number, source)
+                self.writer.base(base)
+                self.animator.retexture(shown, vertices)
+                if self.refiner is not None:
+                    self.refiner.retexture()
+        self.writer.frame(number, data)
+        if self.on_levels is not None:
+            self.on_levels(number, pose_hat, coeffs_hat)
