@@ -33,7 +33,7 @@ def test_bins_and_values_round_trip_at_every_probability():
 
 def test_a_group_of_unchanged_frames_has_an_empty_code():
     zero = frame_fields(False, np.zeros(5, int), np.zeros((4, 4), int))
-    assert pack_group([zero] * 6) == b""
+    assert pack_group([zero] * 6, 6, 6) == b""
     assert all(not f.intra and not f.pose.any() and not f.coeffs.any() for f in parse_group(b"", 6, "t"))
 
 
@@ -41,7 +41,7 @@ def test_a_value_beyond_the_codable_range_is_refused():
     with pytest.raises(ValueError, match="outside the codable range"):
         ArithmeticEncoder().encode_signed(1 << 25, PROBABILITIES["pose.intra"])
     with pytest.raises(ConstructError):
-        pack_group([frame_fields(True, np.array([1 << 25, 0, 0, 0, 0]), np.zeros((4, 4), int))])
+        pack_group([frame_fields(True, np.array([1 << 25, 0, 0, 0, 0]), np.zeros((4, 4), int))], 1, 1)
 
 
 def test_a_magnitude_prefix_over_24_bins_is_rejected():

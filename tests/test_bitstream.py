@@ -20,6 +20,7 @@ from codec.bitstream.packets import (
     siting_code,
     siting_tag,
 )
+from codec.bitstream.params import pack_group
 from codec.bitstream.syntax import MAX_PAYLOAD, SIGNATURE, ChromaSiting, Mode, PacketType
 from codec.errors import BitstreamError, Y4MError
 from codec.files.y4m import CHROMA_420
@@ -126,7 +127,8 @@ def test_header_round_trip():
     [
         (lambda p: bytes([5, 0]) + p[2:], "unsupported .fcb version 5.0"),
         (lambda p: bytes([3, 0]) + p[2:], "unsupported .fcb version 3.0"),
-        (lambda p: p[:-1] + bytes([0]), "level interval of 0"),
+        (lambda p: p[:-1] + bytes([0]), "level interval or group length of 0"),
+        (lambda p: p[:-2] + bytes([0]) + p[-1:], "level interval or group length of 0"),
         (lambda p: p[:4] + (0).to_bytes(2, "little") + p[6:], "empty"),
         (lambda p: p[:4] + (177).to_bytes(2, "little") + p[6:], "odd"),
         (lambda p: p[:4] + (5000).to_bytes(2, "little") + p[6:], "limit"),
@@ -148,9 +150,11 @@ def test_keyframe_and_frame_payloads():
         Keyframe.from_payload(b"\x00\x07\x00\x00", "t")
     with pytest.raises(BitstreamError, match="malformed keyframe"):
         Keyframe.from_payload(b"\x00\x01\x09ab", "t")
-    assert FrameGroup.from_payload(FrameGroup(7, 3, b"xy").to_payload(), "t") == FrameGroup(7, 3, b"xy")
-    with pytest.raises(BitstreamError, match="frame_count 0"):
-        FrameGroup.from_payload(b"\x07\x00", "t")
+    short = FrameGroup(7, 3, pack_group([], 3, 6))
+    assert len(short.params) == 1 and FrameGroup.from_payload(short.to_payload(), "t", 6) == short
+    assert FrameGroup.from_payload(b"\x07", "t", 6) == FrameGroup(7, 6, b"")  # a full group: no bytes
+    with pytest.raises(BitstreamError, match="codes 0 frames"):
+        FrameGroup.from_payload(FrameGroup(7, 0, pack_group([], 0, 6)).to_payload(), "t", 6)
 
 
 @pytest.mark.parametrize(

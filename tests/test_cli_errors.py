@@ -101,16 +101,17 @@ def damaged(path: Path, data: bytes) -> Path:
 
 def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
     data = good_stream.read_bytes()
+    key = 4 + 2 + data[5] + 4  # the KEYFRAME's offset: signature, HEADER (type, length, payload, CRC-32)
     cases = [
         (b"RIFF\x00\x00\x00\x00WEBP", "bad signature"),
         (b"", "bad signature"),
         (data[:20], "truncated packet at offset 4"),
         (data[:4], "no header packet"),
         (data[:10] + bytes([data[10] ^ 0xFF]) + data[11:], "header is damaged"),
-        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:42]) + data[46:], "unsupported .fcb version 9.0"),
-        (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], "KEYFRAME packet at offset 46 is damaged"),
+        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:key - 4]) + data[key:], "unsupported .fcb version 9.0"),
+        (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], f"KEYFRAME packet at offset {key} is damaged"),
         (data[:4] + build_packet(PacketType.FRAME, b"\x00") + data[4:], "not HEADER"),
-        (data[:50], "truncated packet at offset 46"),
+        (data[:50], f"truncated packet at offset {key}"),
     ]
     for content, message in cases:
         bad = damaged(good_stream, content)

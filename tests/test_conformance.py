@@ -71,9 +71,10 @@ def test_cleanroom_parser_agrees_on_every_case(case):
 
 
 def test_cleanroom_parser_imports_nothing_from_the_codec():
-    source = CLEANROOM.read_text()
-    assert "import codec" not in source and "from codec" not in source
-    assert "construct" not in source.split('"""', 2)[-1]  # plain byte and bit reading
+    for path in (CLEANROOM, CLEANROOM.with_name("cleanroom_codes.py")):  # the parser and its codes
+        source = path.read_text()
+        assert "import codec" not in source and "from codec" not in source
+        assert "construct" not in source.split('"""', 2)[-1]  # plain byte and bit reading
 
 
 def test_cleanroom_parser_refuses_non_streams(tmp_path):

@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 from conftest import clip_path, landmarks
 
+from codec.bitstream.arith import EVEN, ArithmeticEncoder
 from codec.bitstream.container import build_packet
+from codec.bitstream.contexts import PROBABILITIES
 from codec.bitstream.packets import FrameGroup
 from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.params import (
@@ -73,7 +75,7 @@ def test_parameter_coding_round_trip_with_intra_refresh():
         pose = pose + rng.normal(0, [0.01, 0.01, 0.005, 0.5, 0.5])
         coeffs = rng.normal(0, 0.5, (4, 4)) * (rng.random((4, 1)) < 0.5)
         fields, pose_hat, coeffs_hat = enc.encode(pose, coeffs)
-        data = pack_group([fields])
+        data = pack_group([fields], 1, 1)
         intras.append(fields["intra"])
         [levels] = dec.decode(data, 1, "t")
         assert levels.intra == fields["intra"]
@@ -112,7 +114,7 @@ def test_a_lost_packet_disturbs_only_until_the_next_intra():
         if i == 2:
             decoded.append(q.dequantise(*dec.levels)[0])  # lost: concealed, the previous levels kept
             continue
-        [levels] = dec.decode(pack_group([data]), 1, "t")
+        [levels] = dec.decode(pack_group([data], 1, 1), 1, "t")
         decoded.append(q.dequantise(levels.pose, levels.coeffs)[0])
     errors = [abs(d[3] - p[1][3]) for d, p in zip(decoded, packets)]
     assert errors[:2] == [0, 0] and all(e > 0 for e in errors[2:5]) and errors[5:] == [0] * 7
@@ -316,7 +318,14 @@ def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
 
     data, _ = model_stream("suzie_qcif_120f", [[0, 0, 0, float(i), 0] for i in range(5)])
     third = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][2]
-    bad = build_packet(PacketType.FRAME, FrameGroup(2, 1, b"\xff" * 16).to_payload())
+    code = ArithmeticEncoder()  # a full group, then a pose value whose magnitude prefix runs on
+    code.encode(0, PROBABILITIES["short"][0])
+    code.encode(1, PROBABILITIES["intra"][0])
+    code.encode(1, PROBABILITIES["pose.intra"][0])
+    code.encode(0, EVEN)
+    for j in range(30):
+        code.encode(1, PROBABILITIES["pose.intra"][1 + min(j, 3)])
+    bad = build_packet(PacketType.FRAME, FrameGroup(2, 1, code.finish()).to_payload())
     data = data[: third["offset"]] + bad + data[third["offset"] + third["size"]:]
     with pytest.warns(DecodeWarning, match="malformed frame parameters in frame 2"):
         decoder = Decoder(io.BytesIO(data))

@@ -38,6 +38,7 @@ TABLES = {
     "4.4 BASE payload: the appearance channel": syntax.BasePayload,
     "4.2 Keyframe fit (MODEL mode)": syntax.FitPayload,
     "5.1 MODEL parameters": syntax.ModelFrame,
+    "5.3 FRAME group length": syntax.GroupLength,
 }
 
 FORMATS = {"<B": "u8", "<H": "u16", "<L": "u32", "<h": "i16"}
@@ -132,15 +133,15 @@ def spec_hex_dump() -> bytes:
 
 def test_worked_example_parses_as_stated(tmp_path):
     data = spec_hex_dump()
-    assert len(data) == 92
+    assert len(data) == 94
     path = tmp_path / "example.fcb"
     path.write_bytes(data)
     rows = list(inspect_packets(path))
     assert [(r["offset"], r["type"], r["size"], r["crc_ok"]) for r in rows] == [
-        (4, "header", 42, True),
-        (46, "keyframe", 35, True),
-        (81, "frame", 4, True),
-        (85, "end", 7, True),
+        (4, "header", 43, True),
+        (47, "keyframe", 35, True),
+        (82, "frame", 5, True),
+        (87, "end", 7, True),
     ]
     assert rows[0]["width"] == rows[0]["height"] == 16 and rows[0]["fps"] == "25/1" and rows[0]["aspect"] == "1:1"
     assert rows[1]["image_bytes"] == 25 and rows[2]["frames"] == 2 and rows[3]["frame_count"] == 2

@@ -16,14 +16,15 @@ prints one line on stderr and exits 2.
 
 Map onto the specification: §1 ``read_varint`` (at most 4 bytes) and
 ``ArithReader`` (af(c), as(c); the context probabilities are read from the
-table of spec/bitstream.md §5.1 itself); §2.1 ``crc8`` (CRC-8/SMBUS) for
+table of spec/bitstream.md §5.1 itself; both in tools/cleanroom_codes.py); §2.1 ``crc8`` (CRC-8/SMBUS) for
 FRAME and BASE packets, ``zlib.crc32`` for the others, over type, length and
 payload; §2.2 types 0x01, 0x02, 0x03 (and short heads), 0x04, 0x0F, others
 skipped (§6 step 9); §3 ``parse_header``; §4, §4.2 ``parse_keyframe`` (each
 moved vertex's d added to the previous vertex's offset); §4.4 a BASE packet:
 frame_number (varint), sequence (u8), image (rest); §5 frame numbers from
-frame_lsb, a FRAME repeating the frame_lsb of the group just numbered is a
-duplicate; §5 the frames that carry levels (position i mod level_interval =
+frame_lsb and the group length of §5.3 (af(short), as(count), else the
+header's group_frames), a FRAME repeating the frame_lsb of the group just
+numbered is a duplicate; §5 the frames that carry levels (position i mod level_interval =
 level_interval - 1, or the group's last), the others listed with nulls;
 §5.1 ``parse_model_frame`` and the prediction L = values (intra) or
 L' + values, L' kept over lost frames and reset by a keyframe; §6
@@ -48,144 +49,18 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
 """
 
 import json
-import re
 import sys
 import zlib
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # its codes, beside it
+from cleanroom_codes import ArithReader, BadSyntax, Bytes, Reject, Truncated, crc8, read_varint  # noqa: E402
 
 SIGNATURE = b"\x89FCB"                       # §2
 T_HEADER, T_KEYFRAME, T_FRAME, T_BASE, T_END = 0x01, 0x02, 0x03, 0x04, 0x0F   # §2.2
 MAX_LENGTH = 16_777_216                      # §2.1
 MODE_FREEZE, MODE_MODEL = 0, 1               # §3
 N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
-SPEC = Path(__file__).resolve().parents[1] / "spec" / "bitstream.md"
-
-
-def context_table(text):
-    """§5.1 "Context probabilities": context name -> probabilities of a 0 bin."""
-    rows = re.findall(r"^\| `([\w.]+)` \| ([\d, ]+) \|$", text[text.index("**Context probabilities.**"):], re.M)
-    return {name: [int(v) for v in probs.split(",")] for name, probs in rows}
-
-
-CONTEXTS = context_table(SPEC.read_text(encoding="utf-8"))
-
-
-class Reject(Exception):
-    """The input is not a decodable .fcb stream (exit status 2)."""
-
-
-class Truncated(Exception):
-    """The stream ends inside a packet (§6 step 2)."""
-
-
-class BadSyntax(Exception):
-    """A payload that cannot be parsed by its syntax table."""
-
-
-# ----------------------------------------------------------------- §1, §2.1
-def read_varint(buf, pos):
-    """Unsigned LEB128 at buf[pos]; at most 4 bytes (§1).
-
-    Returns (value, new_pos).  Raises Truncated when buf ends inside the
-    varint and BadSyntax when a 4th byte still has its continuation bit."""
-    value = 0
-    for i in range(4):
-        if pos >= len(buf):
-            raise Truncated
-        b = buf[pos]
-        pos += 1
-        value |= (b & 0x7F) << (7 * i)
-        if not b & 0x80:
-            return value, pos
-    raise BadSyntax("varint longer than 4 bytes")
-
-
-def crc8(data):
-    """CRC-8/SMBUS (§2.1): poly 0x07, init 0x00, MSB first, no final XOR."""
-    crc = 0
-    for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x07) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc
-
-
-class ArithReader:
-    """The arithmetic decoder of §1: bits MSB first, zeros past the end."""
-
-    def __init__(self, data):
-        self.data, self.pos = data, 0     # pos in bits
-        self.R, self.V = 65536, 0
-        for _ in range(16):
-            self.V = 2 * self.V + self.bit()
-        self.previous_moved = 0           # §4.2: the context of a moved flag
-
-    def bit(self):
-        b = (self.data[self.pos >> 3] >> (7 - (self.pos & 7))) & 1 if self.pos < 8 * len(self.data) else 0
-        self.pos += 1
-        return b
-
-    def bin(self, p):
-        s = (self.R * p) >> 8
-        if self.V < s:
-            b, self.R = 0, s
-        else:
-            b, self.V, self.R = 1, self.V - s, self.R - s
-        while self.R < 32768:
-            self.R, self.V = 2 * self.R, 2 * self.V + self.bit()
-        return b
-
-    def af(self, context):                # §1: a flag
-        return self.bin(CONTEXTS[context][0])
-
-    def as_(self, context):
-        c = CONTEXTS[context]
-        if not self.bin(c[0]):
-            return 0
-        negative = self.bin(128)
-        z = 0
-        while self.bin(c[1 + min(z, 3)]):
-            z += 1
-            if z > 24:
-                raise BadSyntax("magnitude prefix of more than 24 one bins")
-        m = 1
-        for _ in range(z):
-            m = 2 * m + self.bin(128)
-        return -m if negative else m
-
-
-class Bytes:
-    """Byte reader over one payload; running off its end is BadSyntax."""
-
-    def __init__(self, data):
-        self.data, self.pos = data, 0
-
-    def take(self, n):
-        if self.pos + n > len(self.data):
-            raise BadSyntax("payload too short")
-        out = self.data[self.pos:self.pos + n]
-        self.pos += n
-        return out
-
-    def uint(self, n):
-        return int.from_bytes(self.take(n), "little")
-
-    def int16(self):
-        return int.from_bytes(self.take(2), "little", signed=True)
-
-    def varint(self):
-        try:
-            value, self.pos = read_varint(self.data, self.pos)
-        except Truncated:
-            raise BadSyntax("payload too short") from None
-        return value
-
-    def varbytes(self):
-        return self.take(self.varint())
-
-    def rest(self):
-        out, self.pos = self.data[self.pos:], len(self.data)
-        return out
 
 
 # -------------------------------------------------------------------- §3
@@ -201,15 +76,15 @@ def parse_header(payload):
     model_id_raw = r.take(r.uint(1))
     model_hash = r.take(8).hex()
     steps = [r.uint(2), r.uint(2), r.uint(2)]
-    level_interval = r.uint(1)
+    group_frames, level_interval = r.uint(1), r.uint(1)
     # fields appended by a later minor version are ignored (§7)
     for name, v in (("width", width), ("height", height)):
         if v == 0 or v % 2 or v > 4096:
             raise Reject(f"bad {name} {v}")
     if 0 in fps:
         raise Reject("frame rate with a zero term")
-    if level_interval == 0:
-        raise Reject("level_interval 0")
+    if level_interval == 0 or group_frames == 0:
+        raise Reject("level_interval or group_frames 0")
     if chroma > 3:
         raise Reject(f"unknown chroma_siting {chroma}")
     if mode not in (MODE_FREEZE, MODE_MODEL):
@@ -227,7 +102,8 @@ def parse_header(payload):
         "fps": fps, "aspect": aspect, "chroma_siting": chroma, "mode": mode,
         "model_id": model_id, "model_hash": model_hash,
         "angle_step_urad": steps[0], "translation_step_mpx": steps[1],
-        "contour_step_mpx": steps[2], "level_interval": level_interval,
+        "contour_step_mpx": steps[2], "group_frames": group_frames,
+        "level_interval": level_interval,
     }
 
 
@@ -391,16 +267,17 @@ def parse_stream(data):
         elif ptype == T_FRAME:
             r = Bytes(payload)
             try:
-                lsb, count = r.uint(1), r.uint(1)
+                lsb = r.uint(1)
+                code = ArithReader(r.rest())    # §5.3: the group length opens the code
+                count = code.as_("count") if code.af("short") else header["group_frames"]
             except BadSyntax as e:
                 raise Reject(f"FRAME at {start}: {e}") from None
-            if count == 0:                  # §5: frame_count 1 to 255
-                raise Reject(f"FRAME at {start}: frame_count 0")
+            if not 1 <= count <= 255:       # §5.3: frame_count 1 to 255
+                raise Reject(f"FRAME at {start}: frame_count {count}")
             if group_start is not None and lsb == group_start & 0xFF:
                 continue                    # §5: a duplicate (retransmission)
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
             group_start, prev_frame = number, number + count - 1
-            code = ArithReader(r.rest())
             k = header["level_interval"]
             for i in range(count):          # §5.1: the frames' fields follow each other in one code
                 entry = {"frame": number + i, "intra": None, "pose": None,

@@ -22,6 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.bitstream.arith import PROB_BITS, SIGNED_PROBABILITIES, BinTally, bin_cost  # noqa: E402
+from codec.bitstream.contexts import PROBABILITIES  # noqa: E402
 from codec.bitstream.params import level_frames, parse_fit  # noqa: E402
 from codec.bitstream.reader import FcbReader  # noqa: E402
 from codec.bitstream.syntax import FitPayload, ModelGroup, parse_payload  # noqa: E402
@@ -52,9 +53,10 @@ def tally_stream(path: Path, tally: BinTally) -> None:
 def measured_table(tally: BinTally) -> dict[str, tuple[int, ...]]:
     """Each context's probabilities of a 0 bin, in 1/256 (Laplace's rule, within 1-255)."""
     table = {}
-    for context in sorted({c for c, _ in tally.counts}):
+    for context in sorted({c for c, _ in tally.counts} | set(PROBABILITIES)):  # 128 where never counted
+        size = len(PROBABILITIES[context]) if context in PROBABILITIES else SIGNED_PROBABILITIES if context in tally.signed else 1
         row = []
-        for k in range(SIGNED_PROBABILITIES if context in tally.signed else 1):
+        for k in range(size):
             n0, n1 = tally.counts.get((context, k), [0, 0])
             row.append(min(255, max(1, round((1 << PROB_BITS) * (n0 + 1) / (n0 + n1 + 2)))))
         table[context] = tuple(row)
@@ -83,8 +85,6 @@ def main() -> int:
                     encode(args.data / f"{clip}.y4m", out, mode=mode)
                 tally_stream(out, tallies[mode])
                 tally_stream(out, tally)
-    from codec.bitstream.contexts import PROBABILITIES
-
     table = measured_table(tally)
     print(f"# context bins of {', '.join(args.clips)}: {cost(tally, PROBABILITIES):.0f} bits under the current "
           f"table, {cost(tally, table):.0f} under the measured one")

@@ -17,7 +17,9 @@ from codec.bitstream.syntax import (
     HeaderPayload,
     ImageCodec,
     KeyframePayload,
+    MAX_GROUP_FRAMES,
     Mode,
+    ModelGroup,
     parse_payload,
 )
 from codec.errors import BitstreamError, Y4MError, quoted
@@ -77,6 +79,8 @@ class StreamHeader:
     angle_step_urad: int = 0
     translation_step_mpx: int = 0
     contour_step_mpx: int = 0
+    #: Frames of a full FRAME group (spec §5.3); a shorter group codes its count
+    group_frames: int = 1
     #: Frames per frame that carries levels in a FRAME group (spec §5.1): 1, every frame
     level_interval: int = 1
     version: tuple[int, int] = (VERSION_MAJOR, VERSION_MINOR)
@@ -112,6 +116,7 @@ class StreamHeader:
                 "angle_step_urad": self.angle_step_urad,
                 "translation_step_mpx": self.translation_step_mpx,
                 "contour_step_mpx": self.contour_step_mpx,
+                "group_frames": self.group_frames,
                 "level_interval": self.level_interval,
             }
         )
@@ -131,8 +136,8 @@ class StreamHeader:
             raise BitstreamError(str(exc)) from None
         if p.fps_num == 0 or p.fps_den == 0:
             raise BitstreamError(f"{name}: stream header has a zero frame rate")
-        if p.level_interval == 0:
-            raise BitstreamError(f"{name}: stream header has a level interval of 0")
+        if p.level_interval == 0 or p.group_frames == 0:
+            raise BitstreamError(f"{name}: stream header has a level interval or group length of 0")
         return cls(
             p.width,
             p.height,
@@ -145,6 +150,7 @@ class StreamHeader:
             p.angle_step_urad,
             p.translation_step_mpx,
             p.contour_step_mpx,
+            p.group_frames,
             p.level_interval,
             (p.version_major, p.version_minor),
         )
@@ -196,21 +202,25 @@ class Keyframe:
 @dataclass
 class FrameGroup:
     """A FRAME packet: the low 8 bits of its first frame's number, how many consecutive frames
-    it codes, and their coded parameters (spec §5)."""
+    it codes, and its params: one arithmetic code of the group's length and, in MODEL mode,
+    the frames' parameters (spec §5, §5.3; :func:`codec.bitstream.params.pack_group`)."""
 
     frame_lsb: int
     frame_count: int = 1
     params: bytes = b""
 
     def to_payload(self) -> bytes:
-        return FramePayload.build({"frame_lsb": self.frame_lsb, "frame_count": self.frame_count, "params": self.params})
+        return FramePayload.build({"frame_lsb": self.frame_lsb, "params": self.params})
 
     @classmethod
-    def from_payload(cls, payload: bytes, name: str) -> "FrameGroup":
+    def from_payload(cls, payload: bytes, name: str, group_frames: int) -> "FrameGroup":
+        """Parse a FRAME payload of a stream whose header says ``group_frames``."""
         p = parse_payload(FramePayload, payload, name, "frame packet")
-        if p.frame_count == 0:
-            raise BitstreamError(f"{name}: frame packet codes no frame (frame_count 0)")
-        return cls(p.frame_lsb, p.frame_count, bytes(p.params))
+        length = parse_payload(ModelGroup, bytes(p.params), name, "frame packet", coded_count=0).length
+        count = length.frame_count if length.short else group_frames
+        if not 1 <= count <= MAX_GROUP_FRAMES:
+            raise BitstreamError(f"{name}: frame packet codes {count} frames (1 to {MAX_GROUP_FRAMES})")
+        return cls(p.frame_lsb, count, bytes(p.params))
 
 
 @dataclass

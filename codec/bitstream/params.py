@@ -100,10 +100,13 @@ def level_frames(frame_count: int, interval: int) -> list[int]:
     return [i for i in range(frame_count) if i % interval == interval - 1 or i == frame_count - 1]
 
 
-def pack_group(frames: list[dict]) -> bytes:
-    """The FRAME ``params`` bytes of the fields (:func:`frame_fields`) of a group's frames that
-    carry levels: one arithmetic code."""
-    return ModelGroup.build(frames, coded_count=len(frames))
+def pack_group(frames: list[dict], frame_count: int, group_frames: int) -> bytes:
+    """The FRAME ``params`` bytes of a group of ``frame_count`` frames in a stream of
+    ``group_frames`` to a full group, with the fields (:func:`frame_fields`) of its frames that
+    carry levels (none: FREEZE, or a scene): one arithmetic code (spec §5.3, §5.1)."""
+    short = frame_count != group_frames
+    length = {"short": short, "frame_count": frame_count if short else None}
+    return ModelGroup.build({"length": length, "frames": frames}, coded_count=len(frames))
 
 
 class FrameLevels(NamedTuple):
@@ -118,7 +121,7 @@ class FrameLevels(NamedTuple):
 def parse_group(data: bytes, coded_count: int, name: str) -> list[FrameLevels]:
     """The levels as coded in a FRAME packet's ``params`` bytes (differences when not intra),
     one per frame that carries levels (:func:`level_frames`)."""
-    frames = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)
+    frames = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count).frames
     return [
         FrameLevels(
             bool(p.intra),
@@ -151,9 +154,9 @@ def params_bits(data: bytes, coded_count: int, name: str) -> dict[str, float]:
     """Bits of a FRAME packet's ``params`` (of ``coded_count`` frames that carry levels) spent on the pose (with the intra flags) and on the
     contours: the code's 8 x len(data) bits shared in proportion to the information content of
     each one's bins."""
-    frames = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)
+    group = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)
     tally = BinTally()
-    ModelGroup.build(frames, coded_count=coded_count, arith_encoder=lambda: tally)
+    ModelGroup.build(group, coded_count=coded_count, arith_encoder=lambda: tally)
     pose = sum(b for c, b in tally.bits.items() if c.startswith(POSE_CONTEXTS))
     total = sum(tally.bits.values())
     share = pose / total if total else 1.0

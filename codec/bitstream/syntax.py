@@ -111,6 +111,7 @@ HeaderPayload = Struct(
     "angle_step_urad" / Int16ul,
     "translation_step_mpx" / Int16ul,
     "contour_step_mpx" / Int16ul,
+    "group_frames" / Int8ul,
     "level_interval" / Int8ul,
 )
 
@@ -175,16 +176,26 @@ ModelFrame = Struct(
     )),
 )
 
-#: FRAME ``params`` in MODEL mode: the :data:`ModelFrame` fields of the group's frames that carry
-#: levels (:func:`codec.bitstream.params.level_frames`), one after another, as one arithmetic
-#: code.  Parse with ``ModelGroup.parse(data, coded_count=n)``.
-ModelGroup = ArithCoded(Array(this.coded_count, ModelFrame))
+#: The start of every FRAME ``params`` code (spec §5.3): whether the group is shorter than the
+#: header's group_frames and, if so, its frame count.  A full group costs a fraction of a bit.
+GroupLength = Struct(
+    "short" / AeFlag("short", fixed("short")),
+    "frame_count" / If(this.short, AeSigned("count", fixed("count"))),
+)
 
-#: FRAME payload: a group of ``frame_count`` consecutive frames, the first numbered by
-#: ``frame_lsb`` (spec §5).  ``params`` is empty in FREEZE mode and after a scene keyframe (§4.3).
+#: FRAME ``params``: the group's length, then, in MODEL mode after a face keyframe, the
+#: :data:`ModelFrame` fields of the group's frames that carry levels
+#: (:func:`codec.bitstream.params.level_frames`), one after another, as one arithmetic code.
+#: Parse with ``ModelGroup.parse(data, coded_count=n)``; with n = 0 it reads the length alone.
+ModelGroup = ArithCoded(Struct(
+    "length" / GroupLength,
+    "frames" / Array(lambda this: this._params.coded_count, ModelFrame),
+))
+
+#: FRAME payload: a group of consecutive frames, the first numbered by ``frame_lsb`` (spec §5);
+#: ``params`` begins with the group's length (:data:`GroupLength`).
 FramePayload = Struct(
     "frame_lsb" / Int8ul,
-    "frame_count" / Int8ul,
     "params" / GreedyBytes,
 )
 
@@ -198,7 +209,8 @@ BasePayload = Struct(
     "image" / GreedyBytes,
 )
 
-#: Most frames one FRAME packet codes: its u8 frame_count (0 is refused).
+#: Most frames one FRAME packet codes: the header's u8 group_frames (0 is refused), and the
+#: most a short group may claim.
 MAX_GROUP_FRAMES = 255
 
 #: END payload: closes the stream.

@@ -192,7 +192,7 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
             event: Event = KeyframePacket(packet, keyframe, range(last + 1, keyframe.frame_number))
             last, group = max(last, keyframe.frame_number - 1), range(0)
         elif packet.type == PacketType.FRAME:
-            frame = FrameGroup.from_payload(packet.payload, name)
+            frame = FrameGroup.from_payload(packet.payload, name, reader.header.group_frames)
             if group and frame.frame_lsb == group[0] % 256:
                 yield Duplicate(packet, group, frame.params)
                 continue

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 from typing import BinaryIO
 
 from codec.bitstream.container import build_packet
@@ -40,8 +41,10 @@ class FcbWriter:
         return len(data)
 
     def header(self, header: StreamHeader) -> None:
+        """Write the signature and the HEADER, with this writer's group length (spec §5.3)."""
         self._stream.write(SIGNATURE)
         self._level_interval = header.level_interval
+        header = replace(header, group_frames=self.frames_per_packet)
         self.bytes_by_component["header"] += len(SIGNATURE) + self._packet(PacketType.HEADER, header.to_payload())
 
     def keyframe(self, keyframe: Keyframe) -> None:
@@ -86,9 +89,9 @@ class FcbWriter:
         if model and coded != level_frames(len(self._group), self._level_interval):
             raise ValueError(f"frames {coded} of a group of {len(self._group)} carry levels, not those of "
                              f"level interval {self._level_interval}")
-        params = pack_group([self._group[i] for i in coded]) if model else b""
+        params = pack_group([self._group[i] for i in coded], len(self._group), self.frames_per_packet)
         size = self._packet(PacketType.FRAME, FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
-        self.bytes_by_component["params"] += len(params)
+        self.bytes_by_component["params" if model else "overhead"] += len(params)  # else the group length alone
         self.bytes_by_component["overhead"] += size - len(params)
         self._group = []
 

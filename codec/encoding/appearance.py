@@ -29,9 +29,10 @@ from codec.bitstream.picture import half_size
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
-#: measured on the shared QCIF clips in model mode (``tools/clip_table.py``: steady state 0.57 /
-#: 0.64 kbit/s on suzie at 30 fps / foreman at 25 fps, 19-26 bits a frame with the arithmetic
-#: code).  The rate control sets this much aside.
+#: measured on the shared QCIF clips in appearance mode, which codes every frame's levels
+#: (``tools/clip_table.py``: pose and contours 0.37 / 0.48 kbit/s on suzie at 30 fps / foreman at
+#: 25 fps, plus 3 bytes of FRAME framing per 200 ms group: 16 / 24 bits a frame).  The rate
+#: control sets this much aside.
 PARAM_BITS_PER_FRAME = 20
 #: Bits of framing per BASE packet: type, length, frame number, sequence, CRC-8 (spec §4.4).
 BASE_FRAMING_BITS = 6 * 8

@@ -42,6 +42,7 @@ def _header_fields(reader: FcbReader) -> dict:
         "angle_step_urad": h.angle_step_urad,
         "translation_step_mpx": h.translation_step_mpx,
         "contour_step_mpx": h.contour_step_mpx,
+        "group_frames": h.group_frames,
         "level_interval": h.level_interval,
     }
 

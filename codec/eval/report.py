@@ -71,7 +71,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
     counts: Counter[str] = Counter({c: 0 for c in COMPONENTS})
     frame_bits: list[float] = []
     after_keyframe = 0
-    seen_keyframe = False
+    seen_keyframe = face = False  # face: the last keyframe has a fit (its groups carry levels)
     base_bits: dict[int, int] = {}  # BASE packets of frames still to come
     with FcbReader(path) as reader:
         counts["header"] += reader.header_bytes
@@ -84,7 +84,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
             if isinstance(event, (KeyframePacket, FramePacket, EndPacket)):
                 frame_bits.extend(0 for _ in event.missing)  # within the bound of §6 step 11
             if isinstance(event, KeyframePacket):
-                seen_keyframe = True
+                seen_keyframe, face = True, bool(event.keyframe.fit)
                 image_and_fit = len(event.keyframe.image) + len(event.keyframe.fit)
                 counts["keyframe"] += image_and_fit
                 counts["overhead"] += packet.size - image_and_fit
@@ -94,7 +94,7 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
                 base_bits[event.base.frame_number] = base_bits.get(event.base.frame_number, 0) + packet.size * 8
             elif isinstance(event, FramePacket):
                 frame_bits.extend(packet.size * 8 / len(event.numbers) + base_bits.pop(n, 0) for n in event.numbers)
-                coded = len(level_frames(len(event.numbers), reader.header.level_interval))
+                coded = len(level_frames(len(event.numbers), reader.header.level_interval)) if face else 0
                 split = _params_split(reader.header.mode, event.params, coded, reader.name)
                 counts.update(split)
                 counts["overhead"] += packet.size - sum(split.values())
@@ -106,9 +106,10 @@ def stream_breakdown(path: str | os.PathLike) -> StreamBreakdown:
 def _params_split(mode: Mode, params: bytes, coded_count: int, name: str) -> dict[str, float]:
     """Bytes (multiples of 1/8) of pose and contours in one FRAME packet's params.
 
-    FREEZE streams carry no parameters (a decoder ignores any); padding bits count as overhead.
+    FREEZE streams and scenes carry no parameters (``coded_count`` 0: params is the group's
+    length alone, overhead); padding bits count as overhead.
     """
-    if mode != Mode.MODEL or not params:
+    if mode != Mode.MODEL or not params or not coded_count:
         return {"pose": 0, "contours": 0}
     try:
         bits = params_bits(params, coded_count, name)
