@@ -218,7 +218,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
     from codec.analysis.overlay import draw_overlay
 
     model, policy = coder.model, ScenePolicy(fps)
-    watch, refit_due = SynthesisErrorWatch(coder.level_interval), False
+    watch, refit_due = SynthesisErrorWatch(), False
     held: dict[int, tuple] = {}  # what the trace rows of frames not yet given levels need
 
     def trace_row(number: int, pose_hat: np.ndarray, coeffs_hat: np.ndarray) -> None:
@@ -278,9 +278,8 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         if trace is not None:
             held[number] = (analysis, is_key, frame.y.shape)
         coder.frame(number, analysis.pose, coeffs, frame)
-        searched = coder.refiner is not None and coder.last_coded == number  # the watch judges searched frames
-        refit_due = (searched and watch.observe(coder.refiner.face_error)
-                     and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame)))
+        jumps = [watch.observe(error) for error in coder.take_face_errors()]  # the frames just given levels
+        refit_due = any(jumps) and (tracker.drift() > MAX_DRIFT or tracker.detector_disagrees(frame))
         if overlay is not None:
             overlay.write(draw_overlay(frame, analysis, model, fit))
         bar.update()

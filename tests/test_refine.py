@@ -62,6 +62,26 @@ def test_search_recovers_a_pose_the_renderer_drew():
     assert psnr(drawn[0].y, frame.y) > psnr(drawn[1].y, frame.y) + 3
 
 
+def test_measuring_a_pose_gives_the_error_the_search_reports():
+    """The error of an interpolated frame (spec §5.1) is measured as the search measures its
+    choice: the same pose gives the same error, and a pose half way to the drawn one lies
+    between the errors of its ends."""
+    animator, _ = suzie_animator()
+    skin = animator.targets(np.zeros((4, 4)))
+    truth = np.array([0, 0, 0, 4, 0])  # 3 px to the right
+    frame = Frame(*animator.renderer.render(animator.place(skin, truth * STEPS)))
+    refiner = PoseRefiner(animator, STEPS, rounds=0)
+    chosen = refiner.choose(frame, skin, truth, truth)  # from the truth with no move: its own error
+    searched = refiner.face_error
+    refiner.measure(frame, skin, chosen)
+    assert np.array_equal(chosen, truth) and refiner.face_error == pytest.approx(searched, abs=1e-3)
+    errors = []
+    for levels in (truth, truth / 2, np.zeros(5)):
+        refiner.measure(frame, skin, levels)
+        errors.append(refiner.face_error)
+    assert errors[0] < errors[1] < errors[2]
+
+
 def test_search_keeps_a_still_face_still():
     animator, first = suzie_animator()
     skin = animator.targets(np.zeros((4, 4)))

@@ -55,7 +55,8 @@ class ModelStreamEncoder:
     levels (spec §5.1): the frames between wait until the next of them is coded and are then
     given the levels the decoder will interpolate.  ``on_levels(number, pose, coeffs)`` is
     called for each frame, in order, once its reconstructed pose and coefficients are known;
-    :attr:`last_coded` is the number of the last frame that carries levels.  Call
+    with a pose search, :meth:`take_face_errors` gives those frames' synthesis errors (the
+    search measures the interpolated ones too, as the decoder will show them).  Call
     :meth:`finish` before the writer's ``end``.  The appearance channel needs k = 1 (a base
     picture is animated from its own frame's mesh).  The intra period counts frames that carry
     levels: ``intra_period // k`` of them, so that intra frames are at most ``intra_period``
@@ -71,7 +72,7 @@ class ModelStreamEncoder:
         self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
         self.chroma, self.search_rounds, self.appearance = info.chroma, search_rounds, appearance
         self.level_interval, self.on_levels = level_interval, on_levels
-        self.last_coded: int | None = None
+        self._face_errors: list[float | None] = []
         self._pending: list[tuple[int, np.ndarray, np.ndarray, Frame | None]] = []
         self.params = ParamEncoder(quantiser, max(1, intra_period // level_interval), hysteresis)
         self.refiner: PoseRefiner | None = None
@@ -93,8 +94,15 @@ class ModelStreamEncoder:
         self.writer.keyframe(Keyframe(number, picture, fit))
         return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
 
+    def take_face_errors(self) -> list[float | None]:
+        """The face-region synthesis errors (:attr:`PoseRefiner.face_error`) of the frames given
+        levels since the last call, in frame order; none without a pose search."""
+        errors, self._face_errors = self._face_errors, []
+        return errors
+
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
         self.finish()
+        self._face_errors = []  # measured against the keyframe before
         fit = quantised_fit(fit)
         texture = self._picture(number, frame, self.search_rounds is not None, encode_fit(fit))
         self.params.force_intra()
@@ -149,16 +157,24 @@ class ModelStreamEncoder:
         self._pending = []
         q_coef = self.params.coeff_levels(coeffs)
         q_pose = self.params.pose_levels(pose)
-        if self.refiner is not None and source is not None:
+        refiner = self.refiner if source is not None else None
+        if refiner is not None:
             _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
-            face = self.refiner.animator.targets(coeffs_hat)
-            q_pose = self.refiner.choose(source, face, q_pose, self.params.previous_levels[0])
+            q_pose = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose, self.params.previous_levels[0])
+            coded_error = refiner.face_error
         before = self.params.previous_levels
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         steps = len(between) + 1
-        for (held, *_), p, c in zip(between, interpolated(before[0], q_pose, steps), interpolated(before[1], q_coef, steps)):
-            self._write(held, INTERPOLATED, *self.params.quantiser.dequantise(p, c), None)
-        self.last_coded = number
+        for (held, _, _, seen), p, c in zip(between, interpolated(before[0], q_pose, steps),
+                                           interpolated(before[1], q_coef, steps)):
+            held_pose, held_coeffs = self.params.quantiser.dequantise(p, c)
+            if refiner is not None and seen is not None:
+                refiner.measure(seen, refiner.animator.targets(held_coeffs), p)
+                self._face_errors.append(refiner.face_error)
+            self._write(held, INTERPOLATED, held_pose, held_coeffs, None)
+        if refiner is not None:
+            refiner.face_error = coded_error
+            self._face_errors.append(coded_error)
         self._write(number, data, pose_hat, coeffs_hat, source)
 
     def _write(self, number: int, data, pose_hat: np.ndarray, coeffs_hat: np.ndarray, source: Frame | None) -> None:

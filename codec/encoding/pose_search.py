@@ -142,6 +142,27 @@ class PoseRefiner:
         diff = (picture.astype(np.float32) - target[y0:y1, x0:x1]).reshape(b, -1)
         return np.einsum("bp,bp->b", diff, diff)
 
+    def _scene(self, frame: Frame, skin: np.ndarray, levels: np.ndarray):
+        """The search frame, the face's box and its triangle map for the pose ``levels``; None
+        when the face has left the picture."""
+        target = reduce(frame.y, self.factor).astype(np.float32)
+        start = self._vertices(skin, levels)
+        box = self._box(start)
+        if box[2] - box[0] < 2 or box[3] - box[1] < 2:
+            return None
+        return target, box, self._triangle_map(start, box)
+
+    def measure(self, frame: Frame, skin: np.ndarray, levels: np.ndarray) -> None:
+        """Set :attr:`face_error` to that of a pose chosen elsewhere: ``levels`` (5,), which may
+        be fractions (a frame interpolated between two that carry levels, spec §5.1)."""
+        scene = self._scene(frame, skin, levels)
+        if scene is None:
+            self.face_error = None
+            return
+        target, box, triangle_map = scene
+        error = float(self.errors(target, skin, np.asarray(levels, np.float64)[None], box, triangle_map)[0])
+        self.face_error = float(np.sqrt(error / ((box[2] - box[0]) * (box[3] - box[1]))))
+
     def choose(self, frame: Frame, skin: np.ndarray, tracked: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """Pose levels (5,) for one frame.
 
@@ -159,13 +180,11 @@ class PoseRefiner:
         tracked, previous = np.asarray(tracked, np.int64), np.asarray(previous, np.int64)
         motion = tracked - (tracked if self._last_tracked is None else self._last_tracked)
         self._last_tracked = tracked.copy()
-        target = reduce(frame.y, self.factor).astype(np.float32)
-        start = self._vertices(skin, tracked)
-        box = self._box(start)
-        if box[2] - box[0] < 2 or box[3] - box[1] < 2:  # the face has left the picture
+        scene = self._scene(frame, skin, tracked)
+        if scene is None:  # the face has left the picture
             self.face_error = None
             return tracked
-        triangle_map = self._triangle_map(start, box)
+        target, box, triangle_map = scene
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
 
         def costs(levels: np.ndarray) -> np.ndarray:  # J = D + λR

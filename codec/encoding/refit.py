@@ -60,16 +60,9 @@ MAX_DRIFT = 1.5
 
 
 class SynthesisErrorWatch:
-    """Follows one keyframe's synthesis errors; :meth:`observe` says when to re-fit.
+    """Follows one keyframe's synthesis errors; :meth:`observe` says when to re-fit."""
 
-    ``interval``: frames from one observed frame to the next (the stream's level interval: the
-    pose search, which measures the error, runs on the frames that carry levels).  The window
-    and the hold are durations: WINDOW // interval and HOLD / interval (rounded up) observations.
-    """
-
-    def __init__(self, interval: int = 1):
-        self.window = max(1, WINDOW // interval)
-        self.hold = -(-HOLD // interval)
+    def __init__(self):
         self.reset()
 
     def reset(self) -> None:
@@ -82,18 +75,18 @@ class SynthesisErrorWatch:
         """Learn the error's level anew, keeping :attr:`off` until a frame is judged (a re-fit
         was due and found no face: the new level is the one to watch, a lighting change's
         level included)."""
-        self.recent: deque[float] = deque(maxlen=self.window)
+        self.recent: deque[float] = deque(maxlen=WINDOW)
         self.over = 0
 
     def observe(self, face_error: float | None) -> bool:
         """Count one frame's error (None: not measured); True when a re-fit is due."""
         if face_error is None:
             return False
-        if len(self.recent) == self.window:
+        if len(self.recent) == WINDOW:
             self.off = face_error > JUMP * float(np.median(self.recent))
             if self.off:
                 self.over += 1
-                return self.over >= self.hold     # the jumped frames stay out of the baseline
+                return self.over >= HOLD     # the jumped frames stay out of the baseline
         self.over = 0
         self.recent.append(face_error)
         return False
