@@ -199,7 +199,7 @@ def encode_parser() -> argparse.ArgumentParser:
         default=DEFAULT_INTRA_PERIOD,
         metavar="N",
         help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
-        "frames (default %(default)s)",
+        "frames (default %(default)s; in model mode only every third frame carries levels, so at most that often)",
     )
     p.add_argument("--face", type=_int_in(0, None), default=0, metavar="N",
                    help="with several faces in the picture, code the N-th largest (default 0: the largest)")
