@@ -28,7 +28,9 @@ pose, and serves every candidate (the piecewise-affine warp is continuous across
 edges, so a pixel near one barely changes when the mesh moves by a step).  The ten neighbours
 are evaluated in one batch: one call for their affine maps and one ``cv2.remap``.  Pictures are
 reduced by an integer factor so that the search frame is at most :data:`SEARCH_WIDTH` pixels
-wide.  The bitstream does not change: the decoder never knows a pose was searched.
+wide.  The bitstream does not change: the decoder never knows a pose was searched.  Where only
+every few frames carry levels (spec §5.1), the search runs on those, with the moves of the
+frames between, and :meth:`PoseRefiner.measure` gives the error of each interpolated frame.
 """
 
 from __future__ import annotations
