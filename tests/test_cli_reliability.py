@@ -267,9 +267,13 @@ def test_a_closed_stderr_keeps_warnings_out_of_the_output(tmp_path, small_clip):
 def test_a_closed_pipe_ends_quietly_with_141(tmp_path, small_clip, command):
     freeze_stream(small_clip, tmp_path / "s.fcb")
     face_clip(tmp_path / "face.y4m", 2)
+    # The reader is gone before the command starts, as `| head -c 0` would be: closing it after
+    # Popen raced the command's first write when this process stalled (a garbage collection).
+    read_end, write_end = os.pipe()
+    os.close(read_end)
     proc = subprocess.Popen([str(BIN / command.split()[0]), *command.split()[1:]], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    proc.stdout.close()  # the reader is gone before the first write, as `| head -c 0` would be
+                            stdout=write_end, stderr=subprocess.PIPE)
+    os.close(write_end)
     err = proc.stderr.read()
     assert proc.wait(PATIENCE) == 128 + signal.SIGPIPE
     assert err == b""
