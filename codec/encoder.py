@@ -71,8 +71,10 @@ PACKET_MS = 200
 #: straight line between every k-th frame): foreman, the fastest head of the shared clips (a
 #: median 0.05 inter-ocular distances a frame, 0.28 at the 95th percentile), strays from the
 #: line by 0.04 / 0.075 / 0.09 iod rms at k = 2 / 3 / 4, where a translation step is 0.06 iod
-#: and the hysteresis lets a level lag by up to one step; suzie and akiyo by 0.005-0.012.  The
-#: face PSNR of model mode moved by -0.1 to +0.2 dB at k = 3 (README, "Framing").
+#: and the hysteresis lets a level lag by up to one step; suzie and akiyo by 0.005-0.012.  As
+#: tools/clip_table.py measures model mode, from k = 1 to 3 the steady state fell from 0.63 /
+#: 0.53 / 0.40 to 0.45 / 0.39 / 0.30 kbit/s and the face PSNR moved by -0.11 / +0.14 / +0.19 dB
+#: (foreman / suzie / akiyo); at k = 4 foreman's steady state is 0.39 at the same face PSNR.
 LEVEL_MS = 100
 #: Encoder-side hysteresis of the parameter quantiser, in steps (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
