@@ -40,7 +40,7 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["DetectedFace", "find_faces"]
+__all__ = ["DetectedFace", "find_faces", "landmarks_in_box"]
 
 #: The 5-point model file, shipped in the package beside this module.
 PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
@@ -92,6 +92,15 @@ def _predictor():
     if not PREDICTOR_PATH.is_file():  # pragma: no cover - broken install
         raise AnalysisError(f"the face landmark model {PREDICTOR_PATH} is missing; reinstall facecodec")
     return dlib.shape_predictor(str(PREDICTOR_PATH))
+
+
+def landmarks_in_box(y: np.ndarray, box: tuple[int, int, int, int]) -> DetectedFace:
+    """The 5-point model's eyes and nose base for a face in the box (x0, y0, x1, y1), whole
+    pixels of the luma plane ``y`` (the predictor alone, without the detector: the box is placed
+    as the detector would have placed it)."""
+    import dlib
+
+    return _landmarks(np.ascontiguousarray(y), dlib.rectangle(*(int(v) for v in box)))
 
 
 def _landmarks(y: np.ndarray, rect) -> DetectedFace:

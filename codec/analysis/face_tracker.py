@@ -77,7 +77,7 @@ from codec.analysis import affine
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_layout import CONTOUR_DRIVERS, FaceLayout
 from codec.analysis.face_region import face_box, ncc, region_template, warped_region
-from codec.analysis.feature_points import detector_bias, follow_feature_points, point_flow
+from codec.analysis.feature_points import anchor_bias, detector_bias, follow_feature_points, point_flow
 from codec.analysis.features import FeatureSnakes
 from codec.analysis.init_file import check_init, load_init
 from codec.analysis.model_fit import fit_keyframe
@@ -276,6 +276,7 @@ class FaceTracker:
                         shapes={g: c.copy() for g, c in shapes.items()}, iod=iod, box=box,
                         template=region_template(y, box), anchors=anchors,
                         depth=anchor_depth(model, fit, anchors, iod), detector_bias=detector_bias(y, pts),
+                        anchor_bias=anchor_bias(y, pts),
                         fit=fit, layout=layout, snakes=snakes, estimator=PoseEstimator(pts, model),
                         face_flow=anchor_flow(iod), point_flow=point_flow(iod))
 

@@ -4,10 +4,12 @@ Each point is followed on its own patch (:func:`codec.analysis.optical_flow.foll
 keyframe match tried from the frame-to-frame result and from the rigid prediction (which recovers
 a point that drifted), and accepted within :data:`RADIUS` of the rigid prediction.  Then the
 initialisation's own detectors are re-run near the points and averaged in where they agree, which
-stops slow drift: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`)
-and the mouth corners (ends of the dark line between the lips,
-:func:`~codec.analysis.face_init.mouth_corners`).  What each detector says on the keyframe itself
-is subtracted (:func:`detector_bias`), so a still face gives exactly the keyframe's points.
+stops slow drift: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`),
+the mouth corners (ends of the dark line between the lips,
+:func:`~codec.analysis.face_init.mouth_corners`) and, last, the eye centres of dlib's 5-point
+model on the whole face (:func:`~codec.analysis.eye_anchor.predicted_eyes`).  What each detector
+says on the keyframe itself is subtracted (:func:`detector_bias`; the 5-point model's turned and
+scaled with the face), so a still face gives exactly the keyframe's points.
 
 Points are float64 (5, 2) arrays of (x, y) frame pixels in the order of
 :data:`codec.face.model.FEATURE_GROUPS`; sizes are fractions of the keyframe's inter-ocular
@@ -21,13 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from codec.analysis import affine
+from codec.analysis.eye_anchor import predicted_eyes
 from codec.analysis.face_init import eye_centres, mouth_corners
 from codec.analysis.face_layout import EYES, MOUTH_CORNERS, POINTS_FROM_3D
 from codec.analysis.optical_flow import flow_settings, follow_points, forward_backward_tolerance
 from codec.analysis.tracker_state import Keyframe, Motion
 
-__all__ = ["CORNER_GATE", "CORNER_WEIGHT", "EYE_GATE", "EYE_WEIGHT", "RADIUS", "TrackedPoints",
-           "detector_bias", "follow_feature_points", "point_flow"]
+__all__ = ["ANCHOR_GATE", "ANCHOR_WEIGHT", "CORNER_GATE", "CORNER_WEIGHT", "EYE_GATE", "EYE_WEIGHT", "RADIUS",
+           "TrackedPoints", "anchor_bias", "detector_bias", "follow_feature_points", "point_flow"]
 
 #: Per point, iod: how far a followed point may lie from the rigid prediction (eyes, nose tip,
 #: mouth corners).
@@ -38,6 +41,14 @@ EYE_WEIGHT = 0.5
 #: A mouth-corner re-detection is averaged in within this distance, iod, with this weight.
 CORNER_GATE = 0.12
 CORNER_WEIGHT = 0.5
+#: The 5-point model's eye centres are averaged in within this distance, iod: the distance an eye
+#: followed by the flow may lie from the rigid prediction (:data:`RADIUS`); further, it is not
+#: the same eye.  Per frame they lie 0.03-0.06 iod from the references on the shared clips (mean
+#: per eye), about as far as the tracked eyes (0.03-0.07): so the weight is a half.  Measured
+#: with tools/track_accuracy.py on the shared clips, as they are, at 1/2 and mirrored: gates of
+#: 0.10 and 0.20 and weights of 0.3 and 0.7 moved the mean NMEs by -0.003 to +0.004 from these.
+ANCHOR_GATE = RADIUS[0]
+ANCHOR_WEIGHT = 0.5
 # Lucas-Kanade settings of the feature points: a window this wide (iod), two pyramid levels, and
 # OpenCV's default stop (30 iterations or a 0.01 px step).
 FLOW_WINDOW = 0.4
@@ -77,6 +88,11 @@ def detector_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
     return bias
 
 
+def anchor_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
+    """What the 5-point model finds for the eyes on the keyframe ``y`` less its eye points (2, 2)."""
+    return predicted_eyes(y, points5[EYES]) - points5[EYES]
+
+
 def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np.ndarray, m: np.ndarray,
                           predicted_in_3d: bool) -> TrackedPoints:
     """The five points in ``y`` (see the module docstring).
@@ -97,8 +113,12 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
         else:   # keep the point's last offset from the rigid prediction
             out[i] = pred[i] + np.clip(motion.points[i] - affine.apply(motion.similarity, key.points[i:i + 1])[0],
                                        -radius[i], radius[i])
-    _average_in(out, EYES, eye_centres(y, out[EYES]), key, EYE_GATE, EYE_WEIGHT)
-    _average_in(out, MOUTH_CORNERS, mouth_corners(y, out[EYES]), key, CORNER_GATE, CORNER_WEIGHT)
+    _average_in(out, EYES, _less(eye_centres(y, out[EYES]), key.detector_bias[EYES]), key.iod, EYE_GATE, EYE_WEIGHT)
+    _average_in(out, MOUTH_CORNERS, _less(mouth_corners(y, out[EYES]), key.detector_bias[MOUTH_CORNERS]), key.iod,
+                CORNER_GATE, CORNER_WEIGHT)
+    # the 5-point model's bias turns and scales with the face (the similarity's linear part)
+    _average_in(out, EYES, predicted_eyes(y, out[EYES]) - key.anchor_bias @ m[:, :2].T, key.iod,
+                ANCHOR_GATE, ANCHOR_WEIGHT)
     pose_points = out.copy()
     if predicted_in_3d:
         sel = list(POINTS_FROM_3D)
@@ -106,12 +126,16 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
     return TrackedPoints(out, pose_points)
 
 
-def _average_in(out: np.ndarray, which: slice, found: np.ndarray | None, key: Keyframe, gate: float,
+def _less(found: np.ndarray | None, bias: np.ndarray) -> np.ndarray | None:
+    """A re-detection less its keyframe bias (None stays None)."""
+    return None if found is None else found - bias
+
+
+def _average_in(out: np.ndarray, which: slice, found: np.ndarray | None, iod: float, gate: float,
                 weight: float) -> None:
-    """Move ``out[which]`` by ``weight`` towards a re-detection (less its keyframe bias) where it
-    lies within ``gate`` iod; in place."""
+    """Move ``out[which]`` by ``weight`` towards a re-detection ``found`` (its keyframe bias
+    already taken off) where it lies within ``gate`` iod (of ``iod`` pixels); in place."""
     if found is None:
         return
-    found = found - key.detector_bias[which]
-    near = np.linalg.norm(found - out[which], axis=1) < gate * key.iod
+    near = np.linalg.norm(found - out[which], axis=1) < gate * iod
     out[which][near] += weight * (found[near] - out[which][near])

@@ -48,6 +48,9 @@ class Keyframe:
     detector_bias : (5, 2)
         What the per-frame re-detections say on the keyframe itself, less its points (zero for
         the nose tip, and where a detector found nothing).
+    anchor_bias : (2, 2)
+        What dlib's 5-point model says for the eye centres on the keyframe, less its eye points
+        (:func:`codec.analysis.feature_points.anchor_bias`).
     fit : KeyframeFit
         The face model fitted to the keyframe.
     layout : FaceLayout
@@ -71,6 +74,7 @@ class Keyframe:
     anchors: np.ndarray
     depth: np.ndarray
     detector_bias: np.ndarray
+    anchor_bias: np.ndarray
     fit: KeyframeFit
     layout: FaceLayout
     snakes: FeatureSnakes
