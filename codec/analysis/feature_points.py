@@ -3,8 +3,9 @@
 Each point is followed on its own patch (:func:`codec.analysis.optical_flow.follow_points`), its
 keyframe match tried from the frame-to-frame result and from the rigid prediction (which recovers
 a point that drifted), and accepted within :data:`RADIUS` of the rigid prediction.  Then the
-initialisation's own detectors are re-run near the points and averaged in where they agree, which
-stops slow drift: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`),
+initialisation's own detectors are re-run near the points and averaged in where they agree with
+the point or with its rigid prediction, which stops slow drift and brings back a point that
+drifted off: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`),
 the mouth corners (ends of the dark line between the lips,
 :func:`~codec.analysis.face_init.mouth_corners`) and, last, the eye centres of dlib's 5-point
 model on the whole face (:func:`~codec.analysis.eye_anchor.predicted_eyes`).  What each detector
@@ -35,10 +36,12 @@ __all__ = ["ANCHOR_GATE", "ANCHOR_WEIGHT", "CORNER_GATE", "CORNER_WEIGHT", "EYE_
 #: Per point, iod: how far a followed point may lie from the rigid prediction (eyes, nose tip,
 #: mouth corners).
 RADIUS = (0.15, 0.15, 0.35, 0.25, 0.25)
-#: An eye re-detection is averaged in within this distance, iod, with this weight.
+#: An eye re-detection is averaged in within this distance, iod, of the point or of its rigid
+#: prediction, with this weight.
 EYE_GATE = 0.06
 EYE_WEIGHT = 0.5
-#: A mouth-corner re-detection is averaged in within this distance, iod, with this weight.
+#: A mouth-corner re-detection is averaged in within this distance, iod, of the point or of its
+#: rigid prediction, with this weight.
 CORNER_GATE = 0.12
 CORNER_WEIGHT = 0.5
 #: The 5-point model's eye centres are averaged in within this distance, iod: the distance an eye
@@ -113,11 +116,12 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
         else:   # keep the point's last offset from the rigid prediction
             out[i] = pred[i] + np.clip(motion.points[i] - affine.apply(motion.similarity, key.points[i:i + 1])[0],
                                        -radius[i], radius[i])
-    _average_in(out, EYES, _less(eye_centres(y, out[EYES]), key.detector_bias[EYES]), key.iod, EYE_GATE, EYE_WEIGHT)
-    _average_in(out, MOUTH_CORNERS, _less(mouth_corners(y, out[EYES]), key.detector_bias[MOUTH_CORNERS]), key.iod,
-                CORNER_GATE, CORNER_WEIGHT)
+    _average_in(out, pred, EYES, _less(eye_centres(y, out[EYES]), key.detector_bias[EYES]), key.iod, EYE_GATE,
+                EYE_WEIGHT)
+    _average_in(out, pred, MOUTH_CORNERS, _less(mouth_corners(y, out[EYES]), key.detector_bias[MOUTH_CORNERS]),
+                key.iod, CORNER_GATE, CORNER_WEIGHT)
     # the 5-point model's bias turns and scales with the face (the similarity's linear part)
-    _average_in(out, EYES, predicted_eyes(y, out[EYES]) - key.anchor_bias @ m[:, :2].T, key.iod,
+    _average_in(out, pred, EYES, predicted_eyes(y, out[EYES]) - key.anchor_bias @ m[:, :2].T, key.iod,
                 ANCHOR_GATE, ANCHOR_WEIGHT)
     pose_points = out.copy()
     if predicted_in_3d:
@@ -131,11 +135,16 @@ def _less(found: np.ndarray | None, bias: np.ndarray) -> np.ndarray | None:
     return None if found is None else found - bias
 
 
-def _average_in(out: np.ndarray, which: slice, found: np.ndarray | None, iod: float, gate: float,
+def _average_in(out: np.ndarray, pred: np.ndarray, which: slice, found: np.ndarray | None, iod: float, gate: float,
                 weight: float) -> None:
     """Move ``out[which]`` by ``weight`` towards a re-detection ``found`` (its keyframe bias
-    already taken off) where it lies within ``gate`` iod (of ``iod`` pixels); in place."""
+    already taken off) where it lies within ``gate`` iod (of ``iod`` pixels) of the point or of
+    its rigid prediction ``pred[which]``; in place.
+
+    Near the point, the re-detection stops a slow drift; near the prediction, it brings back a
+    point that has drifted off (as the keyframe match is also tried from the prediction)."""
     if found is None:
         return
-    near = np.linalg.norm(found - out[which], axis=1) < gate * iod
+    near = ((np.linalg.norm(found - out[which], axis=1) < gate * iod)
+            | (np.linalg.norm(found - pred[which], axis=1) < gate * iod))
     out[which][near] += weight * (found[near] - out[which][near])
