@@ -32,8 +32,9 @@ Per frame (:meth:`FaceTracker.track`):
    (orthographic, eq. 3.3), which predicts the five points.
 2. **Feature points** (:mod:`codec.analysis.feature_points`): each followed on its own patch,
    accepted near the rigid prediction (eyes 0.15 iod, nose 0.35, mouth corners 0.25), and
-   averaged with the initialisation's detectors re-run near it where they agree (eye centres
-   within 0.06 iod, mouth corners within 0.12 iod, weight 0.5), then with the eye centres of
+   averaged with the initialisation's detectors re-run near it where they agree with it or with
+   its rigid prediction (eye centres within 0.06 iod, mouth corners within 0.12 iod, weight
+   0.5), then with the eye centres of
    dlib's 5-point model re-run on the face turned upright (within 0.15 iod, weight 0.5;
    :mod:`codec.analysis.eye_anchor`), each less what it says on the keyframe itself, so a still
    face gives exactly the keyframe's points.
