@@ -51,7 +51,9 @@ Per frame (:meth:`FaceTracker.track`):
    as the head turns (its surroundings lie deeper), so its match lags the tip by about half
    of its parallax, the very signal of θx and θy (on fc-synth clips θy came out at 0.4-0.7 of
    the truth); the mouth corners move with speech.  So the network is given the measured eye
-   centres and the 3-D prediction of the nose tip and mouth corners
+   centres (before the 5-point model's are averaged in: see
+   :class:`~codec.analysis.feature_points.TrackedPoints`) and the 3-D prediction of the nose tip
+   and mouth corners
    (:data:`~codec.analysis.face_layout.POINTS_FROM_3D`); the reported points stay the measured ones.
 5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow
    (:data:`~codec.analysis.rigid_motion.MIN_FEATURES`); the transform is implausible (scale

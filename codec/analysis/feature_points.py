@@ -67,6 +67,12 @@ class TrackedPoints:
     ``pose_points`` are ``points`` with :data:`~codec.analysis.face_layout.POINTS_FROM_3D` taken
     from the 3-D rigid prediction where there is one: the nose tip's patch changes with the
     rotation (its surroundings lie deeper), so its match lags the tip out of the image plane.
+    Their eyes are those before the 5-point model's are averaged in.  With the anchored eyes the
+    tracked pose itself comes nearer the truth (fc-synth clip of tests/test_refine.py: mean
+    error of θy 0.0121 -> 0.0079 rad), but the pose search (:mod:`codec.encoding.pose_search`),
+    which starts from it, then codes a pose further from it (θx, θy, θz summed 0.0257 -> 0.0278
+    rad, against 0.0252 for the tracked pose), and the coded faces are no better (face PSNR in
+    model mode, tools/clip_table.py: foreman, suzie, akiyo +0.04, -0.06, +0.01 dB).
     """
 
     points: np.ndarray
@@ -120,10 +126,10 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
                 EYE_WEIGHT)
     _average_in(out, pred, MOUTH_CORNERS, _less(mouth_corners(y, out[EYES]), key.detector_bias[MOUTH_CORNERS]),
                 key.iod, CORNER_GATE, CORNER_WEIGHT)
+    pose_points = out.copy()        # the eyes before the 5-point model's (see TrackedPoints)
     # the 5-point model's bias turns and scales with the face (the similarity's linear part)
     _average_in(out, pred, EYES, predicted_eyes(y, out[EYES]) - key.anchor_bias @ m[:, :2].T, key.iod,
                 ANCHOR_GATE, ANCHOR_WEIGHT)
-    pose_points = out.copy()
     if predicted_in_3d:
         sel = list(POINTS_FROM_3D)
         pose_points[sel] = pred[sel]
