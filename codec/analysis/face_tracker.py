@@ -34,10 +34,9 @@ Per frame (:meth:`FaceTracker.track`):
    accepted near the rigid prediction (eyes 0.15 iod, nose 0.35, mouth corners 0.25), and
    averaged with the initialisation's detectors re-run near it where they agree with it or with
    its rigid prediction (eye centres within 0.06 iod, mouth corners within 0.12 iod, weight
-   0.5), then with the eye centres of
-   dlib's 5-point model re-run on the face turned upright (within 0.15 iod, weight 0.5;
-   :mod:`codec.analysis.eye_anchor`), each less what it says on the keyframe itself, so a still
-   face gives exactly the keyframe's points.
+   0.5), then with the eye centres of dlib's 5-point model re-run on the face turned upright
+   (within 0.15 iod, weight 0.5; :mod:`codec.analysis.eye_anchor`), each less what it says on
+   the keyframe itself, so a still face gives exactly the keyframe's points.
 3. **Contours.**  Each tracked contour starts as the keyframe's snake start (the model contour
    placed on the keyframe's points) under the similarity, shifted with its feature's local
    motion, and is refined by its snake in its own potential field (Sobel for the eyes,

@@ -48,8 +48,9 @@ CORNER_WEIGHT = 0.5
 #: followed by the flow may lie from the rigid prediction (:data:`RADIUS`); further, it is not
 #: the same eye.  Per frame they lie 0.03-0.06 iod from the references on the shared clips (mean
 #: per eye), about as far as the tracked eyes (0.03-0.07): so the weight is a half.  Measured
-#: with tools/track_accuracy.py on the shared clips, as they are, at 1/2 and mirrored: gates of
-#: 0.10 and 0.20 and weights of 0.3 and 0.7 moved the mean NMEs by -0.003 to +0.004 from these.
+#: with tools/track_accuracy.py on the shared clips, as they are, at 1/2 and mirrored (before the
+#: gates took in the rigid prediction): gates of 0.10 and 0.20 and weights of 0.3 and 0.7 moved
+#: the mean NMEs by -0.003 to +0.004 from these.
 ANCHOR_GATE = RADIUS[0]
 ANCHOR_WEIGHT = 0.5
 # Lucas-Kanade settings of the feature points: a window this wide (iod), two pyramid levels, and
