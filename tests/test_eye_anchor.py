@@ -41,9 +41,9 @@ def test_the_anchor_finds_the_eyes_from_displaced_eyes_on_rolled_faces(clip, var
 def test_the_eyes_of_a_face_behind_glasses_hold_after_it_walks_back_in(variant):
     """bowing, frames 150-200: the man comes back into the picture (face found at 159) and is
     tracked as the encoder does (restart when lost).  Measured, mean error of the eyes behind his
-    glasses (iod) and five-point NME: as is, 0.136 / 0.115 and 0.097 without the anchor, 0.087 /
-    0.113 and 0.082 with it; mirrored, 0.144 / 0.163 and 0.106 without, 0.070 / 0.084 and 0.071
-    with it."""
+    glasses (iod) and five-point NME: as is, 0.136 / 0.117 and 0.098 without the anchor (its
+    weight 0), 0.078 / 0.114 and 0.078 with it; mirrored, 0.156 / 0.165 and 0.108 without,
+    0.061 / 0.086 and 0.073 with it."""
     frames, k5 = load_variant("bowing_cif_300f", variant, DATA)
     tracker, started, errs = FaceTracker(), False, []
     for i in range(150, 200):
