@@ -15,8 +15,8 @@ between the eyes (the canonical image of :class:`codec.analysis.face_init.Canoni
 makes it independent of the face's roll and size.  Measured with tools/track_accuracy.py
 (five-point NME mean, the eyes averaged in as :mod:`codec.analysis.feature_points` does): on the
 face as it lies in the frame, suzie (roll up to 0.5 rad) at 1/2, 1/3, shifted right and darker
-went from 0.0685, 0.0946, 0.0569, 0.0626 to 0.0706, 0.0994, 0.0607, 0.0664; upright, to 0.0684,
-0.0974, 0.0572, 0.0642.
+went from 0.0685, 0.0946, 0.0569, 0.0626 to 0.0706, 0.0994, 0.0607, 0.0664; upright, to 0.0682,
+0.0985, 0.0554, 0.0638.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 eyes in the codec's order (the subject's right eye first).  One call costs about a millisecond.
