@@ -32,8 +32,10 @@ Per frame (:meth:`FaceTracker.track`):
    (orthographic, eq. 3.3), which predicts the five points.
 2. **Feature points** (:mod:`codec.analysis.feature_points`): each followed on its own patch,
    accepted near the rigid prediction (eyes 0.15 iod, nose 0.35, mouth corners 0.25), and
-   averaged with the initialisation's detectors re-run near it where they agree (eye centres
-   within 0.06 iod, mouth corners within 0.12 iod, weight 0.5), less what those detectors say on
+   averaged with the initialisation's detectors re-run near it where they agree with it or with
+   its rigid prediction (eye centres within 0.06 iod, mouth corners within 0.12 iod, weight
+   0.5), then with the eye centres of dlib's 5-point model re-run on the face turned upright
+   (within 0.15 iod, weight 0.5; :mod:`codec.analysis.eye_anchor`), each less what it says on
    the keyframe itself, so a still face gives exactly the keyframe's points.
 3. **Contours.**  Each tracked contour starts as the keyframe's snake start (the model contour
    placed on the keyframe's points) under the similarity, shifted with its feature's local
@@ -48,7 +50,9 @@ Per frame (:meth:`FaceTracker.track`):
    as the head turns (its surroundings lie deeper), so its match lags the tip by about half
    of its parallax, the very signal of θx and θy (on fc-synth clips θy came out at 0.4-0.7 of
    the truth); the mouth corners move with speech.  So the network is given the measured eye
-   centres and the 3-D prediction of the nose tip and mouth corners
+   centres (before the 5-point model's are averaged in: see
+   :class:`~codec.analysis.feature_points.TrackedPoints`) and the 3-D prediction of the nose tip
+   and mouth corners
    (:data:`~codec.analysis.face_layout.POINTS_FROM_3D`); the reported points stay the measured ones.
 5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow
    (:data:`~codec.analysis.rigid_motion.MIN_FEATURES`); the transform is implausible (scale
@@ -77,7 +81,7 @@ from codec.analysis import affine
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_layout import CONTOUR_DRIVERS, FaceLayout
 from codec.analysis.face_region import face_box, ncc, region_template, warped_region
-from codec.analysis.feature_points import detector_bias, follow_feature_points, point_flow
+from codec.analysis.feature_points import anchor_bias, detector_bias, follow_feature_points, point_flow
 from codec.analysis.features import FeatureSnakes
 from codec.analysis.init_file import check_init, load_init
 from codec.analysis.model_fit import fit_keyframe
@@ -276,6 +280,7 @@ class FaceTracker:
                         shapes={g: c.copy() for g, c in shapes.items()}, iod=iod, box=box,
                         template=region_template(y, box), anchors=anchors,
                         depth=anchor_depth(model, fit, anchors, iod), detector_bias=detector_bias(y, pts),
+                        anchor_bias=anchor_bias(y, pts),
                         fit=fit, layout=layout, snakes=snakes, estimator=PoseEstimator(pts, model),
                         face_flow=anchor_flow(iod), point_flow=point_flow(iod))
 
