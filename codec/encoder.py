@@ -221,8 +221,9 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
 
     model, policy = coder.model, ScenePolicy(fps)
     watch, refit_due = SynthesisErrorWatch(), False
-    # model mode re-fits a drifted face without a jump (codec.encoding.refit), and after a
-    # re-fit that found no face waits this frame before it tries again
+    # model mode re-fits a drifted face without a jump (codec.encoding.refit), not before this
+    # frame: the scene policy's refresh time after a face keyframe, its face-check interval
+    # after a re-fit that found no face
     drift_retry = 0
     held: dict[int, tuple] = {}  # what the trace rows of frames not yet given levels need
 
@@ -234,6 +235,8 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         coder.on_levels = trace_row
 
     def face_keyframe(number: int, frame: Frame, found: KeyframeFit) -> KeyframeFit:
+        nonlocal drift_retry
+        drift_retry = number + policy.refresh_frames
         return coder.keyframe(number, frame, contour_only_fit(model, found))
 
     def scene_frame(number: int, frame: Frame, is_key: bool) -> None:
@@ -286,8 +289,10 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         coder.frame(number, analysis.pose, coeffs, frame)
         jumps = [watch.observe(error) for error in coder.take_face_errors()]  # the frames just given levels
         drifted = tracker.drift() > MAX_DRIFT
-        refit_due = ((drifted and not coder.codes_scene and number >= drift_retry)
-                     or (any(jumps) and (drifted or tracker.detector_disagrees(frame))))
+        if coder.codes_scene:  # appearance mode: base pictures bring what a drift uncovers
+            refit_due = any(jumps) and (drifted or tracker.detector_disagrees(frame))
+        else:
+            refit_due = (drifted and number >= drift_retry) or (any(jumps) and tracker.detector_disagrees(frame))
         if overlay is not None:
             overlay.write(draw_overlay(frame, analysis, model, fit))
         bar.update()

@@ -63,11 +63,11 @@ def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at
 
 
 def test_in_model_mode_a_man_who_drifts_slowly_is_refitted_without_a_jump(tmp_path):
-    """Model mode has no base pictures to bring what a moving person uncovers: bowing's man,
-    who walks slowly across the room after his keyframe (no jump of the synthesis error), is
-    re-fitted as soon as he has drifted MAX_DRIFT from his keyframe place, so no frame is
-    animated from much farther (the head rings would shear his body), with at most 2 face
-    keyframes in his first appearance."""
+    """Model mode has no base pictures to bring what a moving person uncovers: bowing's man, who
+    keeps moving after his keyframe (no jump of the synthesis error), is re-fitted once he has
+    drifted MAX_DRIFT from his keyframe place, as soon as the scene policy's refresh time after
+    the keyframe allows; so a frame is animated from farther only within that time (the head
+    rings would shear his body), with at most 2 face keyframes in his first appearance."""
     with Y4MReader(clip_path("bowing_cif_300f")) as reader:
         info, frames = reader.info, [f for _, f in zip(range(130), reader)]
     trace = tmp_path / "bowing.jsonl"
@@ -75,23 +75,25 @@ def test_in_model_mode_a_man_who_drifts_slowly_is_refitted_without_a_jump(tmp_pa
     rows = [json.loads(line) for line in trace.read_text().splitlines()]
     faces = [r["frame"] for r in rows if r["keyframe"] and r["mode"] == "face"]
     assert 1 <= len(faces) <= 2, faces
-    drift, steps, key, last = [], [], None, None
+    refresh = ScenePolicy(float(info.fps)).refresh_frames
+    far, key, key_frame, last, steps = [], None, None, None, []
     for r in rows:
         if r["mode"] != "face" or r["points5"] is None:
             last = None
             continue
         eyes = np.array(r["points5"][:2])
         if r["keyframe"]:
-            key = eyes
+            key, key_frame = eyes, r["frame"]
         iod = np.linalg.norm(key[1] - key[0])
-        drift.append(np.linalg.norm(eyes.mean(0) - key.mean(0)) / iod)
         if last is not None:
             steps.append(np.linalg.norm(eyes.mean(0) - last.mean(0)) / iod)
         last = eyes
-    assert len(drift) > 50
-    # the re-fit comes on the frame after the one that passes the threshold: one frame's move
-    # past it (up to 0.4 iod as he walks in) is the most the drift may exceed it by
-    assert max(drift) <= MAX_DRIFT + max(steps), (max(drift), max(steps))
+        far.append((np.linalg.norm(eyes.mean(0) - key.mean(0)) / iod, r["frame"] - key_frame))
+    assert len(far) > 50 and max(d for d, _ in far) > MAX_DRIFT     # he does drift that far
+    # the re-fit comes on the frame after the one that passes the threshold, once the refresh
+    # time is over: one frame's move past it is the most the drift may exceed it by after that
+    late = [d for d, since in far if since > refresh]
+    assert late and max(late) <= MAX_DRIFT + max(steps), (max(late), max(steps))
 
 
 def test_a_lighting_change_keys_at_most_once_and_never_codes_the_scene(tmp_path):

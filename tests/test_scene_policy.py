@@ -36,10 +36,10 @@ def test_a_still_scene_is_not_refreshed_and_a_changed_one_is_after_a_second():
     assert policy.stale(30, changed)
 
 
-def test_the_face_is_looked_for_every_half_second_of_scene():
+def test_the_face_is_looked_for_every_quarter_second_of_scene():
     policy = ScenePolicy(30.0)
     policy.keyframe(40, _frame(100))
-    assert [n for n in range(40, 100) if policy.face_check_due(n)] == [40, 55, 70, 85]
+    assert [n for n in range(40, 80) if policy.face_check_due(n)] == [40, 48, 56, 64, 72]
 
 
 def test_frames_are_grouped_and_a_keyframe_ends_a_group_early():

@@ -22,12 +22,14 @@ from its keyframe place uncovers background the keyframe does not hold, and the 
 only stretch the rings of background around the head over it (a smeared band behind a person
 who walks across the room, the body sheared beside the head).  The detector agrees with such a
 track, so a jump re-fits where the face has drifted over :data:`MAX_DRIFT` as well as where the
-detector disagrees.  In model mode a drift over :data:`MAX_DRIFT` re-fits without a jump too:
-a person who walks slowly raises the face region's error gradually, never by a jump, while the
-band beside the head smears (bowing_cif_300f, frames 64-130: 1.5-2 iod from the keyframe, no
-jump).  In appearance mode the base pictures bring the uncovered background, and a drift
-re-fits only on a jump.  A re-fit that finds no face is tried again after the scene policy's
-face-check interval, not on every frame (the detector costs 140-240 ms a CIF frame).
+detector disagrees.  That is appearance mode's rule, where the base pictures bring the
+uncovered background.  In model mode a drift over :data:`MAX_DRIFT` re-fits by itself, jump or
+none: a person who walks slowly raises the face region's error gradually, never by a jump,
+while the band beside the head smears (bowing_cif_300f, frames 76-130: 1.5-2 iod from the
+keyframe, no jump).  With the hysteresis of scene keyframes: not sooner than the scene policy's
+refresh time (1 s) after the face keyframe, so a person still walking in is not re-keyed every
+few frames, and not sooner than its face-check interval after a re-fit that found no face (the
+detector costs 140-240 ms a CIF frame).
 
 And the watch says whether the render is *off* (:attr:`SynthesisErrorWatch.off`): the last
 judged frame's error was a jump.  When the tracker has lost the face and the detector finds

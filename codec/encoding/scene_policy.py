@@ -33,9 +33,12 @@ REFRESH_DB = 6.0
 #: default quality, so this bounds scene coding to about 10 kbit/s while the scene moves).
 MIN_REFRESH_SECONDS = 1.0
 #: How often scene coding looks for a face, seconds: with the initialisation's 240 ms a CIF
-#: frame, every 0.5 s costs 16 ms a frame at 30 fps, and a face that appears is coded within
-#: half a second.
-FACE_CHECK_SECONDS = 0.5
+#: frame, every 0.25 s costs 32 ms a frame at 30 fps while the scene is coded (the CIF speed
+#: target leaves 40), and a face that appears is coded within a quarter of a second.  At 0.5 s
+#: bowing_cif_300f's man, who straightens up from his bow at frame 157, was found at frame 170
+#: in model mode, and his face was coded on 0.88 of the reference's face frames; at 0.25 s, on
+#: 0.97.
+FACE_CHECK_SECONDS = 0.25
 #: How long a lost face, not found again, is tracked on before the encoder switches to scene
 #: coding, seconds: long enough that a blink or one bad frame does not send a keyframe.
 LOST_SECONDS = 0.3
