@@ -62,7 +62,7 @@ DEFAULT_PARAM_QUALITY = 25
 #: 6 frames at 30 fps.  Per frame, grouping saves the head, frame number, count and CRC of the
 #: other packets of the group and the padding of each frame's bit string: on suzie (quality 25)
 #: the steady state falls from 0.87 kbit/s at 3 frames a packet to 0.70 at 6, and 10 % lost
-#: packets still cost the face under 1 dB with DEFAULT_INTRA_PERIOD (README, "Framing").
+#: packets still cost the face under 1 dB with DEFAULT_INTRA_PERIOD (README, the packet-loss figures).
 PACKET_MS = 200
 #: Default time between the frames that carry levels in model mode, in milliseconds
 #: (:func:`default_level_interval`; the frames between are interpolated by the decoder, spec §5.1): 3

@@ -37,13 +37,20 @@ def rotation_matrix(theta) -> np.ndarray:
     ndarray, shape (..., 3, 3)
     """
     theta = np.asarray(theta, dtype=np.float64)
+    if theta.ndim == 1:  # one rotation: the same products on Python floats, without array overhead
+        (ca, cb, cc), (sa, sb, sc) = np.cos(theta).tolist(), np.sin(theta).tolist()
+        return np.array(_rxryrz(ca, cb, cc, sa, sb, sc))
     (ca, cb, cc), (sa, sb, sc) = np.moveaxis(np.cos(theta), -1, 0), np.moveaxis(np.sin(theta), -1, 0)
     R = np.empty(theta.shape[:-1] + (3, 3))
-    # The product Rx(a) Ry(b) Rz(c), written out.
-    R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cb * cc, -cb * sc, sb
-    R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb
-    R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb
+    R[..., 0, :], R[..., 1, :], R[..., 2, :] = (np.stack(row, axis=-1) for row in _rxryrz(ca, cb, cc, sa, sb, sc))
     return R
+
+
+def _rxryrz(ca, cb, cc, sa, sb, sc):
+    """The product Rx(a) Ry(b) Rz(c), written out, as three rows of three (floats or arrays)."""
+    return ((cb * cc, -cb * sc, sb),
+            (ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb),
+            (sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb))
 
 
 #: Generators of the rotations about x, y and z: d/da Rx(a) = G[0] Rx(a), and likewise for y, z.
