@@ -196,6 +196,30 @@ def test_face_leaves_and_returns():
     assert np.mean(after) < 0.08                # recovered by restart
 
 
+def _eye_covered(f: Frame, eye: np.ndarray, iod: float) -> Frame:
+    """``f`` with a skin-coloured square of 0.7 iod over the eye centre ``eye`` (a hand)."""
+    y = f.y.copy()
+    r = int(0.35 * iod)
+    x0, y0 = int(eye[0]) - r, int(eye[1]) - r
+    y[y0:y0 + 2 * r, x0:x0 + 2 * r] = np.median(y[y0 + 3 * r:y0 + 4 * r, x0:x0 + 2 * r])
+    return Frame(y, f.u, f.v)
+
+
+def test_an_eye_covered_is_a_loss():
+    """One eye covered: the other contours still sit on edges, so the snakes' mean potential stays
+    under 0.6 I_max (measured on akiyo: eyes 0.06-0.11 uncovered, the covered one 0.76-0.85),
+    but the pose needs both eyes."""
+    fs = frames("akiyo_cif_60f", 10)
+    ref = reference("akiyo_cif_60f")
+    tracker = FaceTracker()
+    tracker.start(fs[0])
+    for i in range(1, 6):
+        assert not tracker.track(fs[i]).lost
+    iod = float(np.linalg.norm(ref[6][1] - ref[6][0]))
+    a = tracker.track(_eye_covered(fs[6], ref[6][1], iod))
+    assert a.lost and "left eye" in a.reason
+
+
 def test_still_face_stays_on_the_keyframe():
     """The same frame again: the keyframe's points, pose and contours (to float32 LK noise, which
     the snakes carry to a few thousandths of a pixel)."""

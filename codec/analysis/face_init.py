@@ -70,6 +70,12 @@ NOSE_TIP_ABOVE_BASE = 8.5
 #: lies 16-31 px below it (per-clip means 17-30, deviations 2.5-3.4); the band keeps a beard,
 #: the chin or the nostrils (which fooled a search over the whole lower face on bowing) out.
 MOUTH_BELOW_NOSE_BASE = (8, 42)
+#: The slit is followed out from below the nose base, moved this share of the base's sideways
+#: offset from the eyes' middle: a turned head moves a point sideways in proportion to its depth
+#: in front of the eyes, which is 1.69 face-model units for the slit (the middle of MediaPipe
+#: vertices 13 and 14) and 2.43 for the nose base (vertex 2, the vertex nearest dlib's nose base
+#: on every shared clip, 0.03-0.06 iod), in codec/face/face_model.json; their ratio, 0.7.
+MOUTH_SHIFT_PER_BASE = 0.7
 
 
 @dataclass(frozen=True)
@@ -133,6 +139,11 @@ class Canonical:
         p = np.asarray(pts, dtype=np.float64).reshape(-1, 2) - self.origin
         return p @ self.inverse[:, :2].T + self.inverse[:, 2]
 
+    def to_canonical(self, pts) -> np.ndarray:
+        """Frame pixels (M, 2) to canonical coordinates (the inverse of :meth:`to_frame`)."""
+        p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        return p @ self.matrix[:, :2].T + self.matrix[:, 2] + self.origin
+
     def crop(self, x0, x1, y0, y1) -> tuple[np.ndarray, tuple[int, int]]:
         """Canvas window for canonical x in [x0, x1), y in [y0, y1) and its canonical origin."""
         cx0, cy0 = int(x0 - self.origin[0]), int(y0 - self.origin[1])
@@ -149,6 +160,15 @@ MOUTH_REGION = (-56, 56, 44, 100)
 #: The slit between the lips is the darkest row within this half-width of the face's midline
 #: (0.25 iod: the mouth's middle, clear of its corners).
 MOUTH_MIDDLE = 16
+#: Following the slit out to a corner, its row may move this many canonical pixels a column (a
+#: slope of 45 degrees: a smile's corners rise about that steeply) ...
+SLIT_SLOPE = 1
+#: ... and it ends after this many columns no darker than the mouth level (a corner's shadow
+#: may break the line for a column or two, canonical pixels).
+SLIT_GAP = 3
+#: The slit is followed from the darkest row of the midline column within this many canonical
+#: pixels of the middle's darkest row.
+SLIT_START = 4
 
 
 def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarray, float] | None:
@@ -185,7 +205,8 @@ def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray
     return eyes
 
 
-def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None) -> tuple[np.ndarray, float]:
+def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
+                middle: float = 0.0) -> tuple[np.ndarray, float]:
     """Mouth corners (2, 2) in canonical coordinates and the mouth line's y.
 
     ``slit_rows`` (canonical y from, to) limits where the slit between the lips is looked for;
@@ -193,7 +214,8 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None) ->
     """
     win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
-    midline = -MOUTH_REGION[0]                  # column of canonical x = 0, between the eyes
+    # column of the mouth's middle (canonical x ``middle``), kept clear of the window's sides
+    midline = int(np.clip(round(middle - MOUTH_REGION[0]), MOUTH_MIDDLE, sm.shape[1] - MOUTH_MIDDLE))
     # the slit between the lips: darkest row of the mouth's middle
     centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
     rows = centre.mean(axis=1)
@@ -202,26 +224,37 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None) ->
         hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(rows)))
         rows = np.where((np.arange(len(rows)) >= lo_row) & (np.arange(len(rows)) < hi_row), rows, np.inf)
     r = int(np.argmin(rows))
-    lo, hi = max(0, r - 4), min(sm.shape[0], r + 5)
-    # per column, the darkest value near the mouth line (the line may bend at the corners)
-    band = sm[lo:hi]
-    col_min = band.min(axis=0)
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
     level = dark + MOUTH_LEVEL * (skin - dark)
-    inside = col_min < level
-    left = midline
-    while left > 1 and (inside[left - 1] or inside[left - 2]):
-        left -= 1
-    right = midline
-    while right < len(inside) - 2 and (inside[right + 1] or inside[right + 2]):
-        right += 1
-    corners = []
-    for c in (left, right):
-        c0, c1 = max(0, c - 2), min(sm.shape[1], c + 3)
-        rr = lo + np.argmin(band[:, c0:c1].min(axis=1))
-        corners.append((ox + c, oy + rr))
+    # the slit's row in the midline column itself (the middle's mean row is that of a slanted line's middle)
+    r0 = max(0, r - SLIT_START)
+    start = r0 + int(np.argmin(sm[r0:r + SLIT_START + 1, midline]))
+    corners = [_follow_slit(sm, midline, start, step, level) for step in (-1, 1)]
+    corners = [(ox + c, oy + rr) for c, rr in corners]
     return np.array(corners, dtype=np.float64), oy + r
+
+
+def _follow_slit(sm: np.ndarray, column: int, row: int, step: int, level: float) -> tuple[int, int]:
+    """The end (column, row) of the slit between the lips, followed from (``column``, ``row``)
+    one column at a time in the direction ``step``.
+
+    In each column the slit is the darkest of the rows within :data:`SLIT_SLOPE` of the last
+    column's, so the line may bend and slant as a smiling or turned mouth does; it ends where
+    it is no darker than ``level`` for :data:`SLIT_GAP` columns running.
+    """
+    end = (column, row)
+    gap = 0
+    c = column
+    while 0 <= c + step < sm.shape[1] and gap < SLIT_GAP:
+        c += step
+        lo, hi = max(0, row - SLIT_SLOPE), min(sm.shape[0], row + SLIT_SLOPE + 1)
+        row = lo + int(np.argmin(sm[lo:hi, c]))
+        if sm[row, c] < level:
+            end, gap = (c, row), 0
+        else:
+            gap += 1
+    return end
 
 
 def eye_centres(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
@@ -271,8 +304,9 @@ def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
     agree = np.linalg.norm(dark - found.eyes, axis=1) <= EYE_AGREEMENT * found.iod
     eyes = np.where(agree[:, None], EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * dark, found.eyes)
     can = Canonical.from_eyes(y, eyes)
-    base = (np.asarray(found.nose_base).reshape(1, 2) @ can.matrix[:, :2].T + can.matrix[:, 2])[0] + can.origin
-    mouth, _ = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]))
+    base = can.to_canonical(found.nose_base)[0]
+    mouth, _ = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]),
+                           MOUTH_SHIFT_PER_BASE * base[0])
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes

@@ -61,7 +61,8 @@ Per frame (:meth:`FaceTracker.track`):
    change of appearance, a fast turn or motion blur, is not a loss; or a blank region: covered,
    gone); a point left its
    keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
-   0.6 I_max, i.e. no feature edges (energy); the pose is beyond 0.7 rad; or the face detector,
+   0.6 I_max, i.e. no feature edges (energy), or one eye's is (an eye turned away or covered:
+   the pose needs both); the pose is beyond 0.7 rad; or the face detector,
    re-run every half second, puts the points elsewhere on three frames in a row
    (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the
    face).  Once lost, the tracker stays lost (returning the last good measurement, flagged)
@@ -79,7 +80,7 @@ import numpy as np
 
 from codec.analysis import affine
 from codec.analysis.face_init import initial_points
-from codec.analysis.face_layout import CONTOUR_DRIVERS, FaceLayout
+from codec.analysis.face_layout import CONTOUR_DRIVERS, EYE_OF_CONTOUR, FaceLayout
 from codec.analysis.face_region import face_box, ncc, region_template, warped_region
 from codec.analysis.feature_points import anchor_bias, detector_bias, follow_feature_points, point_flow
 from codec.analysis.features import FeatureSnakes
@@ -341,6 +342,10 @@ class FaceTracker:
         quality["energy"] = energy
         if np.mean(list(energy.values())) > MAX_ENERGY:
             return self._declare_lost("snakes found no feature edges")
+        unseen = [g for g in EYE_OF_CONTOUR if energy[g] > MAX_ENERGY]
+        if unseen:      # the pose needs both eyes: one turned away or covered is not measured
+            return self._declare_lost(f"no edges under the {unseen[0].replace('_', ' ')} "
+                                      f"(mean potential {energy[unseen[0]]:.2f} of I_max)")
         self._motion = Motion(y=y, patch=patch, similarity=m, previous_similarity=motion.similarity,
                               rotation=motion.rotation if rigid.rotation is None else rigid.rotation,
                               points=pts, anchors=rigid.anchors)

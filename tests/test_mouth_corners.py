@@ -1,0 +1,67 @@
+"""The mouth step of the initialisation (:mod:`codec.analysis.face_init`): the slit between the
+lips followed out to its ends, on a drawn smile, a drawn turned mouth and the shared clips."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, initial_points, mouth_corners
+from codec.eval.variants import load_variant
+from conftest import SHARED_DATA as DATA
+
+#: Eye centres of the drawn faces: 64 px apart, so frame pixels are canonical pixels (1/64 iod).
+EYES = np.array([[68.0, 60.0], [132.0, 60.0]])
+
+
+def drawn_mouth(curve: np.ndarray) -> np.ndarray:
+    """Skin (170) with dark eyes and a dark slit (60) along ``curve`` (M, 2), 1 px wide."""
+    y = np.full((200, 200), 170, np.uint8)
+    for e in EYES:
+        cv2.circle(y, (int(e[0]), int(e[1])), 5, 40, -1)
+    cv2.polylines(y, [np.round(curve).astype(np.int32)], False, 60, 2)
+    return y
+
+
+def test_the_slit_of_a_smile_is_followed_up_to_its_corners():
+    """A smile whose corners rise 12 px (0.19 iod) over the last 30: a band of rows around the
+    middle's row, as the step used before, ends where the curve leaves the band, 0.2 iod short."""
+    x = np.arange(70, 131, dtype=np.float64)
+    curve = np.stack([x, 124 - 12 * ((x - 100) / 30) ** 2], axis=1)
+    found = mouth_corners(drawn_mouth(curve), EYES)
+    assert np.abs(found - curve[[0, -1]]).max() <= 2.5
+
+
+def test_a_slanted_mouth_is_followed_along_its_slant():
+    """A mouth slanted by 25 degrees against the eyes (a head rolled at the mouth more than at
+    the eyes, as on suzie's turns): both ends within 2.5 px."""
+    x = np.arange(72, 129, dtype=np.float64)
+    curve = np.stack([x, 124 + np.tan(np.radians(25)) * (x - 100)], axis=1)
+    found = mouth_corners(drawn_mouth(curve), EYES)
+    assert np.abs(found - curve[[0, -1]]).max() <= 2.5
+
+
+def test_the_mouth_shift_is_the_ratio_of_the_face_models_depths():
+    """MOUTH_SHIFT_PER_BASE is the slit's depth in front of the eyes over the nose base's, in
+    the shipped face model (MediaPipe vertices 13, 14 and 2)."""
+    from codec.face.model import default_model
+
+    model = default_model()
+    index = list(model.mediapipe_index)
+    z = {j: model.vertices[index.index(j)][2] for j in (2, 13, 14)}
+    eyes_z = np.mean([model.vertices[model.groups[g]][:, 2].mean() for g in ("right_eye", "left_eye")])
+    ratio = (eyes_z - (z[13] + z[14]) / 2) / (eyes_z - z[2])
+    assert ratio == pytest.approx(MOUTH_SHIFT_PER_BASE, abs=0.01)
+
+
+@pytest.mark.parametrize("variant", [None, "half", "mirror"])
+def test_suzie_turned_mouth_corners(variant):
+    """Suzie's frame 100 (head turned, mouth off the eyes' middle): before the slit was followed,
+    one corner was put near the mouth's middle, 0.21-0.30 iod off (as is, at 1/2, mirrored);
+    measured now 0.07-0.16."""
+    frames, k5 = load_variant("suzie_qcif_120f", variant, DATA, count=101)
+    ref = k5[100]
+    points = initial_points(frames[100].y).points5
+    err = np.linalg.norm(points[3:] - ref[3:], axis=1) / np.linalg.norm(ref[1] - ref[0])
+    assert err.max() < 0.20
