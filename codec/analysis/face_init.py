@@ -9,7 +9,9 @@ automatically:
 2. **Nose tip and mouth corners**, in the canonical image of the eyes (eyes horizontal, 64 px
    apart, so every size is a fraction of the face's own inter-ocular distance, iod): the nose
    tip a measured distance above the nose base; the mouth the darkest horizontal valley (the
-   slit between the lips) in a band below the nose base, its corners the ends of that valley.
+   slit between the lips) in a band below the nose base, its corners the ends of that valley,
+   followed column by column out from below the nose base (so a smiling, slanted or turned
+   mouth is followed to its corners).
 
 Scale and position thus come from the detected features, not from the face box.  Sizes on the
 face are canonical pixels, 1/64 iod (:data:`CANON_IOD`).
@@ -167,7 +169,7 @@ SLIT_SLOPE = 1
 #: may break the line for a column or two, canonical pixels).
 SLIT_GAP = 3
 #: The slit is followed from the darkest row of the midline column within this many canonical
-#: pixels of the middle's darkest row.
+#: pixels of the middle's darkest row (and within the rows searched).
 SLIT_START = 4
 
 
@@ -219,6 +221,7 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
     # the slit between the lips: darkest row of the mouth's middle
     centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
     rows = centre.mean(axis=1)
+    lo_row, hi_row = 0, len(rows)
     if slit_rows is not None:
         lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(rows) - 1))
         hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(rows)))
@@ -228,8 +231,8 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
     dark = float(rows[r])
     level = dark + MOUTH_LEVEL * (skin - dark)
     # the slit's row in the midline column itself (the middle's mean row is that of a slanted line's middle)
-    r0 = max(0, r - SLIT_START)
-    start = r0 + int(np.argmin(sm[r0:r + SLIT_START + 1, midline]))
+    r0 = max(lo_row, r - SLIT_START)
+    start = r0 + int(np.argmin(sm[r0:min(hi_row, r + SLIT_START + 1), midline]))
     corners = [_follow_slit(sm, midline, start, step, level) for step in (-1, 1)]
     corners = [(ox + c, oy + rr) for c, rr in corners]
     return np.array(corners, dtype=np.float64), oy + r

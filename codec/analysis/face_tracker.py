@@ -61,8 +61,9 @@ Per frame (:meth:`FaceTracker.track`):
    change of appearance, a fast turn or motion blur, is not a loss; or a blank region: covered,
    gone); a point left its
    keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
-   0.6 I_max, i.e. no feature edges (energy), or one eye's is (an eye turned away or covered:
-   the pose needs both); the pose is beyond 0.7 rad; or the face detector,
+   0.6 I_max, i.e. no feature edges (energy), or one eye's is while the eye is in the picture
+   (covered or turned away: the pose needs both eyes; an eye at the picture's edge is predicted
+   from the face's motion); the pose is beyond 0.7 rad; or the face detector,
    re-run every half second, puts the points elsewhere on three frames in a row
    (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the
    face).  Once lost, the tracker stays lost (returning the last good measurement, flagged)
@@ -342,8 +343,10 @@ class FaceTracker:
         quality["energy"] = energy
         if np.mean(list(energy.values())) > MAX_ENERGY:
             return self._declare_lost("snakes found no feature edges")
-        unseen = [g for g in EYE_OF_CONTOUR if energy[g] > MAX_ENERGY]
-        if unseen:      # the pose needs both eyes: one turned away or covered is not measured
+        # an eye in the picture with no edges under it is covered or turned away, and the pose
+        # needs both; one at the picture's edge (its snake cannot run, energy 1) is predicted
+        unseen = [g for g in EYE_OF_CONTOUR if MAX_ENERGY < energy[g] < 1.0]
+        if unseen:
             return self._declare_lost(f"no edges under the {unseen[0].replace('_', ' ')} "
                                       f"(mean potential {energy[unseen[0]]:.2f} of I_max)")
         self._motion = Motion(y=y, patch=patch, similarity=m, previous_similarity=motion.similarity,
