@@ -39,6 +39,25 @@ def test_initial_points_fit_the_variants(clip, variant):
     assert err[:2].max() < max(0.10, 1.2 / iod)
 
 
+@pytest.mark.parametrize("variant", [None, "mirror", "half"])
+def test_keyframe_eyes_behind_glasses(variant):
+    """Bowing's glasses: the eye's dark region is looked for in a window the size of the iris
+    and lid (KEYFRAME_EYE_WINDOW), which keeps the rims out.  Measured on every 10th face frame
+    from 60 to 190: mean eye error 0.043-0.046 iod (with the tracker's wider window 0.062-0.075,
+    which the rims drew up to 0.13 away)."""
+    frames, k5 = load_variant("bowing_cif_300f", variant, DATA)
+    errs = []
+    for i in range(60, 200, 10):
+        if not np.isfinite(k5[i]).all():
+            continue
+        try:
+            errs.append(nme(initial_points(frames[i].y).points5, k5[i])[:2].mean())
+        except AnalysisError:
+            continue
+    assert len(errs) >= 10
+    assert np.mean(errs) < 0.055
+
+
 def test_mirrored_face_keeps_the_subjects_right_eye_first():
     frame, ref = first_frame("suzie_qcif_120f", "mirror")
     pts = initial_points(frame.y).points5

@@ -156,6 +156,26 @@ class Canonical:
 
 # Canonical regions and windows below are in canonical pixels (1/64 iod), tuned with the
 # constants above.
+#: On the keyframe an eye's dark region is looked for within this half-width and half-height
+#: (canonical pixels) of the detector's eye: the iris and the lid line over it (the iris is
+#: about 0.19 iod across, 12 mm of 63) with room for the detector's error (within 0.07 iod of
+#: the references on the shared clips), 0.16 x 0.09 iod; so that a brow, the eye's corners or a
+#: glasses frame (its rims 0.2-0.3 iod above and below the eye centre on bowing) stay out.
+#: Measured with tools/track_accuracy.py over 30 variants of the shared clips (as they are, at
+#: 1/2 and 1/3, mirrored, shifted, darker, brighter): against the 20 x 12 of the tracker's window
+#: the mean NME went from 0.0555 to 0.0554 and 23 variants met a mean of 0.06 instead of 21:
+#: bowing mirrored went from 0.069 to 0.055, foreman at 1/2 from 0.062 to 0.057, but bowing as
+#: it is from 0.066 to 0.070, at 1/2 from 0.067 to 0.073, foreman shifted right (re-keyed on a
+#: face half out of the picture) from 0.045 to 0.067.
+KEYFRAME_EYE_WINDOW = (10, 6)
+#: The window of the tracker's per-frame re-detection (:func:`eye_centres`), around the tracked
+#: eye: wider, since the tracked eye may have drifted.
+TRACKED_EYE_WINDOW = (20, 12)
+#: ... and neither narrower than this many frame pixels each way: on a smaller face the window
+#: would see the blur of a pixel or two, not an eye (at 1/3 size foreman's keyframe window would
+#: be 1.4 x 0.8 pixels: with this floor its mean NME is 0.122, without it 0.166, with the
+#: tracker's window 0.120).
+MIN_EYE_WINDOW_PX = 2.5
 #: Canonical regions the per-frame refinements need (eyes; mouth), x0, x1, y0, y1.
 EYE_REGION = (-52, 52, -12, 12)
 MOUTH_REGION = (-56, 56, 44, 100)
@@ -191,13 +211,19 @@ def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarr
     return np.array([(wt * xs).sum() / s, (wt * ys).sum() / s]), float(np.median(w) - w.min())
 
 
-def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2) -> np.ndarray:
+def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2, window=TRACKED_EYE_WINDOW) -> np.ndarray:
+    """Eye centres moved to the centres of their dark regions, each looked for within ``window``
+    (half-width, half-height, canonical pixels) of the eye, widened to :data:`MIN_EYE_WINDOW_PX`
+    frame pixels on a small face, within :data:`EYE_REGION`."""
     eyes = eyes.copy()
+    floor = MIN_EYE_WINDOW_PX * CANON_IOD / max(float(np.hypot(*(eyes[1] - eyes[0]))), 1e-6)
+    wx = min(max(window[0], floor), EYE_REGION[1] - 32)
+    wy = min(max(window[1], floor), EYE_REGION[3])
     for _ in range(rounds):
         can = Canonical.from_eyes(y, eyes, EYE_REGION)
         new = []
         for cx in (-32, 32):
-            win, (ox, oy) = can.crop(cx - 20, cx + 20, -12, 12)
+            win, (ox, oy) = can.crop(cx - wx, cx + wx, -wy, wy)
             r = _dark_centroid(win)
             new.append((cx, 0) if r is None else (ox + r[0][0], oy + r[0][1]))
         new = np.array(new, dtype=np.float64)
@@ -303,7 +329,7 @@ def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
     # the detector's corners are whole pixels and the dark region's centre leans to the lashes:
     # they err in different ways, so the eye centre is their mean, where they agree (a dark
     # glasses frame or brow can draw the dark region away)
-    dark = _refine_eyes(y, found.eyes)
+    dark = _refine_eyes(y, found.eyes, window=KEYFRAME_EYE_WINDOW)
     agree = np.linalg.norm(dark - found.eyes, axis=1) <= EYE_AGREEMENT * found.iod
     eyes = np.where(agree[:, None], EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * dark, found.eyes)
     can = Canonical.from_eyes(y, eyes)
