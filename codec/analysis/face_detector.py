@@ -16,7 +16,8 @@ keyframe's (:mod:`codec.analysis.face_init`) within 0.11 there and 0.03-0.17 on 
 Haar path misplaced an eye by 0.16-0.26 iod on four shared-clip frames (1/3-scaled foreman and
 suzie, mirrored and darker suzie) and by up to 0.83 on bowing.  With the nose and
 mouth steps of :mod:`codec.analysis.face_init`, the five points' mean NME on those 56 frames:
-median 0.052, worst 0.094 (Haar path: median 0.29, worst 0.80).  Neither finds the 1/3-scaled
+median 0.052, worst 0.094 (Haar path: median 0.29, worst 0.80); with the mouth followed out
+to its corners and the keyframe's eye window of face_init, median 0.038, worst 0.090.  Neither finds the 1/3-scaled
 foreman (iod 8.8 px) nor bowing shifted a quarter right on two frames.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
