@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, initial_points, mouth_corners
+from codec.errors import AnalysisError
 from codec.eval.variants import load_variant
 from conftest import SHARED_DATA as DATA
 
@@ -65,3 +66,31 @@ def test_suzie_turned_mouth_corners(variant):
     points = initial_points(frames[100].y).points5
     err = np.linalg.norm(points[3:] - ref[3:], axis=1) / np.linalg.norm(ref[1] - ref[0])
     assert err.max() < 0.20
+
+
+def test_a_shadow_reaching_into_the_mouth_region_is_not_the_slit():
+    """A dark shadow (80) over the top of the mouth region, as the nose casts on a small,
+    blurred face: the region's darkest rows are the shadow's edge, darker than the slit, but
+    they are no valley; the slit is, and its ends are found within 2.5 px."""
+    x = np.arange(75, 126, dtype=np.float64)
+    curve = np.stack([x, np.full_like(x, 124.0)], axis=1)
+    y = drawn_mouth(curve)
+    y[90:107, 60:140] = 80
+    found = mouth_corners(y, EYES)
+    assert np.abs(found - curve[[0, -1]]).max() <= 2.5
+
+
+def test_small_face_mouth_corners_stay_off_the_nose_shadow():
+    """Foreman at 1/3 (iod 8-10 px), every fifth frame with a face found (15 of 20): the nose's
+    shadow reaches into the band searched for the slit, and its edge was taken for the slit on
+    frame 1 (corners 0.47 iod off on average); measured now: worst frame 0.19, mean 0.10."""
+    frames, k5 = load_variant("foreman_qcif_100f", "third", DATA)
+    errs = []
+    for i in range(1, len(frames), 5):
+        ref = k5[i]
+        try:
+            points = initial_points(frames[i].y).points5
+        except AnalysisError:
+            continue
+        errs.append(np.linalg.norm(points[3:] - ref[3:], axis=1).mean() / np.linalg.norm(ref[1] - ref[0]))
+    assert len(errs) >= 12 and max(errs) < 0.25 and np.mean(errs) < 0.11

@@ -244,14 +244,21 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
     # column of the mouth's middle (canonical x ``middle``), kept clear of the window's sides
     midline = int(np.clip(round(middle - MOUTH_REGION[0]), MOUTH_MIDDLE, sm.shape[1] - MOUTH_MIDDLE))
-    # the slit between the lips: darkest row of the mouth's middle
+    # the slit between the lips: the darkest valley of the mouth's middle rows
     centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
-    rows = centre.mean(axis=1)
-    lo_row, hi_row = 0, len(rows)
+    profile = centre.mean(axis=1)
+    lo_row, hi_row = 0, len(profile)
     if slit_rows is not None:
-        lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(rows) - 1))
-        hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(rows)))
-        rows = np.where((np.arange(len(rows)) >= lo_row) & (np.arange(len(rows)) < hi_row), rows, np.inf)
+        lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(profile) - 1))
+        hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(profile)))
+    rows = np.where((np.arange(len(profile)) >= lo_row) & (np.arange(len(profile)) < hi_row), profile, np.inf)
+    # the slit is a valley of the profile: a row darker than its neighbours on both sides; the
+    # darkest row of the band may be the edge of a shadow reaching into it (the nose's, on a
+    # small face)
+    valley = np.zeros(len(profile), bool)
+    valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
+    if (valley & np.isfinite(rows)).any():
+        rows = np.where(valley, rows, np.inf)
     r = int(np.argmin(rows))
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
