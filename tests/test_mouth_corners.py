@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, initial_points, mouth_corners
+from codec.analysis.face_detector import DetectedFace
+from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, five_points, initial_points, mouth_corners
 from codec.errors import AnalysisError
 from codec.eval.variants import load_variant
 from conftest import SHARED_DATA as DATA
@@ -68,16 +69,17 @@ def test_suzie_turned_mouth_corners(variant):
     assert err.max() < 0.20
 
 
-def test_a_shadow_reaching_into_the_mouth_region_is_not_the_slit():
-    """A dark shadow (80) over the top of the mouth region, as the nose casts on a small,
-    blurred face: the region's darkest rows are the shadow's edge, darker than the slit, but
-    they are no valley; the slit is, and its ends are found within 2.5 px."""
+def test_a_nose_shadow_reaching_into_the_band_is_not_the_slit():
+    """The keyframe's slit search, in its band 8-42 px below the nose base, with a shadow (80)
+    reaching 3 px into the band's top, as the nose casts on a small, blurred face: the band's
+    darkest rows are the shadow's edge, darker than the slit, but no valley; the slit is one, and
+    its ends are found within 2.5 px."""
     x = np.arange(75, 126, dtype=np.float64)
     curve = np.stack([x, np.full_like(x, 124.0)], axis=1)
     y = drawn_mouth(curve)
-    y[90:107, 60:140] = 80
-    found = mouth_corners(y, EYES)
-    assert np.abs(found - curve[[0, -1]]).max() <= 2.5
+    y[90:111, 60:140] = 80
+    found = DetectedFace(box=(40.0, 20.0, 120.0, 150.0), eyes=EYES, nose_base=np.array([100.0, 100.0]))
+    assert np.abs(five_points(y, found)[3:] - curve[[0, -1]]).max() <= 2.5
 
 
 def test_small_face_mouth_corners_stay_off_the_nose_shadow():

@@ -252,13 +252,15 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
         lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(profile) - 1))
         hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(profile)))
     rows = np.where((np.arange(len(profile)) >= lo_row) & (np.arange(len(profile)) < hi_row), profile, np.inf)
-    # the slit is a valley of the profile: a row darker than its neighbours on both sides; the
-    # darkest row of the band may be the edge of a shadow reaching into it (the nose's, on a
-    # small face)
-    valley = np.zeros(len(profile), bool)
-    valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
-    if (valley & np.isfinite(rows)).any():
-        rows = np.where(valley, rows, np.inf)
+    if slit_rows is not None:
+        # in the band below the nose base the slit is a valley of the profile, a row darker than
+        # its neighbours on both sides: the band's darkest row may be the edge of the nose's
+        # shadow reaching into its top (on a small, blurred face), while the slit lies well
+        # inside it (see MOUTH_BELOW_NOSE_BASE)
+        valley = np.zeros(len(profile), bool)
+        valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
+        if (valley & np.isfinite(rows)).any():
+            rows = np.where(valley, rows, np.inf)
     r = int(np.argmin(rows))
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
