@@ -39,7 +39,7 @@ from codec.encoding.model_stream import DEFAULT_INTRA_PERIOD, ModelStreamEncoder
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.encoding.refit import MAX_DRIFT, SynthesisErrorWatch
 from codec.encoding.scene_policy import ScenePolicy
-from codec.errors import AnalysisError, Y4MError
+from codec.errors import AnalysisError, DoubtfulFitError, Y4MError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel, default_model
 from codec.files.atomic import OutputFiles
@@ -192,14 +192,17 @@ def _scene_row(number: int, keyframe: bool) -> dict:
             "contour_coeffs_coded": None, "lost": True, "contours": None}
 
 
-def find_face(tracker, frame: Frame, first: bool) -> KeyframeFit | None:
+def find_face(tracker, frame: Frame, first: bool) -> tuple[KeyframeFit | None, bool]:
     """The face initialisation, the one place the encoder calls it: the fit to ``frame``
     (``tracker.start`` on the first frame, which honours ``--init``; ``restart`` later), or
-    None when no face is found."""
+    None when no face is found; and whether a face was found but its fit refused as doubtful
+    (:class:`~codec.errors.DoubtfulFitError`: the next frame may give a better one)."""
     try:
-        return tracker.start(frame) if first else tracker.restart(frame)
+        return (tracker.start(frame) if first else tracker.restart(frame)), False
+    except DoubtfulFitError:
+        return None, True
     except AnalysisError:
-        return None
+        return None, False
 
 
 def _encode_freeze(writer: FcbWriter, info: StreamInfo, first: Frame, frames: Iterator[Frame],
@@ -248,13 +251,14 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         if overlay is not None:
             overlay.write(frame)
 
-    fit = find_face(tracker, first, first=True)
+    fit, doubtful = find_face(tracker, first, first=True)
     if fit is not None:
         fit = face_keyframe(0, first, fit)
     keyframes, number, frame, is_key, lost_for = 1, 0, first, True, 0
     while frame is not None:
-        if fit is None and not is_key and policy.face_check_due(number):
-            found = find_face(tracker, frame, first=False)
+        # scene coding looks for a face now and then, and on the frame after a doubtful fit
+        if fit is None and not is_key and (doubtful or policy.face_check_due(number)):
+            found, doubtful = find_face(tracker, frame, first=False)
             if found is not None:
                 fit, keyframes, is_key = face_keyframe(number, frame, found), keyframes + 1, True
                 watch.reset()
@@ -268,7 +272,7 @@ def _encode_model(coder: ModelStreamEncoder, tracker, first: Frame, frames: Iter
         analysis = tracker.track(frame)
         lost_for = lost_for + 1 if analysis.lost else 0
         if (analysis.lost or refit_due) and not is_key:
-            found = find_face(tracker, frame, first=False)
+            found, doubtful = find_face(tracker, frame, first=False)
             if found is not None:
                 watch.reset()
                 fit, keyframes, is_key, lost_for = face_keyframe(number, frame, found), keyframes + 1, True, 0

@@ -22,6 +22,11 @@ class AnalysisError(CodecError):
     """The encoder could not analyse the input (no face found, tracking impossible, bad points)."""
 
 
+class DoubtfulFitError(AnalysisError):
+    """A face was found, but its fit is doubtful (a blurred or moving face); a later frame may
+    give a better one."""
+
+
 class ModelError(CodecError):
     """A face model or weights file is missing or malformed."""
 

@@ -31,6 +31,34 @@ def landmarks(name: str):
     return np.load(path)
 
 
+def run_tracker(frames, tracker=None) -> tuple:
+    """Track ``frames`` as the encoder and tools/track_accuracy.py do: started on the first frame
+    whose fit is taken (a frame with no face, or a doubtful fit, is skipped), restarted on a lost
+    frame.  Returns the first keyframe fit, the list of (frame index, FrameAnalysis) of the
+    frames tracked (a lost frame whose restart failed is left out) and the number of restarts."""
+    from codec.analysis.face_tracker import FaceTracker
+    from codec.errors import AnalysisError
+
+    tracker = tracker or FaceTracker()
+    fit, tracked, restarts = None, [], 0
+    for i, frame in enumerate(frames):
+        if fit is None:
+            try:
+                fit = tracker.start(frame)
+            except AnalysisError:
+                continue
+        a = tracker.track(frame)
+        if a.lost:
+            try:
+                tracker.restart(frame)
+            except AnalysisError:
+                continue
+            restarts += 1
+            a = tracker.track(frame)
+        tracked.append((i, a))
+    return fit, tracked, restarts
+
+
 def sample_clip(path: Path, frames: int) -> Path:
     """The first ``frames`` frames of the bundled sample clip, written to ``path``."""
     from codec.files.y4m import Y4MReader, Y4MWriter

@@ -7,24 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codec.analysis.face_tracker import FaceTracker
 from codec.eval.variants import load_variant
 from conftest import SHARED_DATA as DATA
+from conftest import run_tracker
 
 
 def _point_errors(clip: str, variant: str | None) -> np.ndarray:
-    """Per frame and point, the tracked point's error over the reference iod (restart when lost)."""
+    """Per tracked frame and point, the point's error over the reference iod."""
     frames, ref = load_variant(clip, variant, DATA)
-    tracker = FaceTracker()
-    tracker.start(frames[0])
-    errs = []
-    for frame, r in zip(frames, ref):
-        a = tracker.track(frame)
-        if a.lost:
-            tracker.restart(frame)
-            a = tracker.track(frame)
-        errs.append(np.linalg.norm(a.points5 - r, axis=1) / np.linalg.norm(r[1] - r[0]))
-    return np.array(errs)
+    _, tracked, _ = run_tracker(frames)
+    return np.array([np.linalg.norm(a.points5 - ref[i], axis=1) / np.linalg.norm(ref[i, 1] - ref[i, 0])
+                     for i, a in tracked])
 
 
 @pytest.mark.parametrize("clip, variant, before, bound", [
@@ -34,7 +27,7 @@ def _point_errors(clip: str, variant: str | None) -> np.ndarray:
 ])
 def test_a_mouth_corner_that_slid_off_is_brought_back(clip, variant, before, bound):
     """The worse mouth corner's mean error (iod), measured: ``before`` when a re-detection had to
-    agree with the point itself; 0.070, 0.070 and 0.106 now (suzie talks with her head turned
+    agree with the point itself; 0.068, 0.069 and 0.100 now (suzie talks with her head turned
     and blurred in frames 46-80, and her right corner slid off the lips there)."""
     errs = _point_errors(clip, variant)
     corners = errs[:, 3:].mean(0)

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from codec.analysis.face_tracker import FaceTracker
 from codec.analysis.working_scale import MIN_WORKING_IOD, WorkingScale
 from codec.eval.variants import load_variant
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.model import default_model
 from conftest import SHARED_DATA as DATA
+from conftest import run_tracker
 
 
 def _points(iod: float, centre=(80.0, 60.0)) -> np.ndarray:
@@ -53,15 +53,9 @@ def test_a_fit_made_on_the_working_picture_lies_on_the_same_face_in_the_frame():
 
 def _track(clip: str, variant: str):
     frames, ref = load_variant(clip, variant, DATA)
-    tracker = FaceTracker()
-    fit = tracker.start(frames[0])
-    errs, restarts = [], 0
-    for i, frame in enumerate(frames):
-        a = tracker.track(frame)
-        if a.lost:
-            restarts += 1
-            tracker.restart(frame)
-            a = tracker.track(frame)
+    fit, tracked, restarts = run_tracker(frames)
+    errs = []
+    for i, a in tracked:
         iod = np.linalg.norm(ref[i, 0] - ref[i, 1])
         errs.append(np.linalg.norm(a.points5 - ref[i], axis=1).mean() / iod)
         for g, contour in a.contours.items():      # each contour on the face, in frame pixels
@@ -72,7 +66,8 @@ def _track(clip: str, variant: str):
 def test_half_size_faces_are_tracked_on_the_enlarged_picture_in_frame_pixels():
     """suzie and foreman at half size (iod 15 and 13 px) are analysed at twice their size, and
     what the tracker returns (points, contours, the keyframe fit) lies on the half-size frame.
-    Measured: mean / worst NME 0.069 / 0.14 and 0.072 / 0.17, no restart; analysed as they are,
+    Measured when the enlargement came in: mean / worst NME 0.069 / 0.14 and 0.072 / 0.17, no
+    restart (now 0.056 / 0.13 and 0.063 / 0.15, foreman keyed on frame 1); analysed as they are,
     0.078 / 0.17 and 0.088 / 0.25 with 5 restarts on foreman (at half size a 7 px window takes
     in half the mouth: suzie's mouth corners slid along her lips)."""
     model = default_model()

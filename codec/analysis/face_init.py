@@ -93,11 +93,18 @@ class FaceDetection:
         were given by hand).
     faces : int
         How many faces the detector found in the frame.
+    eyes_agree : bool
+        Whether both eyes' two measures, the detector's and the dark region's, lie within
+        :data:`EYE_AGREEMENT` of each other.  Where one does not, that eye is the detector's
+        alone (see :func:`five_points`), and the fit is doubtful: on bowing_cif_300f's blurred
+        walk-in frames the dark region is drawn to the glasses' rim, and the detector puts the
+        eye 0.06-0.14 iod out.
     """
 
     points5: np.ndarray
     face_box: tuple[float, float, float, float]
     faces: int
+    eyes_agree: bool = True
 
 
 def _check_plane(y) -> np.ndarray:
@@ -330,11 +337,17 @@ def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
     if len(faces) <= face:
         raise AnalysisError("no face found" if not faces else
                             f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
-    return FaceDetection(points5=five_points(y, faces[face]), face_box=faces[face].box, faces=len(faces))
+    points, agree = _fit(y, faces[face])
+    return FaceDetection(points5=points, face_box=faces[face].box, faces=len(faces), eyes_agree=agree)
 
 
 def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
     """The five feature points (5, 2) of a detected face (see :func:`initial_points`)."""
+    return _fit(y, found)[0]
+
+
+def _fit(y: np.ndarray, found: DetectedFace) -> tuple[np.ndarray, bool]:
+    """:func:`five_points`, and whether both eyes' measures agree (``FaceDetection.eyes_agree``)."""
     # the detector's corners are whole pixels and the dark region's centre leans to the lashes:
     # they err in different ways, so the eye centre is their mean, where they agree (a dark
     # glasses frame or brow can draw the dark region away)
@@ -348,4 +361,4 @@ def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes
-    return pts
+    return pts, bool(agree.all())

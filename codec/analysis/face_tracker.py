@@ -20,7 +20,15 @@ snakes start from the model's contours placed on them (:mod:`codec.analysis.face
 settle in their potential fields; :func:`codec.analysis.model_fit.fit_keyframe` fits the model.
 The fit is checked before it is trusted: when the settled snakes' mean potential (eq. 2.21) is
 above the loss threshold ``MAX_ENERGY`` (no feature edges under them: not a face, or a misfit),
-the keyframe is refused as the tracker would declare its first frame lost.
+the keyframe is refused as the tracker would declare its first frame lost.  A fit that is only
+doubtful, because an eye's two measures disagree
+(:attr:`~codec.analysis.face_init.FaceDetection.eyes_agree`) or the outer lips' snake settles
+above ``LIPS_DOUBT`` (weak lip edges: a mouth blurred or in motion), is refused with
+:class:`~codec.errors.DoubtfulFitError` up to ``DOUBT_PATIENCE`` times in a row, so that the
+next frames may give a better keyframe, and taken after that: a keyframe's error stays with
+its whole track, as every re-detection is measured against it.  On bowing_cif_300f (the man
+walking in, then straightening up from his bow) this took the five-point NME from 0.070 to
+0.049, at 1/2 from 0.073 to 0.053 (tools/track_accuracy.py).
 
 Per frame (:meth:`FaceTracker.track`):
 
@@ -93,7 +101,7 @@ from codec.analysis.rigid_motion import anchor_depth, anchor_flow, follow_face, 
 from codec.analysis.track_check import MAX_DISAGREEMENT, TrackCheck, detector_disagreement
 from codec.analysis.tracker_state import Keyframe, Motion
 from codec.analysis.working_scale import WorkingScale
-from codec.errors import AnalysisError
+from codec.errors import AnalysisError, DoubtfulFitError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, keyframe_points
 from codec.face.model import FaceModel, default_model
 from codec.frame import Frame
@@ -106,6 +114,18 @@ MAX_ANGLE = 0.7               # rad: face roll, and each pose angle
 SCALE_RANGE = (0.6, 1.6)      # face scale relative to the keyframe
 MAX_ENERGY = 0.6              # mean snake potential / I_max
 MAX_LAYOUT = 0.6              # iod: a point's move within the face
+#: A keyframe fit is doubtful when its outer lips' snake settles with a mean potential (eq. 2.21)
+#: above this share of I_max: weak lip edges, a mouth blurred or in motion.  On 510 fits of the
+#: shared clips (every 5th frame of foreman, suzie and akiyo, every frame of bowing's face
+#: frames 50-204; as they are, at 1/2 and mirrored) the outer lips measured a median of 0.16 and
+#: a 90th percentile of 0.20; the fits above 0.20 had a mean five-point NME of 0.08, those below
+#: 0.045.  A fit whose eyes' two measures disagree is doubtful too
+#: (:attr:`codec.analysis.face_init.FaceDetection.eyes_agree`).
+LIPS_DOUBT = 0.2
+#: A doubtful fit is refused this many times in a row (DoubtfulFitError; the next frame may
+#: give a better one: 0.1 s at 30 fps, as long as the blur of a step or of a head coming up),
+#: and taken after that.
+DOUBT_PATIENCE = 3
 
 
 @dataclass
@@ -169,6 +189,7 @@ class FaceTracker:
         self._check = TrackCheck()                   # the detector's second opinion
         self._scale = WorkingScale()                 # frame <-> the picture a small face is analysed on
         self._frame_shape: tuple[int, int] | None = None
+        self._doubts = 0                             # doubtful fits refused since the last keyframe
 
     # ------------------------------------------------------------------ keyframe
     def start(self, frame: Frame) -> KeyframeFit:
@@ -178,15 +199,8 @@ class FaceTracker:
         """
         y = self._luma(frame)
         if self.init is not None:
-            pts = self.init["points5"].copy()
-            given = self.init["contours"]
-        else:
-            try:
-                pts = initial_points(y, self.face).points5
-            except AnalysisError as exc:
-                raise AnalysisError(f"{exc} in frame 0") from None
-            given = {}
-        return self._keyframe_on(y, pts, given)
+            return self._keyframe_on(y, self.init["points5"].copy(), self.init["contours"], doubt=False)
+        return self._keyframe_on(y, self._detect(y, "in frame 0"), {}, doubt=True)
 
     def restart(self, frame: Frame) -> KeyframeFit:
         """Re-initialise on ``frame`` (automatic detection); it becomes the new keyframe.
@@ -195,11 +209,7 @@ class FaceTracker:
         a later frame).
         """
         y = self._luma(frame)
-        try:
-            pts = initial_points(y, self.face).points5
-        except AnalysisError as exc:
-            raise AnalysisError(f"{exc} while restarting") from None
-        return self._keyframe_on(y, pts, {})
+        return self._keyframe_on(y, self._detect(y, "while restarting"), {}, doubt=True)
 
     def detector_disagrees(self, frame: Frame) -> bool:
         """Whether the face detector, run on ``frame``, puts the last tracked points elsewhere
@@ -220,6 +230,23 @@ class FaceTracker:
         moved = self._last.points5[:2].mean(0) - self._key.points[:2].mean(0)
         return float(np.hypot(*moved) / self._key.iod)
 
+    def _detect(self, y: np.ndarray, when: str) -> np.ndarray:
+        """The five points of the face found in ``y`` (:func:`initial_points`); a fit whose eyes'
+        measures disagree is refused as doubtful (:meth:`_doubt`)."""
+        try:
+            found = initial_points(y, self.face)
+        except AnalysisError as exc:
+            raise AnalysisError(f"{exc} {when}") from None
+        if not found.eyes_agree:
+            self._doubt("an eye's detector and dark region disagree")
+        return found.points5
+
+    def _doubt(self, why: str) -> None:
+        """Refuse a doubtful keyframe fit, unless DOUBT_PATIENCE fits in a row were refused."""
+        if self._doubts < DOUBT_PATIENCE:
+            self._doubts += 1
+            raise DoubtfulFitError(f"the face fit is doubtful ({why}); a later frame may do better")
+
     @staticmethod
     def _luma(frame) -> np.ndarray:
         y = getattr(frame, "y", frame)
@@ -228,27 +255,30 @@ class FaceTracker:
             raise AnalysisError(f"expected a frame with a uint8 luma plane, got {y.dtype} {y.shape}")
         return np.ascontiguousarray(y)
 
-    def _keyframe_on(self, y: np.ndarray, pts: np.ndarray, given: dict) -> KeyframeFit:
+    def _keyframe_on(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> KeyframeFit:
         """Make the frame luma ``y`` with points ``pts`` (and contours ``given``, frame pixels)
-        the keyframe, analysed at the face's working scale; the fit in frame pixels."""
+        the keyframe, analysed at the face's working scale; the fit in frame pixels.  ``doubt``:
+        a doubtful fit may be refused (not for the user's own points)."""
         scale = WorkingScale.for_face(pts, y.shape)
         fit = self._set_keyframe(scale.plane(y), scale.to_working(pts),
-                                 {g: scale.to_working(c) for g, c in given.items()})
+                                 {g: scale.to_working(c) for g, c in given.items()}, doubt)
         self._scale, self._frame_shape = scale, y.shape
         return scale.fit_to_frame(fit)
 
-    def _set_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> KeyframeFit:
-        self._key = self._analyse_keyframe(y, pts, given)
+    def _set_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> KeyframeFit:
+        self._key = self._analyse_keyframe(y, pts, given, doubt)
         self._motion = Motion.at_keyframe(self._key)
         self._last = None
         self._lost = False
         self._fresh = True
         self._mismatch = False
         self._check = TrackCheck()
+        self._doubts = 0
         return self._key.fit
 
-    def _analyse_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict) -> Keyframe:
-        """Snakes, model fit, anchors and their depth on the keyframe ``y`` with points ``pts``."""
+    def _analyse_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> Keyframe:
+        """Snakes, model fit, anchors and their depth on the keyframe ``y`` with points ``pts``;
+        with ``doubt``, a fit whose outer lips find weak edges may be refused (:meth:`_doubt`)."""
         h, w = y.shape
         if (pts < 0).any() or (pts[:, 0] > w - 1).any() or (pts[:, 1] > h - 1).any():
             raise AnalysisError("initial feature points lie outside the frame")
@@ -257,7 +287,7 @@ class FaceTracker:
         snakes = FeatureSnakes(iod)
         # Initial contours: the model's, placed by a similarity fit, each moved onto its feature.
         base = keyframe_points(model, fit_keyframe(model, pts, {}))
-        contours, shapes, energy = {}, {}, []
+        contours, shapes, energy = {}, {}, {}
         for g in TRACKED_GROUPS:
             if g in given:
                 contours[g] = shapes[g] = np.asarray(given[g], np.float64)
@@ -267,13 +297,16 @@ class FaceTracker:
                 fitted = snakes.refine(y, g, shapes[g])
             except AnalysisError:
                 contours[g] = shapes[g]
-                energy.append(1.0)      # as in tracking: a snake that cannot run found no edge
+                energy[g] = 1.0         # as in tracking: a snake that cannot run found no edge
             else:
                 contours[g] = fitted.points
-                energy.append(fitted.energy)
-        if energy and np.mean(energy) > MAX_ENERGY:
+                energy[g] = fitted.energy
+        mean = np.mean(list(energy.values())) if energy else 0.0
+        if mean > MAX_ENERGY:
             raise AnalysisError(f"the face fit was rejected: its snakes found no feature edges "
-                                f"(mean potential {np.mean(energy):.2f} of I_max)")
+                                f"(mean potential {mean:.2f} of I_max)")
+        if doubt and energy.get("outer_lips", 0.0) > LIPS_DOUBT:
+            self._doubt(f"the outer lips find weak edges, mean potential {energy['outer_lips']:.2f} of I_max")
         contours = layout.pin(contours, pts)
         fit = fit_keyframe(model, pts, contours)
         box = face_box(pts, iod, y.shape)
