@@ -1,5 +1,6 @@
 """The mouth step of the initialisation (:mod:`codec.analysis.face_init`): the slit between the
-lips followed out to its ends, on a drawn smile, a drawn turned mouth and the shared clips."""
+lips followed out to its ends, on a drawn smile, a drawn turned mouth and the shared clips; and
+its re-detection near tracked corners (:func:`~codec.analysis.face_init.mouth_corners`)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ from conftest import SHARED_DATA as DATA
 
 #: Eye centres of the drawn faces: 64 px apart, so frame pixels are canonical pixels (1/64 iod).
 EYES = np.array([[68.0, 60.0], [132.0, 60.0]])
+#: A tracked estimate of the drawn corners: each 4 px in and 5 px down (0.1 iod off).
+TRACKING_ERROR = np.array([[4.0, 5.0], [-4.0, 5.0]])
 
 
 def drawn_mouth(curve: np.ndarray) -> np.ndarray:
@@ -31,7 +34,7 @@ def test_the_slit_of_a_smile_is_followed_up_to_its_corners():
     middle's row, as the step used before, ends where the curve leaves the band, 0.2 iod short."""
     x = np.arange(70, 131, dtype=np.float64)
     curve = np.stack([x, 124 - 12 * ((x - 100) / 30) ** 2], axis=1)
-    found = mouth_corners(drawn_mouth(curve), EYES)
+    found = mouth_corners(drawn_mouth(curve), EYES, curve[[0, -1]] + TRACKING_ERROR)
     assert np.abs(found - curve[[0, -1]]).max() <= 2.5
 
 
@@ -40,7 +43,7 @@ def test_a_slanted_mouth_is_followed_along_its_slant():
     the eyes, as on suzie's turns): both ends within 2.5 px."""
     x = np.arange(72, 129, dtype=np.float64)
     curve = np.stack([x, 124 + np.tan(np.radians(25)) * (x - 100)], axis=1)
-    found = mouth_corners(drawn_mouth(curve), EYES)
+    found = mouth_corners(drawn_mouth(curve), EYES, curve[[0, -1]] + TRACKING_ERROR)
     assert np.abs(found - curve[[0, -1]]).max() <= 2.5
 
 
@@ -96,3 +99,31 @@ def test_small_face_mouth_corners_stay_off_the_nose_shadow():
             continue
         errs.append(np.linalg.norm(points[3:] - ref[3:], axis=1).mean() / np.linalg.norm(ref[1] - ref[0]))
     assert len(errs) >= 12 and max(errs) < 0.25 and np.mean(errs) < 0.11
+
+
+def test_tracked_corners_are_re_found_on_the_slit_under_a_darker_nose_shadow():
+    """A nose shadow (30) darker than the slit, 28 px (0.44 iod) above it, where the keyframes of
+    bowing and of foreman at 1/2 and 1/3 found it: searched near the tracked corners, the
+    slit's ends are found within 2.5 px, not the shadow's."""
+    x = np.arange(75, 126, dtype=np.float64)
+    curve = np.stack([x, np.full_like(x, 140.0)], axis=1)
+    y = drawn_mouth(curve)
+    y[111:114, 85:116] = 30
+    found = mouth_corners(y, EYES, curve[[0, -1]] + TRACKING_ERROR)
+    assert np.abs(found - curve[[0, -1]]).max() <= 2.5
+
+
+def test_small_face_tracked_mouth_corners_do_not_drift():
+    """Foreman at 1/2 (iod 12-15 px), tracked: its keyframe's corner re-detection found the
+    nose's shadow, 0.4 iod above the corners, so later ones, which found the slit, never agreed
+    and the corners drifted with the head's turn (mean error 0.080 iod, over frames 80-99
+    0.115); searched near the tracked corners, measured 0.057 and 0.051."""
+    from conftest import run_tracker
+
+    frames, k5 = load_variant("foreman_qcif_100f", "half", DATA)
+    _, tracked, _ = run_tracker(frames)
+    err = {i: np.linalg.norm(a.points5[3:] - k5[i, 3:], axis=1).mean() / np.linalg.norm(k5[i, 1] - k5[i, 0])
+           for i, a in tracked if not a.lost}
+    assert len(err) >= 95
+    assert np.mean(list(err.values())) < 0.07
+    assert np.mean([e for i, e in err.items() if i >= 80]) < 0.08

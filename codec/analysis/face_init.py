@@ -20,8 +20,10 @@ face are canonical pixels, 1/64 iod (:data:`CANON_IOD`).
 the tracker uses them every frame against drift.  There an eye centre is the centre of the
 eye's dark region (lashes, iris, lid shadow) moved down by :data:`EYE_DROP` of the iod (the
 darkest part, the upper lashes, lies above the centre of the lid contour that the reference eye
-centre is the mean of; the offset had the same sign on all three shared clips); the constants
-of those steps were tuned on frames 0, 10, 30, 70, 90 of the shared clips.
+centre is the mean of; the offset had the same sign on all three shared clips), and the mouth
+corners are the ends of the slit looked for near the tracked corners' line
+(:data:`TRACKED_SLIT_BAND`); the constants of those steps were tuned on frames 0, 10, 30, 70, 90
+of the shared clips.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
@@ -198,6 +200,16 @@ SLIT_GAP = 3
 #: The slit is followed from the darkest row of the midline column within this many canonical
 #: pixels of the middle's darkest row (and within the rows searched).
 SLIT_START = 4
+#: Re-detected near tracked mouth corners, the slit is looked for within this many canonical
+#: pixels (0.2 iod) above and below their line, and followed out from their middle.  Searched
+#: over the whole of MOUTH_REGION instead, the slit's row was the edge of the nose's shadow on
+#: the keyframes of bowing_cif_300f (all its variants) and of foreman at 1/2 and 1/3, 0.42-0.52
+#: iod above the keyframe's corners: later detections that found the slit were 0.4 iod off
+#: what the keyframe said, so never averaged in, and the corners drifted (foreman at 1/2: the
+#: left corner 0.15-0.26 iod off over frames 89-97).  0.2 iod keeps a line that far above out
+#: and holds the slit of a smile (its corners 0.1-0.15 iod above its middle); bands of 0.16 and
+#: 0.25 iod tracked the same to 0.0001 mean NME (tools/track_accuracy.py, 30 variants).
+TRACKED_SLIT_BAND = 13
 
 
 def _dark_centroid(win: np.ndarray, frac: float | None = None) -> tuple[np.ndarray, float] | None:
@@ -240,34 +252,28 @@ def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2, window=TRACKE
     return eyes
 
 
-def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
-                middle: float = 0.0) -> tuple[np.ndarray, float]:
-    """Mouth corners (2, 2) in canonical coordinates and the mouth line's y.
-
-    ``slit_rows`` (canonical y from, to) limits where the slit between the lips is looked for;
-    None: anywhere in :data:`MOUTH_REGION`.
-    """
+def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float) -> np.ndarray:
+    """Mouth corners (2, 2) in canonical coordinates: the ends of the slit between the lips,
+    looked for in the rows ``slit_rows`` (canonical y from, to) and followed out from the
+    column ``middle`` (canonical x)."""
     win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
-    # column of the mouth's middle (canonical x ``middle``), kept clear of the window's sides
+    # column of the mouth's middle, kept clear of the window's sides
     midline = int(np.clip(round(middle - MOUTH_REGION[0]), MOUTH_MIDDLE, sm.shape[1] - MOUTH_MIDDLE))
     # the slit between the lips: the darkest valley of the mouth's middle rows
     centre = sm[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE]
     profile = centre.mean(axis=1)
-    lo_row, hi_row = 0, len(profile)
-    if slit_rows is not None:
-        lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(profile) - 1))
-        hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(profile)))
+    lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(profile) - 1))
+    hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(profile)))
     rows = np.where((np.arange(len(profile)) >= lo_row) & (np.arange(len(profile)) < hi_row), profile, np.inf)
-    if slit_rows is not None:
-        # in the band below the nose base the slit is a valley of the profile, a row darker than
-        # its neighbours on both sides: the band's darkest row may be the edge of the nose's
-        # shadow reaching into its top (on a small, blurred face), while the slit lies well
-        # inside it (see MOUTH_BELOW_NOSE_BASE)
-        valley = np.zeros(len(profile), bool)
-        valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
-        if (valley & np.isfinite(rows)).any():
-            rows = np.where(valley, rows, np.inf)
+    # in the band (below the nose base on a keyframe, around the tracked mouth line later) the
+    # slit is a valley of the profile, a row darker than its neighbours on both sides: the
+    # band's darkest row may be the edge of the nose's shadow reaching into its top (on a
+    # small, blurred face), while the slit lies well inside it (see MOUTH_BELOW_NOSE_BASE)
+    valley = np.zeros(len(profile), bool)
+    valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
+    if (valley & np.isfinite(rows)).any():
+        rows = np.where(valley, rows, np.inf)
     r = int(np.argmin(rows))
     skin = np.quantile(sm, 0.6)
     dark = float(rows[r])
@@ -276,8 +282,7 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float] | None = None,
     r0 = max(lo_row, r - SLIT_START)
     start = r0 + int(np.argmin(sm[r0:min(hi_row, r + SLIT_START + 1), midline]))
     corners = [_follow_slit(sm, midline, start, step, level) for step in (-1, 1)]
-    corners = [(ox + c, oy + rr) for c, rr in corners]
-    return np.array(corners, dtype=np.float64), oy + r
+    return np.array([(ox + c, oy + rr) for c, rr in corners], dtype=np.float64)
 
 
 def _follow_slit(sm: np.ndarray, column: int, row: int, step: int, level: float) -> tuple[int, int]:
@@ -310,12 +315,16 @@ def eye_centres(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
     return _refine_eyes(y, np.asarray(eyes, np.float64), rounds=1) + EYE_DROP * np.array([-d[1], d[0]])
 
 
-def mouth_corners(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
-    """Mouth corners (2, 2), frame pixels, found below the given eye centres (or None)."""
+def mouth_corners(y: np.ndarray, eyes: np.ndarray, near: np.ndarray) -> np.ndarray | None:
+    """Mouth corners (2, 2), frame pixels, re-found below the given eye centres near the given
+    corners ``near`` (or None): the slit is looked for within :data:`TRACKED_SLIT_BAND` of their
+    line and followed out from their middle."""
     if not np.hypot(*(eyes[1] - eyes[0])) > 4:
         return None
     can = Canonical.from_eyes(y, eyes, MOUTH_REGION)
-    return can.to_frame(_find_mouth(can)[0])
+    middle = can.to_canonical(np.asarray(near, np.float64)).mean(0)
+    band = (middle[1] - TRACKED_SLIT_BAND, middle[1] + TRACKED_SLIT_BAND)
+    return can.to_frame(_find_mouth(can, band, middle[0]))
 
 
 def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
@@ -356,8 +365,8 @@ def _fit(y: np.ndarray, found: DetectedFace) -> tuple[np.ndarray, bool]:
     eyes = np.where(agree[:, None], EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * dark, found.eyes)
     can = Canonical.from_eyes(y, eyes)
     base = can.to_canonical(found.nose_base)[0]
-    mouth, _ = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]),
-                           MOUTH_SHIFT_PER_BASE * base[0])
+    mouth = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]),
+                         MOUTH_SHIFT_PER_BASE * base[0])
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes

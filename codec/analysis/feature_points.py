@@ -6,7 +6,7 @@ a point that drifted), and accepted within :data:`RADIUS` of the rigid predictio
 initialisation's own detectors are re-run near the points and averaged in where they agree with
 the point or with its rigid prediction, which stops slow drift and brings back a point that
 drifted off: the eye centres (dark region, :func:`~codec.analysis.face_init.eye_centres`),
-the mouth corners (ends of the dark line between the lips,
+the mouth corners (ends of the dark line between the lips near the tracked corners' line,
 :func:`~codec.analysis.face_init.mouth_corners`) and, last, the eye centres of dlib's 5-point
 model on the whole face (:func:`~codec.analysis.eye_anchor.predicted_eyes`).  What each detector
 says on the keyframe itself is subtracted (:func:`detector_bias`; the 5-point model's turned and
@@ -90,7 +90,7 @@ def detector_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
     tip and where a detector finds nothing."""
     bias = np.zeros((5, 2))
     eyes = eye_centres(y, points5[EYES])
-    corners = mouth_corners(y, points5[EYES])
+    corners = mouth_corners(y, points5[EYES], points5[MOUTH_CORNERS])
     if eyes is not None:
         bias[EYES] = eyes - points5[EYES]
     if corners is not None:
@@ -125,8 +125,9 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
                                        -radius[i], radius[i])
     _average_in(out, pred, EYES, _less(eye_centres(y, out[EYES]), key.detector_bias[EYES]), key.iod, EYE_GATE,
                 EYE_WEIGHT)
-    _average_in(out, pred, MOUTH_CORNERS, _less(mouth_corners(y, out[EYES]), key.detector_bias[MOUTH_CORNERS]),
-                key.iod, CORNER_GATE, CORNER_WEIGHT)
+    corners = mouth_corners(y, out[EYES], out[MOUTH_CORNERS])
+    _average_in(out, pred, MOUTH_CORNERS, _less(corners, key.detector_bias[MOUTH_CORNERS]), key.iod, CORNER_GATE,
+                CORNER_WEIGHT)
     pose_points = out.copy()        # the eyes before the 5-point model's (see TrackedPoints)
     # the 5-point model's bias turns and scales with the face (the similarity's linear part)
     _average_in(out, pred, EYES, predicted_eyes(y, out[EYES]) - key.anchor_bias @ m[:, :2].T, key.iod,
