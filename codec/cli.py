@@ -20,19 +20,20 @@ import sys
 import warnings
 from typing import Callable, Sequence
 
-from codec.bitstream.picture import DEFAULT_QUALITY, crf_for_quality
-from codec.decoder import decode_to_file
+from codec import __version__
 from codec.bitstream.syntax import MAX_GROUP_FRAMES
-from codec.encoder import DEFAULT_INTRA_PERIOD, DEFAULT_PARAM_QUALITY, DEFAULT_RATE_BITS_PER_PIXEL, MODES, PACKET_MS, encode
+from codec.encoding.config import (
+    DEFAULT_INTRA_PERIOD,
+    DEFAULT_PARAM_QUALITY,
+    DEFAULT_RATE_BITS_PER_PIXEL,
+    MAX_RATE_KBPS,
+    MODES,
+    PACKET_MS,
+    EncoderConfig,
+)
+from codec.encoding.pictures import DEFAULT_QUALITY, crf_for_quality
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.errors import CodecError, CodecWarning
-from codec.eval.compare import compare
-from codec.eval.peers import PEERS, parse_peers
-from codec.eval.packet_listing import inspect_packets
-from codec.eval.rd_markdown import format_markdown
-from codec.eval.rd_plot import plot_rate_over_time, plot_rd
-from codec.eval.report import format_report, measure, plot_report
-from codec.eval.side_by_side import side_by_side
 from codec.files.atomic import STDOUT_NAME, OutputFiles, atomic_output, check_stdout, write_errors_named
 from codec.files.interrupts import stop_signals_raise
 from codec.files.targets import refuse_input_as_output
@@ -123,17 +124,13 @@ def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
     return parse
 
 
-#: Highest --rate accepted, kbit/s: SVT-AV1's rate control takes targets up to 100 Mbit/s.
-MAX_RATE_KBPS = 100_000
-
-
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
     if not 0 < value <= MAX_RATE_KBPS:
-        raise argparse.ArgumentTypeError(f"{text} is outside 0-{MAX_RATE_KBPS} (exclusive of 0)")
+        raise argparse.ArgumentTypeError(f"{text} is outside 0-{MAX_RATE_KBPS:g} (exclusive of 0)")
     return value
 
 
@@ -151,7 +148,9 @@ def _box(text: str) -> tuple[int, int, int, int]:
 
 
 def _parser(prog: str, description: str, example: str | None = None) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(prog=prog, description=description, epilog=example and f"Example: {example}")
+    p = argparse.ArgumentParser(prog=prog, description=description, epilog=example and f"Example: {example}")
+    p.add_argument("--version", action="version", version=f"%(prog)s (facecodec) {__version__}")
+    return p
 
 
 def _load_init(path: str | None) -> dict | None:
@@ -167,7 +166,9 @@ def encode_parser() -> argparse.ArgumentParser:
     p = _parser("fc-encode", "Encode a Y4M clip of a talking head into a .fcb stream.",
                 "ffmpeg -i talk.mp4 -f yuv4mpegpipe - | fc-encode - talk.fcb")
     p.add_argument("input", help="input .y4m (8-bit 4:2:0; 4:4:4, 4:2:2 and mono are converted), or - for stdin")
-    p.add_argument("output", help="output .fcb path (written only when complete), or - for stdout")
+    p.add_argument("output", nargs="?", help="output .fcb path (written only when complete), or - for stdout; "
+                   "or give it with -o")
+    p.add_argument("-o", "--output", dest="output_option", metavar="OUT.fcb", help="the output, as the second argument")
     p.add_argument(
         "--mode",
         choices=MODES,
@@ -188,21 +189,21 @@ def encode_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--quality",
         type=_percent,
-        default=DEFAULT_PARAM_QUALITY,
         metavar="Q",
         help="parameter quality 0-100 (appearance and model modes): every 25 points halve the quantiser steps of pose "
-        "and contours; default %(default)s (24 mrad, 1.5 px, 3 px)",
+        f"and contours; default {DEFAULT_PARAM_QUALITY} (24 mrad, 1.5 px, 3 px)",
     )
     p.add_argument(
         "--intra-period",
         type=_positive,
-        default=DEFAULT_INTRA_PERIOD,
         metavar="N",
-        help="code the parameters absolutely at least every N frames, so a lost packet disturbs at most N "
-        "frames (default %(default)s; in model mode only every third frame carries levels, so at most that often)",
+        help="appearance and model modes: code the parameters absolutely at least every N frames, so a lost packet "
+        f"disturbs at most N frames (default {DEFAULT_INTRA_PERIOD}; in model mode only every third frame carries "
+        "levels, so at most that often)",
     )
-    p.add_argument("--face", type=_int_in(0, None), default=0, metavar="N",
-                   help="with several faces in the picture, code the N-th largest (default 0: the largest)")
+    p.add_argument("--face", type=_int_in(0, None), metavar="N",
+                   help="appearance and model modes: with several faces in the picture, code the N-th largest "
+                   "(default 0: the largest)")
     p.add_argument(
         "--frames-per-packet",
         type=_int_in(1, MAX_GROUP_FRAMES),
@@ -210,7 +211,7 @@ def encode_parser() -> argparse.ArgumentParser:
         help=f"frames grouped in one FRAME packet, 1-{MAX_GROUP_FRAMES} (default: {PACKET_MS} ms of frames, "
         "6 at 30 fps); a lost packet loses its frames",
     )
-    p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format in the README)")
+    p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format: docs/design.md)")
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
                    "(appearance and model modes)")
     p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
@@ -218,48 +219,55 @@ def encode_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--keyframe-quality",
         type=_quality,
-        default=DEFAULT_QUALITY,
         metavar="Q",
         help="model and freeze modes: quality of the keyframe picture, 1-100, mapped to AV1 CRF "
-        f"round(63 (100 - Q) / 99) (default %(default)s: CRF {crf_for_quality(DEFAULT_QUALITY)})",
+        f"round(63 (100 - Q) / 99) (default {DEFAULT_QUALITY}: CRF {crf_for_quality(DEFAULT_QUALITY)})",
     )
     p.add_argument(
         "--pose-search",
         type=_int_in(0, None),
-        default=DEFAULT_ROUNDS,
         metavar="N",
         help="appearance and model modes: render candidate poses as the decoder will and code the best match, moving at "
         "most N quantiser steps from the tracked or previous pose (0: only choose between those two); "
-        "default %(default)s",
+        f"default {DEFAULT_ROUNDS}",
     )
-    p.add_argument("--no-pose-search", action="store_true", help="code the tracked pose as measured (faster)")
+    p.add_argument("--no-pose-search", action="store_true", help="appearance and model modes: code the tracked pose "
+                   "as measured (faster)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary line")
     return p
 
 
+def _encode_config(args: argparse.Namespace) -> EncoderConfig:
+    """The encoder configuration of fc-encode's flags.  The mode's options default to None here
+    (EncoderConfig's defaults apply), so a flag the mode does not take is refused where given."""
+    options = {"rate": args.rate, "keyframe_quality": args.keyframe_quality, "quality": args.quality,
+               "intra_period": args.intra_period, "frames_per_packet": args.frames_per_packet, "face": args.face,
+               "search_rounds": args.pose_search, "init": _load_init(args.init)}
+    options = {k: v for k, v in options.items() if v is not None}
+    if args.no_pose_search:
+        options["search_rounds"] = None
+    return EncoderConfig(mode=args.mode, **options)
+
+
+def _output(args: argparse.Namespace) -> str:
+    """The one output of a command that takes it as an argument or as ``-o``."""
+    if args.output is not None and args.output_option is not None:
+        raise CodecError(f"give the output once: {args.output} or -o {args.output_option}")
+    output = args.output if args.output is not None else args.output_option
+    if output is None:
+        raise CodecError("give the output: OUT.fcb after the input, or -o OUT.fcb (- for stdout)")
+    return output
+
+
 def _encode(args: argparse.Namespace) -> int:
+    from codec.encoder import encode
+
+    args.output = _output(args)
     if args.mode == "freeze" and (args.trace is not None or args.overlay is not None):
         raise CodecError("--trace and --overlay need --mode appearance or model: a freeze stream tracks nothing")
-    if args.rate is not None and args.mode != "appearance":
-        raise CodecError(f"--rate needs --mode appearance: {args.mode} mode has no rate control")
     refuse_input_as_output([args.input, args.init], [args.output, args.trace, args.overlay])
-    init = _load_init(args.init)
-    summary = encode(
-        args.input,
-        args.output,
-        mode=args.mode,
-        rate=args.rate,
-        keyframe_quality=args.keyframe_quality,
-        quality=args.quality,
-        intra_period=args.intra_period,
-        frames_per_packet=args.frames_per_packet,
-        init=init,
-        face=args.face,
-        trace=args.trace,
-        overlay=args.overlay,
-        search_rounds=None if args.no_pose_search else args.pose_search,
-        quiet=args.quiet,
-    )
+    summary = encode(args.input, args.output, _encode_config(args), trace=args.trace, overlay=args.overlay,
+                     quiet=args.quiet)
     if not args.quiet:
         _say("fc-encode", f"{args.output}: {summary.line()}")
         if summary.target_kbps is not None and summary.kbps > 1.1 * summary.target_kbps:
@@ -278,6 +286,8 @@ def decode_parser() -> argparse.ArgumentParser:
 
 
 def _decode(args: argparse.Namespace) -> int:
+    from codec.decoder import decode_to_file
+
     output = args.output
     if output is None:
         if args.input == "-":
@@ -289,7 +299,9 @@ def _decode(args: argparse.Namespace) -> int:
 
 
 def peer_names(text: str) -> list[str]:
-    """argparse type of a peer list: ``x264,av1`` or ``all`` (:func:`codec.eval.peers.parse_peers`)."""
+    """argparse type of a peer list: ``x264,av1`` or ``all`` (:func:`codec.bench.peers.parse_peers`)."""
+    from codec.bench.peers import parse_peers
+
     try:
         return parse_peers(text)
     except ValueError as exc:
@@ -297,12 +309,14 @@ def peer_names(text: str) -> list[str]:
 
 
 def report_parser() -> argparse.ArgumentParser:
+    from codec.bench.peers import PEERS
+
     p = _parser("fc-report", "Bitrate by component, and PSNR/SSIM of a .fcb stream against its reference clip.")
     p.add_argument("reference", help="the original .y4m")
     p.add_argument("stream", nargs="?", help="the .fcb stream (not needed with --compare)")
     p.add_argument("--decoded", metavar="OUT.y4m", help="an existing decode of the stream (default: decode it here)")
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
-    p.add_argument("--json", action="store_true", help="print the full report as JSON (documented in the README)")
+    p.add_argument("--json", action="store_true", help="print the full report as JSON (its keys: docs/report.md)")
     p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
     p.add_argument("--perceptual", action="store_true",
                    help="also MS-SSIM and VMAF on the frame and in the face box, and PSNR of U and V in the box "
@@ -331,6 +345,10 @@ def report_parser() -> argparse.ArgumentParser:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    from codec.bench.compare import compare
+    from codec.bench.rd_markdown import format_markdown
+    from codec.bench.rd_plot import plot_rate_over_time, plot_rd
+
     if args.stream:
         warnings.warn(f"{args.stream}: ignored with --compare (fc is encoded over its quality sweep)", CodecWarning)
 
@@ -354,6 +372,9 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from codec.report.report import format_report, measure, plot_report
+    from codec.report.side_by_side import side_by_side
+
     check_stdout()
     refuse_input_as_output([args.reference, args.stream, args.decoded, args.landmarks],
                            [args.plot, args.markdown, args.strip, args.rate_plot, args.side_by_side])
@@ -379,6 +400,8 @@ def inspect_parser() -> argparse.ArgumentParser:
 
 
 def _inspect(args: argparse.Namespace) -> int:
+    from codec.report.packet_listing import inspect_packets
+
     check_stdout()
     for row in inspect_packets(args.input):
         _print(json.dumps(row))
@@ -387,7 +410,7 @@ def _inspect(args: argparse.Namespace) -> int:
 
 def synth_parser() -> argparse.ArgumentParser:
     p = _parser("fc-synth", "Render a talking head with a known pose trajectory from a real face picture, "
-                "and write its ground truth beside it (formats: codec/eval/synth.py and the README).")
+                "and write its ground truth beside it (formats: docs/report.md, fc-synth).")
     p.add_argument("texture", help="a face picture: PNG/JPEG, or a .y4m (see --frame)")
     p.add_argument("output", help="output .y4m (the ground truth goes to OUTPUT with .truth.json)")
     p.add_argument("--trajectory", required=True, metavar="FILE.json", help="poses and contour motion per frame")
@@ -400,7 +423,7 @@ def synth_parser() -> argparse.ArgumentParser:
 
 
 def _synth(args: argparse.Namespace) -> int:
-    from codec.eval.synth import (
+    from codec.report.synth import (
         encode_truth,
         fit_texture,
         load_texture,

@@ -28,7 +28,7 @@ import os
 import warnings
 from typing import BinaryIO, Iterator
 
-from codec.bitstream.base_layer import BaseLayerDecoder
+from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
@@ -116,7 +116,7 @@ class Decoder:
         self._picture: Frame | None = None  # the last frame delivered
         self._animator: FaceAnimator | None = None
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
-        self._base: BaseLayerDecoder | None = None  # the keyframe's AV1 sequence, while intact
+        self._base: PictureDecoder | None = None  # the keyframe's AV1 sequence, while intact
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
 
@@ -142,7 +142,7 @@ class Decoder:
     def _start_keyframe(self, keyframe: Keyframe) -> None:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
-        self._base = BaseLayerDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
+        self._base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
         self._keyframe = self._base.decode(keyframe.image, "keyframe picture")
         self._base_sequence, self._pending = 0, {}
         self._animator = None

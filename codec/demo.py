@@ -15,7 +15,7 @@ from pathlib import Path
 
 from codec.decoder import decode_to_file
 from codec.encoder import encode
-from codec.eval.report import format_report, measure
+from codec.report.report import format_report, measure
 
 #: Face region of the sample clip: the bounding box of the reference face landmarks over its
 #: 50 frames (../shared/data/foreman_qcif_100f.landmarks.npz), end-exclusive.

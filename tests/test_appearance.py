@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import clip_path
 
-from codec.bitstream.base_layer import BaseLayerDecoder
+from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.packets import Keyframe
 from codec.bitstream.picture import upsample2
 from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
@@ -17,8 +17,8 @@ from codec.decoder import Decoder
 from codec.encoder import encode
 from codec.encoding.appearance import KEYFRAME_LOAN_S, MIN_PICTURE_BITS, AppearanceLayer, plan_rate
 from codec.errors import DecodeWarning
-from codec.eval.face_box import face_box_from_landmarks
-from codec.eval.report import measure
+from codec.bench.face_box import face_box_from_landmarks
+from codec.report.report import measure
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame
 
@@ -97,7 +97,7 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
     with FcbReader(out) as reader:
         events = list(walk_packets(reader))
     key = next(e.keyframe for e in events if isinstance(e, KeyframePacket))
-    sequence = BaseLayerDecoder(176, 144, image_codec=key.image_codec)
+    sequence = PictureDecoder(176, 144, image_codec=key.image_codec)
     pictures = {0: sequence.decode(key.image, "keyframe")}
     bases = [e.base for e in events if isinstance(e, BasePacket)]
     assert [b.sequence for b in bases] == list(range(1, len(bases) + 1))

@@ -205,7 +205,7 @@ def test_a_person_who_walks_in_appears_in_the_decoded_video(tmp_path):
     person there: far closer to the source than the empty room is.  (Version 1 refused the clip,
     or with --fallback freeze coded the empty room throughout.)"""
     from codec import Decoder, encode
-    from codec.eval.metrics import psnr
+    from codec.metrics import psnr
 
     with Y4MReader(clip_path("bowing_cif_300f")) as reader:
         info, frames = reader.info, [f for _, f in zip(range(100), reader)]

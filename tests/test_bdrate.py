@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codec.eval.bdrate import METHODS, _pchip_integral, bd_all, bd_psnr, bd_rate
+from codec.bench.bdrate import METHODS, _pchip_integral, bd_all, bd_psnr, bd_rate
 
 # A plausible concave RD curve: kbit/s and dB.
 ANCHOR = [(10.0, 24.0), (16.0, 26.5), (28.0, 29.2), (50.0, 32.0), (90.0, 34.6)]

@@ -190,11 +190,11 @@ def test_listing_numbers_freeze_frames_as_the_decoder_after_a_later_keyframe():
     import numpy as np
 
     from codec.bitstream.param_trace import stream_trace
-    from codec.bitstream.picture import encode_keyframe
+    from codec.encoding.pictures import encode_keyframe
     from codec.bitstream.writer import FcbWriter
     from codec.decoder import Decoder
     from codec.errors import DecodeWarning
-    from codec.eval.packet_listing import inspect_packets
+    from codec.report.packet_listing import inspect_packets
     from codec.frame import Frame, StreamInfo
 
     grey = Frame(np.full((16, 16), 100, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))

@@ -15,18 +15,18 @@ from conftest import clip_path, sample_clip
 
 import codec
 import codec.cli as cli
-import codec.eval.compare as compare_module
-import codec.eval.strip as strip_module
+import codec.bench.compare as compare_module
+import codec.bench.strip as strip_module
 from codec.cli import report_main, report_parser
-from codec.eval.compare import compare
-from codec.eval.elementary import access_unit_sizes
-from codec.eval.envelope import best_within, envelope, nearest_rate
-from codec.eval.face_box import face_box_from_landmarks
-from codec.eval.fc_sweep import encode_defaults, fc_label, for_clip, is_default, resolve
-from codec.eval.peers import PEERS, parse_peers
-from codec.eval.peer_configs import Config, repeat_frames
-from codec.eval.rd_markdown import format_markdown
-from codec.eval.rd_points import peer_point
+from codec.bench.compare import compare
+from codec.bench.elementary import access_unit_sizes
+from codec.bench.envelope import best_within, envelope, nearest_rate
+from codec.bench.face_box import face_box_from_landmarks
+from codec.bench.fc_sweep import encode_defaults, fc_label, for_clip, is_default, resolve
+from codec.bench.peers import PEERS, parse_peers
+from codec.bench.peer_configs import Config, repeat_frames
+from codec.bench.rd_markdown import format_markdown
+from codec.bench.rd_points import peer_point
 from codec.files.y4m import Y4MReader, Y4MWriter
 
 SAMPLE = codec.__path__[0] + "/data/foreman_qcif_50f.y4m"

@@ -123,7 +123,7 @@ def test_the_duplicates_case_carries_retransmitted_packets():
     frame-number rule read as frames 256 on (the decode then had 6 x 256 more frames)."""
     import io
 
-    from codec.eval.packet_listing import inspect_packets
+    from codec.report.packet_listing import inspect_packets
 
     data = (REPO / "conformance" / "cases" / "model_duplicates" / "stream.fcb").read_bytes()
     rows = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]

@@ -1,5 +1,5 @@
 """A doubtful keyframe fit waits for a better frame (:mod:`codec.analysis.face_tracker`,
-``LIPS_DOUBT``, ``DOUBT_PATIENCE``; :func:`codec.encoder.find_face`), on bowing_cif_300f: the
+``LIPS_DOUBT``, ``DOUBT_PATIENCE``; :func:`codec.encoding.loop.find_face`), on bowing_cif_300f: the
 man walks in (blurred frames, the glasses' rim drawing an eye's dark region) and straightens up
 from his bow (a moving mouth)."""
 
@@ -11,9 +11,9 @@ from conftest import SHARED_DATA as DATA
 
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_tracker import DOUBT_PATIENCE, FaceTracker
-from codec.encoder import find_face
+from codec.encoding.loop import find_face
 from codec.errors import DoubtfulFitError
-from codec.eval.variants import load_variant
+from codec.bench.variants import load_variant
 
 
 @pytest.fixture(scope="module")

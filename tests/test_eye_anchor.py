@@ -11,7 +11,7 @@ import pytest
 from codec.analysis.eye_anchor import predicted_eyes
 from codec.analysis.face_tracker import FaceTracker
 from codec.errors import AnalysisError
-from codec.eval.variants import load_variant
+from codec.bench.variants import load_variant
 from conftest import SHARED_DATA as DATA
 
 

@@ -1,5 +1,5 @@
 """The keyframe initialisation on faces it was not tuned on: the shared clips' variants
-(smaller, mirrored, off-centre, brighter, darker; :mod:`codec.eval.variants`) and two faces side
+(smaller, mirrored, off-centre, brighter, darker; :mod:`codec.bench.variants`) and two faces side
 by side (the largest by default, ``face=N`` for the N-th largest)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 from codec.analysis.face_detector import find_faces
 from codec.analysis.face_init import initial_points
 from codec.errors import AnalysisError
-from codec.eval.variants import VARIANTS, load_variant, side_by_side
+from codec.bench.variants import VARIANTS, load_variant, side_by_side
 from conftest import SHARED_DATA as DATA
 
 

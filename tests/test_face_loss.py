@@ -13,7 +13,7 @@ from codec.analysis.face_tracker import FaceTracker
 from codec.encoder import encode
 from codec.encoding.refit import MAX_DRIFT, WINDOW
 from codec.encoding.scene_policy import ScenePolicy
-from codec.eval.variants import VARIANTS, load_variant
+from codec.bench.variants import VARIANTS, load_variant
 from codec.files.y4m import Y4MReader
 from codec.frame import StreamInfo
 from conftest import SHARED_DATA as DATA

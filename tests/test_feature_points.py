@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codec.eval.variants import load_variant
+from codec.bench.variants import load_variant
 from conftest import SHARED_DATA as DATA
 from conftest import run_tracker
 

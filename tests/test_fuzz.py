@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
 from codec.bitstream.param_trace import stream_trace
-from codec.bitstream.picture import encode_keyframe
+from codec.encoding.pictures import encode_keyframe
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
 from codec.errors import BitstreamError, CodecError, DecodeWarning

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from conftest import SHARED_DATA
 
-from codec.bitstream.picture import decode_keyframe, encode_keyframe
+from codec.bitstream.picture import decode_keyframe
+from codec.encoding.pictures import encode_keyframe
 from codec.files.y4m import Y4MReader
 
 #: The brief's bound on chroma error in the top rows of a decoded frame, levels.

@@ -16,9 +16,10 @@ from codec.bitstream.params import INTERPOLATED, ParamDecoder, frame_fields, lev
 from codec.bitstream.syntax import Mode
 from codec.bitstream.walk import FramePacket, walk_packets
 from codec.bitstream.writer import FcbWriter
-from codec.encoder import quantiser_for_quality
+from codec.encoding.config import quantiser_for_quality
+from codec.encoding.appearance import AppearanceLayer
 from codec.encoding.model_stream import ModelStreamEncoder
-from codec.eval.packet_listing import inspect_packets
+from codec.report.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit
 from codec.face.model import default_model
 from codec.frame import Frame, StreamInfo
@@ -115,5 +116,5 @@ def test_the_writer_refuses_levels_on_other_frames():
 
 def test_the_appearance_channel_needs_levels_on_every_frame():
     with pytest.raises(ValueError, match="level interval 1"):
-        ModelStreamEncoder(FcbWriter(io.BytesIO()), INFO, MODEL, quantiser_for_quality(50), appearance=object(),
-                           level_interval=3)
+        ModelStreamEncoder(FcbWriter(io.BytesIO()), INFO, MODEL, quantiser_for_quality(50),
+                           pictures=AppearanceLayer(INFO.width, INFO.height, float(INFO.fps), 4000), level_interval=3)

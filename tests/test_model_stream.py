@@ -38,13 +38,13 @@ from codec.bitstream.syntax import (
 )
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
-from codec.encoder import quantiser_for_quality
+from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
 from codec.encoding.param_coding import ParamEncoder
 from codec.errors import BitstreamError, DecodeWarning
-from codec.eval.metrics import psnr
-from codec.eval.packet_listing import inspect_packets
-from codec.eval.report import stream_breakdown
+from codec.metrics import psnr
+from codec.report.packet_listing import inspect_packets
+from codec.report.report import stream_breakdown
 from codec.face.fit import (
     TRACKED_GROUPS,
     KeyframeFit,
@@ -245,7 +245,7 @@ def test_stream_for_another_face_model_is_refused():
 
 
 def test_report_uses_the_streams_own_face_box(tmp_path):
-    from codec.eval.report import measure, stream_face_box
+    from codec.report.report import measure, stream_face_box
 
     data, reader = model_stream("suzie_qcif_120f", [np.zeros(5)] * 3)
     path = tmp_path / "s.fcb"

@@ -11,7 +11,7 @@ import pytest
 from codec.analysis.face_detector import DetectedFace
 from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, five_points, initial_points, mouth_corners
 from codec.errors import AnalysisError
-from codec.eval.variants import load_variant
+from codec.bench.variants import load_variant
 from conftest import SHARED_DATA as DATA
 
 #: Eye centres of the drawn faces: 64 px apart, so frame pixels are canonical pixels (1/64 iod).

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import sample_clip
 
-from codec.eval.frame_quality import chroma_box, compare_frames
-from codec.eval.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
+from codec.report.frame_quality import chroma_box, compare_frames
+from codec.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame
 
@@ -102,7 +102,7 @@ def test_face_chroma_psnr_sees_a_chroma_defect_inside_the_box():
 
 def test_fc_report_perceptual_adds_measures_and_leaves_the_default_report_alone(tmp_path):
     import codec
-    from codec.eval.report import format_report, measure
+    from codec.report.report import format_report, measure
 
     clip = sample_clip(tmp_path / "clip.y4m", 5)
     codec.encode(clip, tmp_path / "s.fcb", mode="freeze", quiet=True)

@@ -18,11 +18,12 @@ from test_model_stream import reference_fit
 from test_synth_pose import TRAJECTORIES
 
 from codec.decoder import Decoder
-from codec.encoder import encode, quantiser_for_quality
+from codec.encoder import encode
+from codec.encoding.config import quantiser_for_quality
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
-from codec.eval import synth
-from codec.eval.face_box import face_box_from_landmarks
-from codec.eval.metrics import psnr
+from codec.report import synth
+from codec.bench.face_box import face_box_from_landmarks
+from codec.metrics import psnr
 from codec.face.model import default_model
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, StreamInfo
@@ -54,7 +55,7 @@ def test_search_recovers_a_pose_the_renderer_drew():
     frame = Frame(*animator.renderer.render(animator.place(skin, truth * STEPS)))
     refiner = PoseRefiner(animator, STEPS, rounds=6)
     start = truth + np.array([0, 0, -1, -2, 1])
-    found = refiner.choose(frame, skin, start, np.zeros(5, np.int64))
+    found, _ = refiner.choose(frame, skin, start, np.zeros(5, np.int64))
     # Translations exactly; a 12 mrad tilt moves this 30-px face by a fifth of a search pixel,
     # so rotations may end a step away.
     assert np.array_equal(found[3:], truth[3:]) and np.abs(found[:3] - truth[:3]).max() <= 1
@@ -71,14 +72,9 @@ def test_measuring_a_pose_gives_the_error_the_search_reports():
     truth = np.array([0, 0, 0, 4, 0])  # 3 px to the right
     frame = Frame(*animator.renderer.render(animator.place(skin, truth * STEPS)))
     refiner = PoseRefiner(animator, STEPS, rounds=0)
-    chosen = refiner.choose(frame, skin, truth, truth)  # from the truth with no move: its own error
-    searched = refiner.face_error
-    refiner.measure(frame, skin, chosen)
-    assert np.array_equal(chosen, truth) and refiner.face_error == pytest.approx(searched, abs=1e-3)
-    errors = []
-    for levels in (truth, truth / 2, np.zeros(5)):
-        refiner.measure(frame, skin, levels)
-        errors.append(refiner.face_error)
+    chosen, searched = refiner.choose(frame, skin, truth, truth)  # from the truth with no move: its own error
+    assert np.array_equal(chosen, truth) and refiner.measure(frame, skin, chosen) == pytest.approx(searched, abs=1e-3)
+    errors = [refiner.measure(frame, skin, levels) for levels in (truth, truth / 2, np.zeros(5))]
     assert errors[0] < errors[1] < errors[2]
 
 
@@ -87,7 +83,7 @@ def test_search_keeps_a_still_face_still():
     skin = animator.targets(np.zeros((4, 4)))
     refiner = PoseRefiner(animator, STEPS)
     zero = np.zeros(5, np.int64)
-    assert np.array_equal(refiner.choose(first, skin, zero, zero), zero)
+    assert np.array_equal(refiner.choose(first, skin, zero, zero)[0], zero)
 
 
 def test_a_face_outside_the_picture_keeps_the_tracked_pose():

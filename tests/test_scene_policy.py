@@ -12,7 +12,7 @@ from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.scene_policy import ScenePolicy
-from codec.eval.packet_listing import inspect_packets
+from codec.report.packet_listing import inspect_packets
 from codec.frame import Frame, StreamInfo
 
 

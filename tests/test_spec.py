@@ -24,7 +24,7 @@ from construct import (
 from codec.bitstream import syntax
 from codec.bitstream.bits import AeFlag, AeSigned, ArithCoded
 from codec.bitstream.contexts import PROBABILITIES
-from codec.eval.packet_listing import inspect_packets
+from codec.report.packet_listing import inspect_packets
 
 SPEC = (REPO / "spec" / "bitstream.md").read_text()
 
@@ -160,7 +160,8 @@ def test_the_keyframe_picture_is_the_av1_frame_planes_as_section_4_1_says():
     """§4.1: the decoded AV1 planes are the keyframe's planes, with no colour conversion: a
     lossless-quality picture of distinct Y, U and V comes back close to each plane, the chroma
     not mixed into luma (as a mosaic or an RGB round trip would)."""
-    from codec.bitstream.picture import decode_keyframe, encode_keyframe
+    from codec.bitstream.picture import decode_keyframe
+    from codec.encoding.pictures import encode_keyframe
     from codec.frame import Frame
 
     yy, xx = np.mgrid[0:32, 0:48]
@@ -174,7 +175,8 @@ def test_the_keyframe_picture_is_the_av1_frame_planes_as_section_4_1_says():
 
 def test_a_two_pixel_wide_picture_is_coded_four_wide():
     """§4.1: a 2x2 picture travels as a 4x2 AV1 frame (SVT-AV1 fails on some 2x2 frames)."""
-    from codec.bitstream.picture import decode_keyframe, encode_keyframe
+    from codec.bitstream.picture import decode_keyframe
+    from codec.encoding.pictures import encode_keyframe
     from codec.frame import Frame
 
     rng = np.random.default_rng(1)

@@ -10,7 +10,7 @@ from conftest import clip_path
 
 from codec.cli import report_main, synth_main
 from codec.errors import CodecError
-from codec.eval.synth import parse_trajectory
+from codec.report.synth import parse_trajectory
 from codec.files.y4m import Y4MReader
 
 TRAJECTORY = {

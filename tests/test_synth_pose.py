@@ -1,6 +1,6 @@
 """End-to-end head pose on fc-synth sequences: render known motion, track it, compare.
 
-The clip is the decoder's own animation of a real face picture (:mod:`codec.eval.synth`), so the
+The clip is the decoder's own animation of a real face picture (:mod:`codec.report.synth`), so the
 rotation is known exactly; the tracker sees only the rendered frames.  The trajectories keep
 frame 0 at the rest pose (the tracker's poses are relative to its keyframe) and turn the head
 out of the image plane, where the pose comes from parallax between the nose tip, the mouth
@@ -14,7 +14,7 @@ import pytest
 from conftest import clip_path
 
 from codec.analysis.face_tracker import FaceTracker
-from codec.eval import synth
+from codec.report import synth
 from codec.face.model import default_model
 
 TRAJECTORIES = {

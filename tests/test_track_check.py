@@ -13,7 +13,7 @@ from codec.analysis.face_tracker import FaceTracker
 from codec.analysis.track_check import CHECK_PERIOD, CONFIRMATIONS, MAX_DISAGREEMENT, TrackCheck
 from codec.encoder import encode
 from codec.errors import AnalysisError
-from codec.eval.variants import load_variant, side_by_side
+from codec.bench.variants import load_variant, side_by_side
 from codec.frame import Frame, StreamInfo
 from conftest import SHARED_DATA as DATA
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from codec.analysis.working_scale import MIN_WORKING_IOD, WorkingScale
-from codec.eval.variants import load_variant
+from codec.bench.variants import load_variant
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.model import default_model
 from conftest import SHARED_DATA as DATA

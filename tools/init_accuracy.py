@@ -4,7 +4,7 @@ The five points of :func:`codec.analysis.face_init.initial_points` against the r
 landmarks, as the mean five-point NME (fraction of the reference inter-ocular distance) of each
 frame, on the first frame of each shared QCIF clip and of akiyo_cif_60f and on frames 61, 81, 101
 and 121 of bowing_cif_300f (its first frames have no face), each as it is and in every variant of
-:mod:`codec.eval.variants`: 56 frames.
+:mod:`codec.bench.variants`: 56 frames.
 
     .venv/bin/python tools/init_accuracy.py [--data ../shared/data] [--json]
 """
@@ -23,7 +23,7 @@ sys.path.insert(0, str(REPO))
 
 from codec.analysis.face_init import initial_points  # noqa: E402
 from codec.errors import AnalysisError  # noqa: E402
-from codec.eval.variants import VARIANTS, load_variant  # noqa: E402
+from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
 
 #: The frames measured, per clip.
 FRAMES = {"foreman_qcif_100f": (0,), "suzie_qcif_120f": (0,), "akiyo_cif_60f": (0,),

@@ -6,7 +6,7 @@ Usage::
 
 On the first frame of each clip (default: suzie_qcif_120f and akiyo_cif_60f) it codes:
 
-* ``av1``: the codec's own keyframe picture (:mod:`codec.bitstream.picture`: one AV1 intra
+* ``av1``: the codec's own keyframe picture (:mod:`codec.encoding.pictures`: one AV1 intra
   frame of the 4:2:0 planes, SVT-AV1 through PyAV, decoded by dav1d) over keyframe qualities;
 * ``webp``: bitstream 1's grey mosaic (Y above, U | V below) through OpenCV's WebP, and the same
   with 16 grey rows between luma and chroma (``webp+pad16``), which stops WebP's prediction and
@@ -31,8 +31,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.bitstream.picture import decode_keyframe, encode_keyframe  # noqa: E402
-from codec.eval.metrics import mse, psnr_from_mse  # noqa: E402
+from codec.bitstream.picture import decode_keyframe  # noqa: E402
+from codec.encoding.pictures import encode_keyframe  # noqa: E402
+from codec.metrics import mse, psnr_from_mse  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
 from codec.frame import Frame  # noqa: E402
 

@@ -45,9 +45,9 @@ if str(REPO) not in sys.path:
 from codec.bitstream.container import read_packets, read_signature  # noqa: E402
 from codec.bitstream.syntax import SIGNATURE, PacketType  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
-from codec.encoder import DEFAULT_INTRA_PERIOD  # noqa: E402
+from codec.encoding.config import DEFAULT_INTRA_PERIOD  # noqa: E402
 from codec.errors import CodecError, DecodeWarning  # noqa: E402
-from codec.eval.metrics import psnr  # noqa: E402
+from codec.metrics import psnr  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
 
 SHARED = REPO.parent / "shared" / "data"

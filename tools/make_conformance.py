@@ -29,14 +29,14 @@ from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.params import Quantiser
-from codec.bitstream.picture import encode_keyframe
+from codec.encoding.pictures import encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
-from codec.encoder import quantiser_for_quality
+from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
-from codec.encoding.appearance import AppearanceLayer, plan_rate
-from codec.eval.packet_listing import inspect_packets
+from codec.encoding.appearance import AppearanceLayer
+from codec.report.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
@@ -114,10 +114,10 @@ def appearance_stream(n: int, target: float) -> bytes:
         sources = [reader.read_frame() for _ in range(n)]
     poses, coeffs = motion(n)
     fps = float(info.fps)
-    appearance = AppearanceLayer(info.width, info.height, fps, target, plan_rate(target, info.width, info.height, fps))
+    appearance = AppearanceLayer(info.width, info.height, fps, target)
     buf = io.BytesIO()
     writer = FcbWriter(buf, 6)
-    enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, appearance=appearance)
+    enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, pictures=appearance)
     enc.keyframe(0, frame, fit)
     for i in range(n):
         enc.frame(i, poses[i], coeffs[i], sources[i])

@@ -2,8 +2,8 @@
 
     .venv/bin/python tools/rd_report.py [--data ../shared/data] [--out results] [--jobs 2] [--from-json FILE]
 
-Each short clip (foreman, suzie, akiyo) runs :func:`codec.eval.compare.compare` over the whole
-peer grid (CRF x frame-rate divisor x size divisor, see codec/eval/peer_configs.py); each long
+Each short clip (foreman, suzie, akiyo) runs :func:`codec.bench.compare.compare` over the whole
+peer grid (CRF x frame-rate divisor x size divisor, see codec/bench/peer_configs.py); each long
 clip (suzie 150 frames, akiyo and bowing 300) runs fc at its defaults against x264 and libaom-AV1
 (:data:`LONG_PEERS`) at the source's rate and at the conversational configurations
 (:data:`LONG_GRID`), for their total and steady-state rates and the rate over time. It writes ``report.md`` (a summary first, then each
@@ -29,12 +29,12 @@ sys.path.insert(0, str(REPO))
 
 from codec.cli import peer_names  # noqa: E402
 from codec.errors import CodecError  # noqa: E402
-from codec.eval.compare import default_point  # noqa: E402
-from codec.eval.compare import compare  # noqa: E402
-from codec.eval.peer_configs import CALL_MIN_FPS  # noqa: E402
-from codec.eval.peers import PEERS  # noqa: E402
-from codec.eval.rd_markdown import format_markdown, summary_header, summary_rows  # noqa: E402
-from codec.eval.rd_plot import plot_rate_over_time, plot_rd  # noqa: E402
+from codec.bench.compare import default_point  # noqa: E402
+from codec.bench.compare import compare  # noqa: E402
+from codec.bench.peer_configs import CALL_MIN_FPS  # noqa: E402
+from codec.bench.peers import PEERS  # noqa: E402
+from codec.bench.rd_markdown import format_markdown, summary_header, summary_rows  # noqa: E402
+from codec.bench.rd_plot import plot_rate_over_time, plot_rd  # noqa: E402
 
 CLIPS = ("suzie_qcif_120f", "foreman_qcif_100f", "akiyo_cif_60f")
 LONG_CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f", "bowing_cif_300f")
@@ -183,7 +183,7 @@ def write_report(results: list[dict], out: Path) -> None:
         "",
         "## How it is measured",
         "",
-        "codec/eval/compare.py and the modules it names. fc: `codec.eval.fc_sweep.FC_SWEEP` (keyframe "
+        "codec/bench/compare.py and the modules it names. fc: `codec.bench.fc_sweep.FC_SWEEP` (keyframe "
         "quality Q in model and freeze mode, `--rate` in appearance mode, scaled to the clip's pixels per second "
         "from QCIF at 30 fps) plus each mode's point at `codec.encode`'s defaults, marked (default). Peers: "
         "one keyframe (GOP longer than the clip, no scene-cut keyframes), raw elementary streams without a "
@@ -192,10 +192,10 @@ def write_report(results: list[dict], out: Path) -> None:
         "with bicubic `scale`; decoded with ffmpeg, scaled back to the source's size (bicubic) and each decoded "
         "frame repeated d times; rate = bytes over the source's duration (frames / fps). A configuration's CRF "
         "chain starts at the encoder's maximum and steps down by 6 until it passes 4x fc's default rate or a "
-        "step gains < 0.4 dB of face PSNR (codec/eval/sweep.py). Quality: mean per-frame PSNR (Y, and U and V in "
+        "step gains < 0.4 dB of face PSNR (codec/bench/sweep.py). Quality: mean per-frame PSNR (Y, and U and V in "
         "the face box), SSIM, MS-SSIM (Wang, Simoncelli & Bovik 2003; fewer scales on planes under 176 px) on the "
         "frame and in the face box, VMAF (vmaf_v0.6.1 through vmaf-torch, checked against libvmaf) on the frame "
-        "and in the box. BD deltas: codec/eval/bdrate.py, along each peer curve's points.",
+        "and in the box. BD deltas: codec/bench/bdrate.py, along each peer curve's points.",
         "",
         "Peer commands (ENCODE_FILTER: `framestep=d,scale=W:H:flags=bicubic`; DECODE_FILTER: the scale back):",
         "",

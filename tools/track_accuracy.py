@@ -1,6 +1,6 @@
 """Tracking accuracy of codec.analysis.face_tracker against the shared reference landmarks.
 
-For each clip (and, with ``--variants``, its variants from :mod:`codec.eval.variants`): coverage
+For each clip (and, with ``--variants``, its variants from :mod:`codec.bench.variants`): coverage
 (the share of the reference's face frames on which a face was tracked), the five feature points'
 NME per tracked face frame (mean point error / reference inter-ocular distance), its mean and
 worst frame, and the first tracked frame's (the initialisation); the
@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 from codec.analysis.face_tracker import FaceTracker  # noqa: E402
 from codec.errors import AnalysisError  # noqa: E402
 from codec.face.fit import TRACKED_GROUPS  # noqa: E402
-from codec.eval.variants import VARIANTS, load_variant  # noqa: E402
+from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
@@ -49,7 +49,7 @@ def nme(points5: np.ndarray, ref5: np.ndarray) -> float:
 
 def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: bool = True,
              variant: str | None = None) -> dict:
-    """Track ``clip`` (under ``variant``, :mod:`codec.eval.variants`) and measure it.
+    """Track ``clip`` (under ``variant``, :mod:`codec.bench.variants`) and measure it.
 
     As the encoder: the first frame with a face found starts the tracker, and a lost frame is
     re-initialised (``restart``).  Coverage is the share of the reference's face frames on which
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--frames", type=int, default=None, help="only the first N frames")
     ap.add_argument("--variants", nargs="*", default=[], choices=sorted(VARIANTS), metavar="NAME",
-                    help="also measure these variants of each clip (codec.eval.variants: "
+                    help="also measure these variants of each clip (codec.bench.variants: "
                     + ", ".join(VARIANTS) + ")")
     ap.add_argument("--no-restart", action="store_true",
                     help="do not re-initialise after a lost frame (the encoder does)")

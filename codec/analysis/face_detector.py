@@ -8,7 +8,7 @@ the nose (the point under the nose tip where the septum meets the lip); an eye c
 midpoint of its two corners.
 
 Chosen over the OpenCV Haar cascades after measurement, on the first frames of the shared clips
-and of their variants (:mod:`codec.eval.variants`: scaled by 1/2 and 1/3, mirrored, shifted,
+and of their variants (:mod:`codec.bench.variants`: scaled by 1/2 and 1/3, mirrored, shifted,
 darker, brighter) and frames 61, 81, 101, 121 of bowing (glasses) and its variants, against the
 reference landmarks: the detector's eye centres were within 0.00-0.07 inter-ocular distances
 (iod) of the references on every detected shared-clip frame (faces down to 9.9 px iod), and the

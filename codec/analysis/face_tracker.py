@@ -342,8 +342,9 @@ class FaceTracker:
             return self._lost_result("lost earlier; waiting for restart")
         if self._fresh and np.array_equal(y, key.y):
             self._fresh = False
-            return self._result(key.points.copy(), {g: c.copy() for g, c in key.contours.items()},
-                                dict(inliers=len(key.anchors), ncc=1.0, scale=1.0, energy={}))
+            self._last = self._result(key.points.copy(), {g: c.copy() for g, c in key.contours.items()},
+                                      dict(inliers=len(key.anchors), ncc=1.0, scale=1.0, energy={}))
+            return self._last
         self._fresh = False
         rigid = follow_face(key, motion, y)
         m = rigid.similarity
@@ -389,6 +390,7 @@ class FaceTracker:
         if np.abs(res.pose[:3]).max() > MAX_ANGLE:
             self._last = None
             return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
+        self._last = res  # a frame the track check then refuses is lost where it was measured
         wrong = self._check.observe(frame_y, self._scale.to_frame(pts))
         if wrong is not None:
             return self._declare_lost(wrong)
@@ -413,10 +415,9 @@ class FaceTracker:
         return contours, energy
 
     def _result(self, pts, contours, quality, pose_pts=None) -> FrameAnalysis:
+        """The measurement of a tracked frame: the pose network's pose of its points (eq. 3.5)."""
         pose = self._key.estimator.estimate(pts if pose_pts is None else pose_pts)
-        res = FrameAnalysis(points5=pts, pose=pose, contours=contours, lost=False, quality=quality)
-        self._last = res
-        return res
+        return FrameAnalysis(points5=pts, pose=pose, contours=contours, lost=False, quality=quality)
 
     def _declare_lost(self, reason: str) -> FrameAnalysis:
         self._lost = True

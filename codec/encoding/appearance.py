@@ -3,7 +3,7 @@
 The face model animates one picture well for a fraction of a second: the geometry follows the
 head, but the eyes, mouth and shading stay those of the picture (README, "The appearance
 channel").  The appearance channel refreshes the picture: base pictures, the frames of a
-low-delay AV1 sequence (:mod:`codec.bitstream.base_layer`), every ``interval`` frames, and the face
+low-delay AV1 sequence (:class:`codec.encoding.pictures.BaseLayerEncoder`), every ``interval`` frames, and the face
 model animates the latest one in between.
 
 Rate control (``fc-encode --rate``) splits the target between the parameters (pose and contours
@@ -23,9 +23,9 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from codec.bitstream.base_layer import MIN_RATE_CONTROLLED_SIDE, BaseLayerDecoder, BaseLayerEncoder
+from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE, BaseLayerEncoder
 from codec.bitstream.packets import BasePicture
-from codec.bitstream.picture import half_size
+from codec.bitstream.picture import PictureDecoder, half_size
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
@@ -107,35 +107,48 @@ def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
     half = (target < HALF_SIZE_BELOW_BITS_PER_FRAME * fps and half_size(width, height) is not None
             and min(half_size(width, height)) >= MIN_RATE_CONTROLLED_SIDE)
     pictures = base - BASE_FRAMING_BITS * fps / interval
-    return RatePlan(interval, int(max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures)), half)
+    return RatePlan(interval, int(min(MAX_BASE_BIT_RATE, max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures))), half)
 
 
 class AppearanceLayer:
-    """Codes the base pictures of one stream and knows what the decoder makes of them.
+    """Codes the base pictures of one stream and knows what the decoder makes of them: the
+    picture strategy of appearance mode (:class:`codec.encoding.model_stream.KeyframePictures`
+    has the interface).
 
     Every KEYFRAME picture starts a sequence (:meth:`key`); :meth:`due` says whether a frame
     gets a base picture; :meth:`picture` codes it as the sequence's next frame and returns the
-    BASE packet with the decoded picture the decoder will show.
+    BASE packet with the decoded picture the decoder will show.  ``target`` is the stream's
+    total in bits per second.
     """
 
-    def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan):
+    #: Base pictures keep the scene up to date: scene keyframes only where a face comes or goes.
+    refreshes_scene = False
+    #: A base picture is texture-mapped from the decoder's mesh of its own frame.
+    follows_mesh = True
+
+    def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan | None = None):
+        plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
         self._encoder = BaseLayerEncoder(width, height, plan.base_frame_rate(fps), plan.base_rate, plan.half)
         self.image_codec = self._encoder.image_codec
-        self._decoder: BaseLayerDecoder | None = None
+        self._decoder: PictureDecoder | None = None
         self._sequence = 0
         self._last = -plan.interval
         self.pictures = 0  # base pictures sent
         self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
 
-    def key(self, number: int, frame: Frame) -> tuple[bytes, Frame]:
+    def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence;
-        returns its bytes and the decoded picture."""
+        returns its bytes and the decoded picture (always: the sequence's decoder needs it)."""
         data = self._encoder.encode(frame, key=True)
-        self._decoder = BaseLayerDecoder(self.width, self.height, image_codec=self.image_codec)
+        self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
         self._sequence, self._last = 0, number
         self._loan, self._loan_from = 8 * len(data), number
         return data, self._decoder.decode(data, "keyframe picture")
+
+    def base_picture(self, number: int, frame: Frame, spent_bytes: int) -> tuple[BasePicture, Frame] | None:
+        """Frame ``number``'s BASE packet and decoded picture if one is :meth:`due`, else None."""
+        return self.picture(number, frame) if self.due(number, spent_bytes) else None
 
     def due(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` gets a base picture: ``interval`` frames after the last, if

@@ -1,11 +1,13 @@
 """Writing the packets of a MODEL stream from measured parameters: :class:`ModelStreamEncoder`.
 
-The tracker-driven encoder (:func:`codec.encoder.encode`) drives it frame by frame, and so do
+The encoder's loop (:mod:`codec.encoding.loop`) drives it frame by frame, and so do
 ``fc-synth`` and the conformance generator with known parameters.  It sends the keyframes
 (picture and fit), chooses each frame's pose levels by synthesis when asked
-(:mod:`codec.encoding.pose_search`), holds the frames between two that carry levels until the
-second is coded (spec §5.1: the decoder interpolates them), and, in appearance mode, sends the
-base pictures (:mod:`codec.encoding.appearance`).
+(:mod:`codec.encoding.pose_search`), and holds the frames between two that carry levels until the
+second is coded (spec §5.1: the decoder interpolates them).  Where the pictures come from is a
+strategy: model mode's :class:`KeyframePictures` (one AV1 intra picture a keyframe), or
+appearance mode's :class:`codec.encoding.appearance.AppearanceLayer`, whose base pictures the face
+model animates between.
 """
 
 from __future__ import annotations
@@ -14,24 +16,20 @@ import numpy as np
 
 from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.params import INTERPOLATED, Quantiser, encode_fit, interpolated, quantised_fit
-from codec.bitstream.picture import DEFAULT_QUALITY, decode_keyframe, encode_keyframe
-from codec.bitstream.syntax import Mode
+from codec.bitstream.picture import decode_keyframe
+from codec.bitstream.syntax import ImageCodec, Mode
 from codec.bitstream.writer import FcbWriter
-from codec.encoding.appearance import AppearanceLayer
+from codec.encoding.config import DEFAULT_INTRA_PERIOD
 from codec.encoding.param_coding import ParamEncoder
+from codec.encoding.pictures import DEFAULT_QUALITY, encode_keyframe
 from codec.encoding.pose_search import PoseRefiner
 from codec.face.fit import KeyframeFit
 from codec.face.model import FaceModel
 from codec.frame import Frame, StreamInfo
 from codec.synthesis.animator import FaceAnimator
 
-__all__ = ["DEFAULT_INTRA_PERIOD", "ModelStreamEncoder", "model_header_fields"]
+__all__ = ["KeyframePictures", "ModelStreamEncoder", "model_header_fields"]
 
-#: Default distance between intra-coded frames, in frames: after a lost packet the inter
-#: prediction is wrong until the next intra frame.  tools/loss_sim.py (10 % of 200 ms packets
-#: dropped, 5 seeds, suzie / foreman): worst face-PSNR loss 0.75 / 0.48 dB at 10 against
-#: 1.21 / 0.57 dB at 20.
-DEFAULT_INTRA_PERIOD = 10
 
 def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
     """The HEADER fields that name the face model and the quantiser of a MODEL stream."""
@@ -42,6 +40,37 @@ def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
         "translation_step_mpx": quantiser.translation_step_mpx,
         "contour_step_mpx": quantiser.contour_step_mpx,
     }
+
+
+class KeyframePictures:
+    """The pictures of model and freeze streams: each keyframe one AV1 intra picture at
+    ``quality`` (1-100), and nothing between keyframes.
+
+    The picture strategy's interface, which :class:`codec.encoding.appearance.AppearanceLayer`
+    shares: :meth:`key` codes a keyframe's picture, :meth:`base_picture` a frame's base picture
+    when one is due (never here); ``refreshes_scene`` says whether a changed scene needs a new
+    scene keyframe (here it does: nothing else brings it), ``follows_mesh`` whether base
+    pictures are texture-mapped from the decoder's mesh of their own frame.
+    """
+
+    image_codec = ImageCodec.AV1
+    refreshes_scene = True
+    follows_mesh = False
+
+    def __init__(self, quality: int = DEFAULT_QUALITY):
+        self.quality = quality
+        self.pictures = 0  # base pictures sent: none
+
+    def key(self, number: int, frame: Frame, decoded: bool) -> tuple[bytes, Frame | None]:
+        """The keyframe picture of ``frame``, and, if ``decoded``, what the decoder will show."""
+        picture = encode_keyframe(frame, self.quality)
+        return picture, decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
+
+    def base_picture(self, number: int, frame: Frame, spent_bytes: int) -> None:
+        return None
+
+    def close(self) -> None:
+        pass
 
 
 class ModelStreamEncoder:
@@ -57,8 +86,9 @@ class ModelStreamEncoder:
     called for each frame, in order, once its reconstructed pose and coefficients are known;
     with a pose search, :meth:`take_face_errors` gives those frames' synthesis errors (the
     search measures the interpolated ones too, as the decoder will show them).  Call
-    :meth:`finish` before the writer's ``end``.  The appearance channel needs k = 1 (a base
-    picture is animated from its own frame's mesh).  The intra period counts frames that carry
+    :meth:`finish` before the writer's ``end``.  ``pictures`` is the picture strategy (default:
+    :class:`KeyframePictures` at ``keyframe_quality``); one that ``follows_mesh`` needs k = 1 (a
+    base picture is animated from its own frame's mesh).  The intra period counts frames that carry
     levels: ``intra_period // k`` of them, so that intra frames are at most ``intra_period``
     frames apart.
     """
@@ -66,11 +96,12 @@ class ModelStreamEncoder:
     def __init__(self, writer: FcbWriter, info: StreamInfo, model: FaceModel, quantiser: Quantiser,
                  keyframe_quality: int = DEFAULT_QUALITY, intra_period: int = DEFAULT_INTRA_PERIOD,
                  hysteresis: float = 0.0, search_rounds: int | None = None,
-                 appearance: AppearanceLayer | None = None, level_interval: int = 1, on_levels=None):
-        if appearance is not None and level_interval != 1:
+                 pictures=None, level_interval: int = 1, on_levels=None):
+        self.pictures = KeyframePictures(keyframe_quality) if pictures is None else pictures
+        if self.pictures.follows_mesh and level_interval != 1:
             raise ValueError("the appearance channel needs levels on every frame (level interval 1)")
-        self.writer, self.model, self.keyframe_quality = writer, model, keyframe_quality
-        self.chroma, self.search_rounds, self.appearance = info.chroma, search_rounds, appearance
+        self.writer, self.model = writer, model
+        self.chroma, self.search_rounds = info.chroma, search_rounds
         self.level_interval, self.on_levels = level_interval, on_levels
         self._face_errors: list[float | None] = []
         self._pending: list[tuple[int, np.ndarray, np.ndarray, Frame | None]] = []
@@ -83,19 +114,14 @@ class ModelStreamEncoder:
                                               **model_header_fields(model, quantiser)))
 
     def _picture(self, number: int, frame: Frame, decoded: bool, fit: bytes = b"") -> Frame | None:
-        """Write a KEYFRAME of ``frame`` with ``fit``; returns, if ``decoded`` or in appearance
-        mode, the picture the decoder will show (a key frame of the base layer's sequence in
-        appearance mode)."""
-        if self.appearance is not None:
-            picture, shown = self.appearance.key(number, frame)
-            self.writer.keyframe(Keyframe(number, picture, fit, self.appearance.image_codec))
-            return shown
-        picture = encode_keyframe(frame, self.keyframe_quality)
-        self.writer.keyframe(Keyframe(number, picture, fit))
-        return decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
+        """Write a KEYFRAME of ``frame`` with ``fit``; returns the picture the decoder will show
+        if ``decoded`` (the strategy may return it anyway)."""
+        picture, shown = self.pictures.key(number, frame, decoded)
+        self.writer.keyframe(Keyframe(number, picture, fit, self.pictures.image_codec))
+        return shown
 
     def take_face_errors(self) -> list[float | None]:
-        """The face-region synthesis errors (:attr:`PoseRefiner.face_error`) of the frames given
+        """The face-region synthesis errors (:meth:`PoseRefiner.choose`) of the frames given
         levels since the last call, in frame order; none without a pose search."""
         errors, self._face_errors = self._face_errors, []
         return errors
@@ -124,16 +150,17 @@ class ModelStreamEncoder:
         return shown
 
     @property
-    def codes_scene(self) -> bool:
-        """Whether base pictures keep a scene up to date (appearance mode), so that scene
-        keyframes are needed only where a face comes or goes."""
-        return self.appearance is not None
+    def refreshes_scene(self) -> bool:
+        """Whether a changed scene needs a new scene keyframe: no base pictures keep it up to
+        date, so scene keyframes are needed beyond where a face comes or goes."""
+        return self.pictures.refreshes_scene
 
     def scene_frame(self, number: int, frame: Frame) -> None:
         """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
-        latest base picture in appearance mode)."""
-        if self.appearance is not None and self.appearance.due(number, self.writer.total_bytes):
-            self.writer.base(self.appearance.picture(number, frame)[0])
+        latest base picture, where the strategy sends them)."""
+        base = self.pictures.base_picture(number, frame, self.writer.total_bytes)
+        if base is not None:
+            self.writer.base(base[0])
         self.writer.frame(number)
 
     def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None) -> None:
@@ -160,8 +187,8 @@ class ModelStreamEncoder:
         refiner = self.refiner if source is not None else None
         if refiner is not None:
             _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
-            q_pose = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose, self.params.previous_levels[0])
-            coded_error = refiner.face_error
+            q_pose, coded_error = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose,
+                                                 self.params.previous_levels[0])
         before = self.params.previous_levels
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         steps = len(between) + 1
@@ -169,23 +196,21 @@ class ModelStreamEncoder:
                                            interpolated(before[1], q_coef, steps)):
             held_pose, held_coeffs = self.params.quantiser.dequantise(p, c)
             if refiner is not None and seen is not None:
-                refiner.measure(seen, refiner.animator.targets(held_coeffs), p)
-                self._face_errors.append(refiner.face_error)
+                self._face_errors.append(refiner.measure(seen, refiner.animator.targets(held_coeffs), p))
             self._write(held, INTERPOLATED, held_pose, held_coeffs, None)
         if refiner is not None:
-            refiner.face_error = coded_error
             self._face_errors.append(coded_error)
         self._write(number, data, pose_hat, coeffs_hat, source)
 
     def _write(self, number: int, data, pose_hat: np.ndarray, coeffs_hat: np.ndarray, source: Frame | None) -> None:
         """Hand a frame with its reconstructed parameters to the writer (and its base picture,
-        when one is due, in appearance mode)."""
-        if self.appearance is not None:
+        when one is due)."""
+        if self.pictures.follows_mesh:
             vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
-            if source is not None and self.appearance.due(number, self.writer.total_bytes):
-                base, shown = self.appearance.picture(number, source)
-                self.writer.base(base)
-                self.animator.retexture(shown, vertices)
+            base = self.pictures.base_picture(number, source, self.writer.total_bytes) if source is not None else None
+            if base is not None:
+                self.writer.base(base[0])
+                self.animator.retexture(base[1], vertices)
                 if self.refiner is not None:
                     self.refiner.retexture()
         self.writer.frame(number, data)

@@ -91,10 +91,6 @@ class PoseRefiner:
         self.retexture()
         self.n_face = len(animator.rest)
         self._last_tracked: np.ndarray | None = None
-        #: Root-mean-square luma error (grey levels) of the last chosen pose inside the face's box
-        #: (None before the first frame, or when the face had left the picture): the synthesis
-        #: error that :mod:`codec.encoding.refit` watches.
-        self.face_error: float | None = None
 
     def retexture(self) -> None:
         """Search against the animator's texture: the keyframe, or the base picture it was last
@@ -154,19 +150,21 @@ class PoseRefiner:
             return None
         return target, box, self._triangle_map(start, box)
 
-    def measure(self, frame: Frame, skin: np.ndarray, levels: np.ndarray) -> None:
-        """Set :attr:`face_error` to that of a pose chosen elsewhere: ``levels`` (5,), which may
-        be fractions (a frame interpolated between two that carry levels, spec §5.1)."""
+    def measure(self, frame: Frame, skin: np.ndarray, levels: np.ndarray) -> float | None:
+        """The face error of a pose chosen elsewhere: ``levels`` (5,), which may be fractions (a
+        frame interpolated between two that carry levels, spec §5.1); None when the face has
+        left the picture."""
         scene = self._scene(frame, skin, levels)
         if scene is None:
-            self.face_error = None
-            return
+            return None
         target, box, triangle_map = scene
         error = float(self.errors(target, skin, np.asarray(levels, np.float64)[None], box, triangle_map)[0])
-        self.face_error = float(np.sqrt(error / ((box[2] - box[0]) * (box[3] - box[1]))))
+        return float(np.sqrt(error / ((box[2] - box[0]) * (box[3] - box[1]))))
 
-    def choose(self, frame: Frame, skin: np.ndarray, tracked: np.ndarray, previous: np.ndarray) -> np.ndarray:
-        """Pose levels (5,) for one frame.
+    def choose(self, frame: Frame, skin: np.ndarray, tracked: np.ndarray,
+               previous: np.ndarray) -> tuple[np.ndarray, float | None]:
+        """Pose levels (5,) for one frame, and their face error (rms luma error in the face's
+        box of the reduced picture; None when the face has left the picture).
 
         Parameters
         ----------
@@ -184,8 +182,7 @@ class PoseRefiner:
         self._last_tracked = tracked.copy()
         scene = self._scene(frame, skin, tracked)
         if scene is None:  # the face has left the picture
-            self.face_error = None
-            return tracked
+            return tracked, None
         target, box, triangle_map = scene
         lam = LAMBDA * (box[2] - box[0]) * (box[3] - box[1])
 
@@ -207,5 +204,4 @@ class PoseRefiner:
                 break
             best, best_cost = neighbours[int(np.argmin(cost))], float(cost.min())
         rate = lam * float(pose_inter_bits(best - previous))
-        self.face_error = float(np.sqrt(max(best_cost - rate, 0.0) / ((box[2] - box[0]) * (box[3] - box[1]))))
-        return best
+        return best, float(np.sqrt(max(best_cost - rate, 0.0) / ((box[2] - box[0]) * (box[3] - box[1]))))

@@ -20,7 +20,7 @@ rules hold in seconds, not frames:
 
 from __future__ import annotations
 
-from codec.eval.metrics import psnr
+from codec.metrics import psnr
 from codec.frame import Frame
 
 #: How far (dB) the decoded scene keyframe's luma PSNR against the current frame may fall below

@@ -1,17 +1,17 @@
 """Rate-distortion comparison of fc against waveform codecs at every frame rate and size a user
 could choose: the API behind ``fc-report --compare x264,x265,av1,svtav1``.
 
-fc is swept over :data:`codec.eval.fc_sweep.FC_SWEEP` (a curve per mode, each with its point at
-encode()'s defaults). Each peer (:mod:`codec.eval.peers`) is swept over CRF x frame-rate divisor
-x size divisor (:mod:`codec.eval.peer_configs`), its CRF chains pruned to what can reach fc's
-rates (:mod:`codec.eval.sweep`); every point is encoded, brought back to the source's rate and
-size, and measured as :mod:`codec.eval.rd_points` says. The face box is the bounding box of the
+fc is swept over :data:`codec.bench.fc_sweep.FC_SWEEP` (a curve per mode, each with its point at
+encode()'s defaults). Each peer (:mod:`codec.bench.peers`) is swept over CRF x frame-rate divisor
+x size divisor (:mod:`codec.bench.peer_configs`), its CRF chains pruned to what can reach fc's
+rates (:mod:`codec.bench.sweep`); every point is encoded, brought back to the source's rate and
+size, and measured as :mod:`codec.bench.rd_points` says. The face box is the bounding box of the
 mesh points over all compared frames of ``REF.landmarks.npz`` beside the clip
-(:mod:`codec.eval.face_box`), unless a box is given.
+(:mod:`codec.bench.face_box`), unless a box is given.
 
-Per peer three curves (:mod:`codec.eval.envelope`, on face PSNR): ``all``, the envelope over every
+Per peer three curves (:mod:`codec.bench.envelope`, on face PSNR): ``all``, the envelope over every
 configuration; ``conversational``, the envelope over the configurations of a video call; and
-``full_rate``, the source's frame rate and size. BD-rate and BD-PSNR (:mod:`codec.eval.bdrate`)
+``full_rate``, the source's frame rate and size. BD-rate and BD-PSNR (:mod:`codec.bench.bdrate`)
 of each fc curve against each of them are computed on face and full-frame PSNR, MS-SSIM (in dB:
 -10 log10(1 - MS-SSIM)) and VMAF, along the curve's points; where the curves share no interval
 the result says so instead of giving a number.
@@ -24,16 +24,16 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from codec.eval.bdrate import bd_all
-from codec.eval.elementary import access_unit_sizes
-from codec.eval.envelope import ENVELOPE_KEY, best_within, envelope, nearest_rate, spread
-from codec.eval.face_box import face_box_from_landmarks, landmarks_beside
-from codec.eval.fc_sweep import FC_SWEEP, encode_defaults, fc_label, for_clip, with_defaults
-from codec.eval.metrics import similarity_db
-from codec.eval.peer_configs import CALL_MAX_SCALE_DIVISOR, CALL_MIN_FPS, FPS_DIVISORS, SCALE_DIVISORS, Config
-from codec.eval.peers import PEERS, CompareError, ffmpeg_path, peer_description
-from codec.eval.rd_points import cut_clip, fc_point
-from codec.eval.sweep import SATURATION_DB, Pool, peer_chain, perceptual_of_point, rate_cap
+from codec.bench.bdrate import bd_all
+from codec.bench.elementary import access_unit_sizes
+from codec.bench.envelope import ENVELOPE_KEY, best_within, envelope, nearest_rate, spread
+from codec.bench.face_box import face_box_from_landmarks, landmarks_beside
+from codec.bench.fc_sweep import FC_SWEEP, encode_defaults, fc_label, for_clip, with_defaults
+from codec.metrics import similarity_db
+from codec.bench.peer_configs import CALL_MAX_SCALE_DIVISOR, CALL_MIN_FPS, FPS_DIVISORS, SCALE_DIVISORS, Config
+from codec.bench.peers import PEERS, CompareError, ffmpeg_path, peer_description
+from codec.bench.rd_points import cut_clip, fc_point
+from codec.bench.sweep import SATURATION_DB, Pool, peer_chain, perceptual_of_point, rate_cap
 from codec.files.y4m import Y4MReader
 
 __all__ = ["BD_KEYS", "CURVE_KINDS", "compare", "default_point", "quality_value", "fc_bytes_by_frame", "peer_bytes_by_frame",
@@ -58,7 +58,7 @@ CURVE_SAMPLE = 5
 
 
 def quality_value(point: dict, key: str, to_db: bool) -> float | None:
-    """A point's ``key``, in dB (:func:`codec.eval.metrics.similarity_db`) where ``to_db``."""
+    """A point's ``key``, in dB (:func:`codec.metrics.similarity_db`) where ``to_db``."""
     value = point.get(key)
     return similarity_db(value) if value is not None and to_db else value
 
@@ -156,7 +156,7 @@ def compare(
     the grid; ``perceptual`` is one of :data:`PERCEPTUAL_SCOPES`; ``jobs`` worker processes encode and
     measure. ``frames`` cuts the clip to its first frames. Streams are written to ``workdir`` (a
     temporary folder, removed afterwards, by default); ``strip`` draws the picture strip there
-    (:mod:`codec.eval.strip`). The result is JSON-ready.
+    (:mod:`codec.bench.strip`). The result is JSON-ready.
     """
     peers = list(peers)
     if perceptual not in PERCEPTUAL_SCOPES:
@@ -255,7 +255,7 @@ def compare(
                     sizes = peer_bytes_by_frame(units, config_of[id(p)].fps_divisor, n)
                     result["rate_over_time"].append(rate_over_time(f"{k}: {p['setting']}", sizes, fps))
             if strip is not None:
-                from codec.eval.strip import draw_strip
+                from codec.bench.strip import draw_strip
 
                 nearest = {name: (p, config_of[id(p)]) for name in peers if (p := picks[f"{name} all"]) is not None}
                 result["strip"] = draw_strip(clip, fc_default, nearest, n, strip)

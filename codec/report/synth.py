@@ -132,7 +132,7 @@ def encode_truth(texture: Frame, fit: KeyframeFit, trajectory: dict, out: str | 
                  quality: int, keyframe_quality: int) -> None:
     """Encode a trajectory's ground-truth parameters as a MODEL stream (no tracking)."""
     from codec.bitstream.writer import FcbWriter
-    from codec.encoder import quantiser_for_quality
+    from codec.encoding.config import quantiser_for_quality
     from codec.encoding.model_stream import ModelStreamEncoder
 
     fps, poses, coeffs = parse_trajectory(trajectory)

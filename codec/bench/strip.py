@@ -17,8 +17,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from codec.eval.peer_configs import Config
-from codec.eval.peers import PEERS
+from codec.bench.peer_configs import Config
+from codec.bench.peers import PEERS
 from codec.frame import Frame
 
 __all__ = ["HEADER_LINES", "MIN_PANEL_WIDTH", "draw_strip", "strip_frames"]
@@ -74,7 +74,7 @@ def draw_strip(clip: Path, fc_default: dict, nearest: dict[str, tuple[dict, Conf
                path: str | os.PathLike) -> dict:
     """Draw the strip to ``path`` (PNG); returns its layout: frames, column titles, sizes."""
     from codec.decoder import Decoder
-    from codec.eval.rd_points import brought_back
+    from codec.bench.rd_points import brought_back
     from codec.files.y4m import Y4MReader
 
     wanted = strip_frames(frames, fc_default.get("face_psnr_y_per_frame", []))

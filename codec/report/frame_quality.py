@@ -1,10 +1,10 @@
 """Per-frame quality of a decoded clip against its reference: the one measurement loop behind
-fc-report (:func:`codec.eval.report.measure`) and the peer comparison.
+fc-report (:func:`codec.report.report.measure`) and the peer comparison.
 
-Each frame gives PSNR of Y, U and V, SSIM of Y (:mod:`codec.eval.metrics`) and, with a face box
+Each frame gives PSNR of Y, U and V, SSIM of Y (:mod:`codec.metrics`) and, with a face box
 ``(x0, y0, x1, y1)`` (end-exclusive), PSNR of Y inside it. ``perceptual`` adds MS-SSIM of Y on
 the frame and in the box, and PSNR of U and V in the box (the box's chroma samples: halved,
-rounded outwards); ``vmaf`` adds VMAF (:mod:`codec.eval.vmaf`) on the frame and in the box,
+rounded outwards); ``vmaf`` adds VMAF (:mod:`codec.report.vmaf`) on the frame and in the box,
 over the clip. Means are arithmetic means of the per-frame values, as x264 reports them.
 """
 
@@ -16,7 +16,7 @@ from typing import Iterable
 import numpy as np
 
 from codec.errors import CodecError
-from codec.eval.metrics import mse, ms_ssim, psnr_from_mse, ssim
+from codec.metrics import mse, ms_ssim, psnr_from_mse, ssim
 from codec.frame import Frame
 
 __all__ = ["FrameComparison", "check_box", "chroma_box", "compare_frames"]
@@ -99,7 +99,7 @@ def compare_frames(reference: Iterable[Frame], decoded: Iterable[Frame], box: Bo
     out = FrameComparison()
     vmaf_frame = vmaf_face = None
     if vmaf:
-        from codec.eval.vmaf import VmafAccumulator
+        from codec.report.vmaf import VmafAccumulator
 
         vmaf_frame = VmafAccumulator()
         vmaf_face = VmafAccumulator() if box is not None else None

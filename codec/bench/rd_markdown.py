@@ -3,8 +3,8 @@ their configurations, and links to the pictures."""
 
 from __future__ import annotations
 
-from codec.eval.compare import CURVE_KINDS, default_point
-from codec.eval.envelope import best_within
+from codec.bench.compare import CURVE_KINDS, default_point
+from codec.bench.envelope import best_within
 
 __all__ = ["at_fc_rate", "format_markdown", "summary_header", "summary_rows"]
 

@@ -3,7 +3,7 @@
 Each peer encodes the clip at its lowest rates: one keyframe for the whole clip (GOP longer
 than the clip, no scene-cut keyframes) and a CRF sweep down from the encoder's maximum (x264 and
 x265 CRF 51, libaom and SVT-AV1 CRF 63), after an ffmpeg filter that drops frames and scales
-(:mod:`codec.eval.peer_configs`). The output is the raw elementary stream, no container
+(:mod:`codec.bench.peer_configs`). The output is the raw elementary stream, no container
 (``-f h264``, ``-f hevc``, ``-f obu``), and its file size is the rate counted. x264 and x265
 write an informational SEI (their version and options string, 0.6-2 KB) that no decoder needs;
 it is removed with ``-bsf:v filter_units`` (:func:`strip_command`) and its size reported apart.

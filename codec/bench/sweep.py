@@ -16,11 +16,11 @@ import math
 from pathlib import Path
 from typing import Callable, Sequence
 
-from codec.eval.envelope import ENVELOPE_KEY
-from codec.eval.frame_quality import Box
-from codec.eval.peer_configs import Config
-from codec.eval.peers import Peer
-from codec.eval.rd_points import PERCEPTUAL_KEYS, measure_decode, peer_point
+from codec.bench.envelope import ENVELOPE_KEY
+from codec.report.frame_quality import Box
+from codec.bench.peer_configs import Config
+from codec.bench.peers import Peer
+from codec.bench.rd_points import PERCEPTUAL_KEYS, measure_decode, peer_point
 
 __all__ = ["RATE_CAP_FACTOR", "SATURATION_DB", "Pool", "peer_chain", "perceptual_of_point", "rate_cap"]
 

@@ -35,8 +35,8 @@ from codec.bitstream.syntax import Mode, PacketType
 from codec.bitstream.walk import BasePacket, EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
-from codec.eval.frame_quality import check_box, compare_frames
-from codec.eval.metrics import psnr_from_mse
+from codec.report.frame_quality import check_box, compare_frames
+from codec.metrics import psnr_from_mse
 from codec.face.fit import keyframe_points
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, kbit_per_s
@@ -146,7 +146,7 @@ def measure(
     """The report of ``stream`` against ``reference`` as a JSON-ready dict (see README).
 
     ``decoded`` is a Y4M decode of the stream to measure; without it the stream is decoded
-    here, frame by frame. The frames are measured by :func:`codec.eval.frame_quality.compare_frames`;
+    here, frame by frame. The frames are measured by :func:`codec.report.frame_quality.compare_frames`;
     ``perceptual`` adds MS-SSIM and VMAF on the frame and in the face box, and PSNR of U and V
     in the box: per frame (VMAF only for the clip) and their means under ``perceptual``.
     """

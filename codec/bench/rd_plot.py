@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from codec.eval.compare import quality_value
+from codec.bench.compare import quality_value
 
 __all__ = ["COLORS", "PANELS", "plot_rate_over_time", "plot_rd"]
 

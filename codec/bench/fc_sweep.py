@@ -1,14 +1,16 @@
 """fc's side of the comparison: the sweep of :func:`codec.encode` settings, one RD point each.
 
-A setting is a keyword dict for :func:`codec.encode`; keywords left out take encode()'s
-defaults, read from its signature. The points form one curve per mode (``fc-<mode>``), and
+A setting is a keyword dict for :func:`codec.encode` (an
+:class:`~codec.encoding.config.EncoderConfig`'s fields); keywords left out take its defaults. The points form one curve per mode (``fc-<mode>``), and
 each mode's point at the defaults (``"default": true``) is added when the sweep lacks it.
 """
 
 from __future__ import annotations
 
-import inspect
+from dataclasses import fields
 from typing import Sequence
+
+from codec.encoding.config import MODE_OPTIONS, EncoderConfig
 
 __all__ = ["FC_SWEEP", "encode_defaults", "fc_curve", "fc_label", "for_clip", "is_default", "resolve", "with_defaults"]
 
@@ -24,9 +26,6 @@ FC_SWEEP: list[dict] = ([{"mode": mode, "keyframe_quality": q} for mode in ("fre
                         + [{"mode": "appearance", "rate": r} for r in (2, 3, 6, 8, 12, 16)])
 #: The encode() keywords a sweep varies; the others keep their defaults.
 SWEPT = ("mode", "rate", "keyframe_quality", "quality")
-#: Keywords that do not apply to a mode (left out of its labels and of its default check): the
-#: appearance channel's keyframe is the first picture of its base layer, rate-controlled.
-UNUSED = {"freeze": ("quality", "rate"), "model": ("rate",), "appearance": ("keyframe_quality",)}
 #: The pixels x frames per second the sweep's rates are given for (QCIF at 30 fps).
 QCIF_PIXEL_RATE = 176 * 144 * 30
 
@@ -40,19 +39,16 @@ def for_clip(kwargs: dict, width: int, height: int, fps: float) -> dict:
 
 
 def encode_defaults() -> dict:
-    """:func:`codec.encode`'s defaults of the swept keywords, read from its signature."""
-    from codec.encoder import encode
-
-    params = inspect.signature(encode).parameters
-    return {k: params[k].default for k in SWEPT if k in params and params[k].default is not inspect.Parameter.empty}
+    """The encoder configuration's defaults of the swept keywords."""
+    defaults = {f.name: f.default for f in fields(EncoderConfig)}
+    return {k: defaults[k] for k in SWEPT}
 
 
 def resolve(kwargs: dict) -> dict:
-    """``kwargs`` with encode()'s defaults filled in for the swept keywords the mode uses."""
+    """``kwargs`` with the defaults filled in for the swept keywords the mode takes (the others
+    are left out of its labels and of its default check)."""
     out = {**encode_defaults(), **kwargs}
-    for k in UNUSED.get(out.get("mode"), ()):
-        out.pop(k, None)
-    return out
+    return {k: v for k, v in out.items() if k == "mode" or k not in SWEPT or k in MODE_OPTIONS[out["mode"]]}
 
 
 def is_default(kwargs: dict) -> bool:

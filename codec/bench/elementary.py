@@ -11,7 +11,7 @@ sequence header, so its size is what the keyframe costs.
 
 from __future__ import annotations
 
-from codec.eval.peers import CompareError
+from codec.bench.peers import CompareError
 
 __all__ = ["access_unit_sizes"]
 

@@ -4,11 +4,11 @@ Every point is a JSON-ready dict with the same keys for fc and for the peers: ``
 curve), ``setting``, ``params``, ``stream``, ``bytes_total``, ``bytes_first_frame``,
 ``bytes_info_sei``, ``access_units``, the rates ``kbps_total``, ``kbps_steady_state`` and
 ``kbps_total_with_info_sei`` (:func:`codec.frame.kbit_per_s` over the source's frames / fps),
-``frames_decoded`` and the quality means of :func:`codec.eval.frame_quality.compare_frames`
-(:data:`QUALITY_KEYS`). A peer point also names its configuration (:mod:`codec.eval.peer_configs`).
+``frames_decoded`` and the quality means of :func:`codec.report.frame_quality.compare_frames`
+(:data:`QUALITY_KEYS`). A peer point also names its configuration (:mod:`codec.bench.peer_configs`).
 
 ``steady_state`` = (total bytes - first access unit's bytes) over the duration: for a peer the
-first access unit parsed from its stream (:mod:`codec.eval.elementary`), for fc everything up
+first access unit parsed from its stream (:mod:`codec.bench.elementary`), for fc everything up
 to the end of the first keyframe packet, the same definition as fc-report's.
 """
 
@@ -20,11 +20,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from codec.errors import CodecWarning
-from codec.eval.elementary import access_unit_sizes
-from codec.eval.fc_sweep import fc_curve, fc_label, is_default, resolve
-from codec.eval.frame_quality import Box, compare_frames
-from codec.eval.peer_configs import Config, repeat_frames
-from codec.eval.peers import CompareError, Peer, decode_command, ffmpeg_output, peer_command, run_ffmpeg, strip_command
+from codec.bench.elementary import access_unit_sizes
+from codec.bench.fc_sweep import fc_curve, fc_label, is_default, resolve
+from codec.report.frame_quality import Box, compare_frames
+from codec.bench.peer_configs import Config, repeat_frames
+from codec.bench.peers import CompareError, Peer, decode_command, ffmpeg_output, peer_command, run_ffmpeg, strip_command
 from codec.files.atomic import atomic_output
 from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import kbit_per_s
@@ -142,7 +142,7 @@ def fc_point(reference: Path, kwargs: dict, workdir: Path, box: Box | None) -> d
     (perceptual measures included); a point at encode()'s defaults also keeps its per-frame face
     PSNR and the bytes of each frame packet."""
     from codec.encoder import encode
-    from codec.eval.report import measure, stream_breakdown
+    from codec.report.report import measure, stream_breakdown
 
     name = fc_label(kwargs).replace(" kbit/s", "kbps").replace(" ", "_").replace("=", "")
     stream = workdir / f"{reference.stem}.fc.{name}.fcb"
