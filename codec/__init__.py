@@ -3,7 +3,7 @@
 Conventions held everywhere in the package:
 
 * Points are float64 arrays shaped (M, 2) holding (x, y) in pixels of the frame.
-* Image planes are (H, W) uint8 arrays; a frame is a :class:`codec.files.y4m.Frame` of Y, U, V planes
+* Image planes are (H, W) uint8 arrays; a frame is a :class:`codec.frame.Frame` of Y, U, V planes
   in 4:2:0.
 * Angles are in radians.
 * Equation numbers in comments and docstrings are those of the thesis ("eq. 2.14").

@@ -249,20 +249,21 @@ def _encode_config(args: argparse.Namespace) -> EncoderConfig:
     return EncoderConfig(mode=args.mode, **options)
 
 
-def _output(args: argparse.Namespace) -> str:
-    """The one output of a command that takes it as an argument or as ``-o``."""
+def _output(args: argparse.Namespace, kind: str) -> str:
+    """The one output of a command that takes it as an argument or as ``-o`` (``kind``: its name
+    in the message, e.g. OUT.fcb)."""
     if args.output is not None and args.output_option is not None:
         raise CodecError(f"give the output once: {args.output} or -o {args.output_option}")
     output = args.output if args.output is not None else args.output_option
     if output is None:
-        raise CodecError("give the output: OUT.fcb after the input, or -o OUT.fcb (- for stdout)")
+        raise CodecError(f"give the output: {kind} after the input, or -o {kind}")
     return output
 
 
 def _encode(args: argparse.Namespace) -> int:
     from codec.encoder import encode
 
-    args.output = _output(args)
+    args.output = _output(args, "OUT.fcb")
     if args.mode == "freeze" and (args.trace is not None or args.overlay is not None):
         raise CodecError("--trace and --overlay need --mode appearance or model: a freeze stream tracks nothing")
     refuse_input_as_output([args.input, args.init], [args.output, args.trace, args.overlay])
@@ -412,7 +413,9 @@ def synth_parser() -> argparse.ArgumentParser:
     p = _parser("fc-synth", "Render a talking head with a known pose trajectory from a real face picture, "
                 "and write its ground truth beside it (formats: docs/report.md, fc-synth).")
     p.add_argument("texture", help="a face picture: PNG/JPEG, or a .y4m (see --frame)")
-    p.add_argument("output", help="output .y4m (the ground truth goes to OUTPUT with .truth.json)")
+    p.add_argument("output", nargs="?", help="output .y4m (the ground truth goes to OUTPUT with .truth.json); "
+                   "or give it with -o")
+    p.add_argument("-o", "--output", dest="output_option", metavar="OUT.y4m", help="the output, as the second argument")
     p.add_argument("--trajectory", required=True, metavar="FILE.json", help="poses and contour motion per frame")
     p.add_argument("--frame", type=_int_in(0, None), default=0, help="frame of a .y4m texture to use (default 0)")
     p.add_argument("--init", metavar="FILE.json", help="initial feature points by hand, as fc-encode --init")
@@ -430,6 +433,7 @@ def _synth(args: argparse.Namespace) -> int:
         write_synthetic,
     )
 
+    args.output = _output(args, "OUT.y4m")
     truth_path = os.path.splitext(args.output)[0] + ".truth.json"
     refuse_input_as_output([args.texture, args.trajectory, args.init], [args.output, truth_path, args.fcb])
     try:

@@ -208,7 +208,7 @@ def test_keyframe_of_an_appearance_stream_is_a_standalone_av1_key_frame(suzie_ap
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--mode", "model", "--rate", "3"], "--rate needs --mode appearance"),
+    (["--mode", "model", "--rate", "3"], "rate is an option of appearance mode, not of model mode"),
     (["--rate", "0"], "outside 0-100000"),
     (["--rate", "fast"], "is not a number"),
 ])
@@ -218,7 +218,7 @@ def test_fc_encode_refuses_a_rate_it_cannot_honour(tmp_path, small_clip, capsys,
     from codec.cli import encode_main
 
     out = tmp_path / "out.fcb"
-    if message.startswith("--rate needs"):
+    if message.startswith("rate is an option"):
         assert encode_main([str(small_clip), str(out), *argv]) == 2
         check_one_line(capsys.readouterr().err, message)
     else:  # refused while the arguments are parsed: argparse's usage line and exit status 2

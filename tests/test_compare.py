@@ -14,7 +14,6 @@ import pytest
 from conftest import clip_path, sample_clip
 
 import codec
-import codec.cli as cli
 import codec.bench.compare as compare_module
 import codec.bench.strip as strip_module
 from codec.cli import report_main, report_parser
@@ -131,7 +130,7 @@ def test_x264_on_a_short_cut(tmp_path, monkeypatch, capsys):
     ref = clip_path("foreman_qcif_100f")
     monkeypatch.setattr(compare_module, "FC_SWEEP", [{"mode": "freeze"}])
     narrow = functools.partial(compare, crfs={"x264": (45, 51)}, fps_divisors=(1, 3), scale_divisors=(1, 2))
-    monkeypatch.setattr(cli, "compare", narrow)
+    monkeypatch.setattr(compare_module, "compare", narrow)  # the CLI imports it when --compare runs
     status = report_main([str(ref), "--compare", "x264", "--frames", "10", "--compare-dir", str(tmp_path / "streams"),
                           "--plot", str(tmp_path / "rd.png"), "--markdown", str(tmp_path / "rd.md"),
                           "--strip", str(tmp_path / "strip.png"), "--rate-plot", str(tmp_path / "rate.png"),

@@ -90,7 +90,8 @@ def test_a_face_outside_the_picture_keeps_the_tracked_pose():
     animator, first = suzie_animator()
     skin = animator.targets(np.zeros((4, 4)))
     away = np.array([0, 0, 0, 400, 0])  # 300 px to the right of a 176-px frame
-    assert np.array_equal(PoseRefiner(animator, STEPS).choose(first, skin, away, np.zeros(5, np.int64)), away)
+    levels, error = PoseRefiner(animator, STEPS).choose(first, skin, away, np.zeros(5, np.int64))
+    assert np.array_equal(levels, away) and error is None
 
 
 def test_search_rounds_must_not_be_negative():

@@ -8,7 +8,7 @@ encodes in appearance mode with that interval forced (the rest as ``fc-encode --
 the parameters' share, the base layer's rate, the budget line) and prints one Markdown row: the
 rate reached, the bits each base picture got on average, and face PSNR Y (face box = bounding box
 of the clip's reference landmarks). ``codec.encoding.appearance``'s MIN_PICTURE_BITS and
-HALF_SIZE_BELOW_BITS_PER_PIXEL come from this table (README, "The appearance channel").
+HALF_SIZE_BELOW_BITS_PER_PIXEL come from this table (docs/appearance.md).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import codec.encoder as encoder_module  # noqa: E402
+from codec.encoder import encode  # noqa: E402
 from codec.encoding import appearance  # noqa: E402
 from codec.bench.face_box import clip_with_face_box  # noqa: E402
 from codec.report.report import measure  # noqa: E402
@@ -52,11 +52,11 @@ def main() -> int:
             for half in (True, False):
                 for rate in (float(r) for r in args.rates.split(",")):
                     for interval in (int(n) for n in args.intervals.split(",")):
-                        encoder_module.plan_rate = forced_plan(interval, half)
+                        appearance.plan_rate = forced_plan(interval, half)  # AppearanceLayer plans with it
                         out = Path(tmp) / "s.fcb"
                         with warnings.catch_warnings():
                             warnings.simplefilter("ignore")
-                            summary = encoder_module.encode(ref, out, rate=rate)
+                            summary = encode(ref, out, rate=rate)
                             report = measure(ref, out, box=box)
                         bits = 8 * summary.bytes_by_component.get("base", 0) / max(1, summary.base_pictures)
                         print(f"| {clip} | {'half' if half else 'full'} | {rate:g} | {interval} | "

@@ -1,8 +1,8 @@
 """The encoder's side of the appearance channel: when to send a base picture, and at what rate.
 
 The face model animates one picture well for a fraction of a second: the geometry follows the
-head, but the eyes, mouth and shading stay those of the picture (README, "The appearance
-channel").  The appearance channel refreshes the picture: base pictures, the frames of a
+head, but the eyes, mouth and shading stay those of the picture (docs/appearance.md).  The
+appearance channel refreshes the picture: base pictures, the frames of a
 low-delay AV1 sequence (:class:`codec.encoding.pictures.BaseLayerEncoder`), every ``interval`` frames, and the face
 model animates the latest one in between.
 
@@ -38,14 +38,14 @@ PARAM_BITS_PER_FRAME = 20
 BASE_FRAMING_BITS = 6 * 8
 #: Fewest bits a base picture should get: the base frame rate is the highest that leaves each
 #: picture this much.  Measured with tools/appearance_grid.py on suzie and foreman (QCIF, 3-16
-#: kbit/s, pictures every 2, 3, 4 or 6 frames, full and half size; README, "The appearance
-#: channel"): planned this way, the interval is the best of the four or within 0.3 dB of it in 10
+#: kbit/s, pictures every 2, 3, 4 or 6 frames, full and half size; docs/appearance.md): planned
+#: this way, the interval is the best of the four or within 0.3 dB of it in 10
 #: of the 12 clip-and-rate cells — fewer bits, and an AV1 inter picture cannot follow the face's
 #: changes; more, and the model must carry the frames in between too far.
 MIN_PICTURE_BITS = 500
 #: Below this target, in bits per frame (5 kbit/s at 30 fps), the base layer codes half-size
-#: pictures (``image_codec`` 3).  Measured with tools/appearance_grid.py (README, "The appearance
-#: channel"): on suzie (QCIF), half size at its best interval beat full size as planned by 1.1,
+#: pictures (``image_codec`` 3).  Measured with tools/appearance_grid.py (docs/appearance.md): on
+#: suzie (QCIF), half size at its best interval beat full size as planned by 1.1,
 #: 0.4, 0.6 and 0.1 dB of face PSNR at 2, 3, 4 and 6 kbit/s, and full size led from 8 up; on
 #: foreman (QCIF, before the arithmetic code) the two were within 0.2 dB at 4-8 kbit/s and full
 #: size 0.4 dB ahead at 3.  On akiyo (CIF) full size led at 8 and 16 kbit/s by 0.6-0.9 dB: the

@@ -110,8 +110,9 @@ class EncoderConfig:
             if f.name != "mode" and f.name not in MODE_OPTIONS[self.mode] and getattr(self, f.name) != f.default:
                 takers = " and ".join(m for m in MODES if f.name in MODE_OPTIONS[m])
                 raise ConfigError(f"{f.name.replace('_', ' ')} is an option of {takers} mode, not of {self.mode} mode")
-        if self.rate is not None and not 0 < self.rate <= MAX_RATE_KBPS:
-            raise ConfigError(f"target rate {self.rate:g} kbit/s is outside 0-{MAX_RATE_KBPS:g} (exclusive of 0)")
+        if self.rate is not None and not self.rate > 0:
+            raise ConfigError(f"target rate {self.rate:g} kbit/s must be positive")
+        _check_range("target rate (kbit/s)", self.rate, 0, MAX_RATE_KBPS)
         _check_range("keyframe quality", self.keyframe_quality, 1, 100)
         _check_range("quality", self.quality, 0, 100)
         _check_range("intra period", self.intra_period, 1)

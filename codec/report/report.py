@@ -143,7 +143,7 @@ def measure(
     box: tuple[int, int, int, int] | None = None,
     perceptual: bool = False,
 ) -> dict:
-    """The report of ``stream`` against ``reference`` as a JSON-ready dict (see README).
+    """The report of ``stream`` against ``reference`` as a JSON-ready dict (docs/report.md).
 
     ``decoded`` is a Y4M decode of the stream to measure; without it the stream is decoded
     here, frame by frame. The frames are measured by :func:`codec.report.frame_quality.compare_frames`;
@@ -226,7 +226,8 @@ def format_report(report: dict) -> str:
         f"  {'component':<13}{'bytes':>9}{'kbit/s':>10}",
     ]
     for c in ("total",) + COMPONENTS:
-        lines.append(f"  {c:<13}{b[c]:>9g}{k[c]:>10.3f}")
+        # pose and contours share one arithmetic code: their bytes are its split, to the byte here
+        lines.append(f"  {c:<13}{b[c]:>9.0f}{k[c]:>10.3f}")
     lines.append(f"  {'steady state':<13}{'':>9}{k['steady_state']:>10.3f}")
     lines.append(f"  PSNR Y {p['y']:.2f} dB  U {p['u']:.2f} dB  V {p['v']:.2f} dB   SSIM Y {report['ssim_y']:.4f}")
     if report["face_psnr_y"] is not None:
