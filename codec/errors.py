@@ -27,6 +27,10 @@ class DoubtfulFitError(AnalysisError):
     give a better one."""
 
 
+class FewerFacesError(AnalysisError):
+    """Faces were found, but fewer than the index asked for (``--face N``)."""
+
+
 class ModelError(CodecError):
     """A face model or weights file is missing or malformed."""
 

@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 
 from codec.analysis.face_detector import DetectedFace, find_faces
-from codec.errors import AnalysisError
+from codec.errors import AnalysisError, FewerFacesError
 
 __all__ = ["Canonical", "FaceDetection", "eye_centres", "five_points", "initial_points", "mouth_corners"]
 
@@ -343,9 +343,10 @@ def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
     if face < 0:
         raise ValueError(f"face index {face} is negative")
     faces = find_faces(y, face + 1)
+    if not faces:
+        raise AnalysisError("no face found")
     if len(faces) <= face:
-        raise AnalysisError("no face found" if not faces else
-                            f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
+        raise FewerFacesError(f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
     points, agree = _fit(y, faces[face])
     return FaceDetection(points5=points, face_box=faces[face].box, faces=len(faces), eyes_agree=agree)
 

@@ -236,7 +236,7 @@ class FaceTracker:
         try:
             found = initial_points(y, self.face)
         except AnalysisError as exc:
-            raise AnalysisError(f"{exc} {when}") from None
+            raise type(exc)(f"{exc} {when}") from None
         if not found.eyes_agree:
             self._doubt("an eye's detector and dark region disagree")
         return found.points5

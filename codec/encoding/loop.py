@@ -15,6 +15,7 @@ becomes of it.
 
 from __future__ import annotations
 
+import warnings
 from typing import Iterable
 
 import numpy as np
@@ -23,7 +24,7 @@ from codec.analysis.overlay import draw_overlay
 from codec.encoding.refit import MAX_DRIFT, SynthesisErrorWatch
 from codec.encoding.scene_policy import ScenePolicy
 from codec.encoding.trace import TraceWriter
-from codec.errors import AnalysisError, DoubtfulFitError
+from codec.errors import AnalysisError, CodecWarning, DoubtfulFitError, FewerFacesError
 from codec.face.fit import TRACKED_GROUPS, KeyframeFit, contour_coefficients
 from codec.face.model import FaceModel
 from codec.files.y4m import Y4MWriter
@@ -53,6 +54,9 @@ def find_face(tracker, frame: Frame, first: bool) -> tuple[KeyframeFit | None, b
         return (tracker.start(frame) if first else tracker.restart(frame)), False
     except DoubtfulFitError:
         return None, True
+    except FewerFacesError as exc:  # the face asked for may come later: the scene is coded meanwhile
+        warnings.warn(f"{exc}: coding the scene until it appears", CodecWarning, stacklevel=2)
+        return None, False
     except AnalysisError:
         return None, False
 
