@@ -32,7 +32,7 @@ from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import MAX_GROUP_FRAMES, Mode, PacketType
+from codec.bitstream.syntax import Mode, PacketType
 from codec.bitstream.walk import (
     BasePacket,
     Damaged,
@@ -94,6 +94,16 @@ class ConcealedFrames:
         return f"ConcealedFrames({self.spans})"
 
 
+#: The most bytes of decoded BASE pictures a decoder holds for frames not yet shown (spec §4.4).
+PENDING_BYTES = 128 << 20
+
+
+def pending_limit(group_frames: int, width: int, height: int) -> int:
+    """How many decoded BASE pictures a decoder holds for frames not yet shown (spec §4.4): a
+    writer holds back at most one group's, and at most :data:`PENDING_BYTES` of 4:2:0 samples."""
+    return max(1, min(group_frames, PENDING_BYTES // (width * height * 3 // 2)))
+
+
 class Decoder:
     """Decode a .fcb stream (a path, ``-`` or a binary stream) frame by frame.
 
@@ -118,7 +128,9 @@ class Decoder:
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
         self._base: PictureDecoder | None = None  # the keyframe's AV1 sequence, while intact
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
+        self._base_last: tuple[int, int] | None = None  # its (sequence, frame_number); None at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
+        self._max_pending = pending_limit(self.header.group_frames, self.header.width, self.header.height)
 
     def _warn(self, message: str) -> None:
         warnings.warn(f"{self.name}: {message}", DecodeWarning, stacklevel=4)
@@ -144,7 +156,7 @@ class Decoder:
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
         self._base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
         self._keyframe = self._base.decode(keyframe.image, "keyframe picture")
-        self._base_sequence, self._pending = 0, {}
+        self._base_sequence, self._base_last, self._pending = 0, None, {}
         self._animator = None
         if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
@@ -154,6 +166,8 @@ class Decoder:
     def _base_picture(self, base: BasePicture, offset: int) -> None:
         """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4)."""
         if self._base is None:  # before any keyframe, or the sequence is broken
+            return
+        if (base.sequence, base.frame_number) == self._base_last:  # a retransmission of the last one
             return
         expected = (self._base_sequence + 1) % 256
         if base.sequence != expected:
@@ -167,10 +181,10 @@ class Decoder:
             self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until the next keyframe")
             self._base = None
             return
-        self._base_sequence = base.sequence
+        self._base_sequence, self._base_last = base.sequence, (base.sequence, base.frame_number)
         if base.frame_number >= self.frame_count:  # a frame still to come
             self._pending[base.frame_number] = picture
-            while len(self._pending) > MAX_GROUP_FRAMES:  # a writer never holds back more
+            while len(self._pending) > self._max_pending:  # a writer never holds back more (spec §4.4)
                 del self._pending[min(self._pending)]
 
     def _take_base(self, number: int) -> Frame | None:

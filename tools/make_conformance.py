@@ -261,6 +261,11 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                      "the appearance stream with its fourth BASE packet missing: the sequence breaks "
                                      "there, the later BASE packets are discarded and the face model animates the last "
                                      "picture until the end (spec §4.4, Loss)", MODEL_LIMITS)
+    third_base = [r for r in packets(appearance) if r["type"] == "base"][2]
+    cases["appearance_duplicate_base"] = (repeated(appearance, {third_base["offset"]: 1}),
+                                          "the appearance stream with its third BASE packet sent twice (a "
+                                          "retransmission): the copy is discarded and the frames are those of "
+                                          "appearance_qcif (spec §4.4, Loss)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)
