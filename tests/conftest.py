@@ -16,19 +16,34 @@ CLIPS = {
 }
 
 
-def clip_path(name: str) -> Path:
-    path = SHARED_DATA / f"{name}.y4m"
+def shared_file(name: str) -> Path:
+    """``../shared/data/<name>``, or skip the test where it is missing (a user's clone has no ../shared).
+
+    Every test that reads the shared clips or their landmarks comes through here."""
+    path = SHARED_DATA / name
     if not path.exists():
-        pytest.skip(f"{path} is not available")
+        where = "a clone without ../shared" if not SHARED_DATA.is_dir() else "missing from ../shared/data"
+        pytest.skip(f"{name} not available: {where}")
     return path
+
+
+def clip_path(name: str) -> Path:
+    """A shared clip's Y4M file, or skip the test without it."""
+    return shared_file(f"{name}.y4m")
 
 
 def landmarks(name: str):
     """The reference landmarks of a shared clip (numpy npz), or skip the test without them."""
-    path = SHARED_DATA / f"{name}.landmarks.npz"
-    if not path.exists():
-        pytest.skip(f"{path} is not available")
-    return np.load(path)
+    return np.load(shared_file(f"{name}.landmarks.npz"))
+
+
+def shared_variant(clip: str, variant: str | None, count: int | None = None):
+    """:func:`codec.bench.variants.load_variant` on a shared clip, or skip the test without it."""
+    from codec.bench.variants import load_variant
+
+    clip_path(clip)
+    shared_file(f"{clip}.landmarks.npz")
+    return load_variant(clip, variant, SHARED_DATA, count)
 
 
 def run_tracker(frames, tracker=None) -> tuple:

@@ -15,7 +15,8 @@ def test_bins_and_values_round_trip_at_every_probability():
     rng = np.random.default_rng(5)
     probs = rng.integers(1, 256, 2000)
     bins = (rng.random(2000) * 256 >= probs).astype(int)  # bins drawn with their own probability
-    values = np.concatenate([rng.integers(-3, 4, 300), rng.integers(-(1 << 24), 1 << 24, 20), [(1 << 25) - 1, -(1 << 25) + 1]])
+    values = np.concatenate([rng.integers(-3, 4, 300), rng.integers(-(1 << 24), 1 << 24, 20),
+                             [(1 << 25) - 1, -(1 << 25) + 1]])
     context = PROBABILITIES["pose.intra"]
     enc = ArithmeticEncoder()
     for b, p in zip(bins, probs):

@@ -95,7 +95,8 @@ QCIF = (176, 144)
 
 def grey_frame(value=128) -> Frame:
     w, h = QCIF
-    return Frame(np.full((h, w), value, np.uint8), np.full((h // 2, w // 2), 128, np.uint8), np.full((h // 2, w // 2), 128, np.uint8))
+    grey = np.full((h // 2, w // 2), 128, np.uint8)
+    return Frame(np.full((h, w), value, np.uint8), grey, grey.copy())
 
 
 def noise_frame(seed) -> Frame:
@@ -185,6 +186,7 @@ def test_a_frame_of_noise_mid_clip_is_survived(tmp_path, capsys, suzie):
 
 
 # --------------------------------------------------------------------------- determinism
+@pytest.mark.slow
 @needs_tracker
 @pytest.mark.parametrize("name", ["foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f"])
 def test_model_encoding_is_deterministic(tmp_path, capsys, name):

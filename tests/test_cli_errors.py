@@ -108,7 +108,8 @@ def test_decoder_refuses_undecodable_streams(tmp_path, capsys, good_stream):
         (data[:20], "truncated packet at offset 4"),
         (data[:4], "no header packet"),
         (data[:10] + bytes([data[10] ^ 0xFF]) + data[11:], "header is damaged"),
-        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:key - 4]) + data[key:], "unsupported .fcb version 9.0"),
+        (data[:4] + build_packet(PacketType.HEADER, bytes([9, 0]) + data[8:key - 4]) + data[key:],
+         "unsupported .fcb version 9.0"),
         (data[:60] + bytes([data[60] ^ 0x01]) + data[61:], f"KEYFRAME packet at offset {key} is damaged"),
         (data[:4] + build_packet(PacketType.FRAME, b"\x00") + data[4:], "not HEADER"),
         (data[:50], f"truncated packet at offset {key}"),
@@ -157,7 +158,8 @@ def test_inspect_marks_damage(capsys, good_stream):
 def test_pipes_through_stdin_and_stdout(small_clip, tmp_path):
     """The console scripts in an ffmpeg-style pipe: Y4M on stdin, Y4M on stdout."""
     enc = subprocess.run(
-        [str(BIN / "fc-encode"), "-", "-", "--mode", "freeze", "--quiet"], input=small_clip.read_bytes(), capture_output=True, check=True
+        [str(BIN / "fc-encode"), "-", "-", "--mode", "freeze", "--quiet"], input=small_clip.read_bytes(),
+        capture_output=True, check=True
     )
     assert enc.stdout[:4] == b"\x89FCB" and enc.stderr == b""
     dec = subprocess.run([str(BIN / "fc-decode"), "-", "-o", "-"], input=enc.stdout, capture_output=True, check=True)

@@ -73,7 +73,8 @@ def _large_stream(folder: Path) -> bytes:
     has read its header, and opened its output, while it waits for the rest."""
     clip = folder / "noise.y4m"
     clip.write_bytes(y4m_bytes(384, 384, 3))
-    assert encode_main([str(clip), str(folder / "s.fcb"), "--mode", "freeze", "--keyframe-quality", "100", "--quiet"]) == 0
+    argv = [str(clip), str(folder / "s.fcb"), "--mode", "freeze", "--keyframe-quality", "100", "--quiet"]
+    assert encode_main(argv) == 0
     clip.unlink()
     stream = (folder / "s.fcb").read_bytes()
     assert len(stream) > 65536 + 7
@@ -206,14 +207,16 @@ def check_no_space(capsys, status: int, name: str, full: Path) -> None:
 def test_a_full_disk_fails_an_encode_cleanly(capsys, small_clip, full_folder):
     before = small_clip.read_bytes()
     out = full_folder / "out.fcb"
-    check_no_space(capsys, encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"]), "out.fcb", full_folder)
+    status = encode_main([str(small_clip), str(out), "--mode", "freeze", "--quiet"])
+    check_no_space(capsys, status, "out.fcb", full_folder)
     assert small_clip.read_bytes() == before
 
 
 @pytest.mark.parametrize("on_full_disk", ["out.fcb", "out.jsonl", "out.ov.y4m"])
 def test_a_full_disk_under_one_output_leaves_none_of_them(tmp_path, capsys, full_folder, on_full_disk):
     clip = face_clip(tmp_path / "face.y4m", 2)
-    paths = {name: (full_folder if name == on_full_disk else tmp_path) / name for name in ("out.fcb", "out.jsonl", "out.ov.y4m")}
+    paths = {name: (full_folder if name == on_full_disk else tmp_path) / name
+             for name in ("out.fcb", "out.jsonl", "out.ov.y4m")}
     status = encode_main([str(clip), str(paths["out.fcb"]), "--trace", str(paths["out.jsonl"]),
                           "--overlay", str(paths["out.ov.y4m"]), "--quiet"])
     check_no_space(capsys, status, on_full_disk, full_folder)
@@ -222,8 +225,10 @@ def test_a_full_disk_under_one_output_leaves_none_of_them(tmp_path, capsys, full
 
 def test_a_full_disk_fails_a_decode_and_a_plot_cleanly(tmp_path, capsys, small_clip, full_folder):
     stream = freeze_stream(small_clip, tmp_path / "s.fcb")
-    check_no_space(capsys, decode_main([str(stream), "-o", str(full_folder / "out.y4m"), "--quiet"]), "out.y4m", full_folder)
-    check_no_space(capsys, report_main([str(small_clip), str(stream), "--plot", str(full_folder / "p.png")]), "p.png", full_folder)
+    status = decode_main([str(stream), "-o", str(full_folder / "out.y4m"), "--quiet"])
+    check_no_space(capsys, status, "out.y4m", full_folder)
+    status = report_main([str(small_clip), str(stream), "--plot", str(full_folder / "p.png")])
+    check_no_space(capsys, status, "p.png", full_folder)
     assert capsys.readouterr().out == ""  # no report printed for a command that failed
 
 
@@ -349,11 +354,13 @@ def test_fuzz_output_targets_and_standard_streams(tmp_path, small_clip, monkeypa
         named = "<stdin>" if stdin == "closed stdin" else "<stdout>" if kind == "closed stdout" else output
         captured = io.TextIOWrapper(io.BytesIO())
         monkeypatch.setattr(sys, "stdout", None if kind == "closed stdout" else captured)
-        monkeypatch.setattr(sys, "stdin", None if stdin == "closed stdin" else io.TextIOWrapper(io.BytesIO(source.read_bytes())))
+        fake_stdin = None if stdin == "closed stdin" else io.TextIOWrapper(io.BytesIO(source.read_bytes()))
+        monkeypatch.setattr(sys, "stdin", fake_stdin)
         reader = _FifoReader(output) if kind == "fifo" and not refused else None
         if reader is not None:
             reader.start()
-        args = [str(source) if stdin == "path" else "-"] + (["-o"] if command == "fc-decode" else []) + [output, "--quiet"]
+        args = ([str(source) if stdin == "path" else "-"] + (["-o"] if command == "fc-decode" else [])
+                + [output, "--quiet"])
         if command == "fc-encode":
             args += ["--mode", "freeze"]
         status = (encode_main if command == "fc-encode" else decode_main)(args)

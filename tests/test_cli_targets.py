@@ -123,7 +123,8 @@ def test_the_outputs_of_an_encode_are_distinct_files(tmp_path, capsys, monkeypat
     monkeypatch.chdir(tmp_path)
     clip = face_clip(tmp_path / "face.y4m", 2)
     before = clip.read_bytes()
-    args = ["face.y4m", "out.fcb", "--quiet"] + (["--trace", trace] if trace else []) + (["--overlay", overlay] if overlay else [])
+    args = (["face.y4m", "out.fcb", "--quiet"] + (["--trace", trace] if trace else [])
+            + (["--overlay", overlay] if overlay else []))
     assert encode_main(args) == 2
     check_one_line(capsys.readouterr().err, message)
     assert clip.read_bytes() == before

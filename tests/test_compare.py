@@ -16,16 +16,16 @@ from conftest import clip_path, sample_clip
 import codec
 import codec.bench.compare as compare_module
 import codec.bench.strip as strip_module
-from codec.cli import report_main, report_parser
 from codec.bench.compare import compare
 from codec.bench.elementary import access_unit_sizes
 from codec.bench.envelope import best_within, envelope, nearest_rate
 from codec.bench.face_box import face_box_from_landmarks
 from codec.bench.fc_sweep import encode_defaults, fc_label, for_clip, is_default, resolve
-from codec.bench.peers import PEERS, parse_peers
 from codec.bench.peer_configs import Config, repeat_frames
+from codec.bench.peers import PEERS, parse_peers
 from codec.bench.rd_markdown import format_markdown
 from codec.bench.rd_points import peer_point
+from codec.cli import report_main, report_parser
 from codec.files.y4m import Y4MReader, Y4MWriter
 
 SAMPLE = codec.__path__[0] + "/data/foreman_qcif_50f.y4m"
@@ -96,6 +96,7 @@ def test_compare_options_parse_on_fc_reports_parser(capsys):
     assert "unknown peer 'vp9'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_fc_only_comparison_needs_no_ffmpeg(tmp_path):
     ref = clip_path("suzie_qcif_120f")
     default_q = encode_defaults()["keyframe_quality"]
@@ -125,6 +126,7 @@ def test_sweep_keywords_take_encode_defaults():
     assert for_clip({"rate": 3}, 352, 288, 15.0)["rate"] == 6  # 4x the pixels, half the frame rate
 
 
+@pytest.mark.slow
 @needs_ffmpeg
 def test_x264_on_a_short_cut(tmp_path, monkeypatch, capsys):
     ref = clip_path("foreman_qcif_100f")
@@ -212,6 +214,7 @@ def test_repeat_frames_brings_back_the_rate():
     assert list(repeat_frames(iter("ab"), 3, 10)) == list("aaabbb")
 
 
+@pytest.mark.slow
 @needs_ffmpeg
 def test_strip_layout(tmp_path):
     ref = clip_path("suzie_qcif_120f")

@@ -43,7 +43,8 @@ def test_runner_fails_a_wrong_decoder(tmp_path):
         "    w = Y4MWriter(f, d.info)\n"
         "    [w.write(frames[0]) for _ in frames]\n"
     )
-    run = subprocess.run(RUN + [f"{sys.executable} {fake} {{stream}} {{output}}", "--case", "model_qcif", "--case", "freeze_qcif"],
+    run = subprocess.run(RUN + [f"{sys.executable} {fake} {{stream}} {{output}}",
+                                "--case", "model_qcif", "--case", "freeze_qcif"],
                          capture_output=True, text=True)
     assert run.returncode == 1
     assert "FAIL  model_qcif" in run.stdout and "PASS  freeze_qcif" in run.stdout
@@ -84,6 +85,7 @@ def test_cleanroom_parser_refuses_non_streams(tmp_path):
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_cleanroom_parser_agrees_on_randomly_damaged_streams():
     """Bit flips, deletions and insertions: both parsers give the same trace, or both refuse."""
     import importlib.util

@@ -7,18 +7,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA as DATA
+from conftest import shared_variant
 
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_tracker import DOUBT_PATIENCE, FaceTracker
 from codec.encoding.loop import find_face
 from codec.errors import DoubtfulFitError
-from codec.bench.variants import load_variant
 
 
 @pytest.fixture(scope="module")
 def bowing():
-    return load_variant("bowing_cif_300f", None, DATA, 164)
+    return shared_variant("bowing_cif_300f", None, 164)
 
 
 def test_a_fit_whose_eyes_disagree_is_refused_then_taken(bowing):

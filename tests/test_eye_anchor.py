@@ -7,12 +7,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from conftest import shared_variant
 
 from codec.analysis.eye_anchor import predicted_eyes
 from codec.analysis.face_tracker import FaceTracker
 from codec.errors import AnalysisError
-from codec.bench.variants import load_variant
-from conftest import SHARED_DATA as DATA
 
 
 def _rolled(y: np.ndarray, ref5: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
@@ -28,7 +27,7 @@ def _rolled(y: np.ndarray, ref5: np.ndarray, angle: float) -> tuple[np.ndarray, 
 def test_the_anchor_finds_the_eyes_from_displaced_eyes_on_rolled_faces(clip, variant):
     """Given eyes 0.1 iod off, on the first frame rolled by 0 and +-0.4 rad: the predicted eye
     centres lie within 0.07 iod of the reference (measured: 0.054 at worst)."""
-    frames, k5 = load_variant(clip, variant, DATA, count=1)
+    frames, k5 = shared_variant(clip, variant, count=1)
     for angle in (0.0, 0.4, -0.4):
         y, ref = _rolled(frames[0].y, k5[0], angle)
         iod = np.linalg.norm(ref[1] - ref[0])
@@ -44,7 +43,7 @@ def test_the_eyes_of_a_face_behind_glasses_hold_after_it_walks_back_in(variant):
     glasses (iod) and five-point NME: as is, 0.136 / 0.117 and 0.098 without the anchor (its
     weight 0), 0.078 / 0.114 and 0.078 with it; mirrored, 0.156 / 0.165 and 0.108 without,
     0.061 / 0.086 and 0.073 with it."""
-    frames, k5 = load_variant("bowing_cif_300f", variant, DATA)
+    frames, k5 = shared_variant("bowing_cif_300f", variant)
     tracker, started, errs = FaceTracker(), False, []
     for i in range(150, 200):
         if not started:

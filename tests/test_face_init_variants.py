@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import shared_variant
 
 from codec.analysis.face_detector import find_faces
 from codec.analysis.face_init import initial_points
+from codec.bench.variants import VARIANTS, side_by_side
 from codec.errors import AnalysisError
-from codec.bench.variants import VARIANTS, load_variant, side_by_side
-from conftest import SHARED_DATA as DATA
 
 
 def nme(points5: np.ndarray, ref5: np.ndarray) -> np.ndarray:
@@ -20,7 +20,7 @@ def nme(points5: np.ndarray, ref5: np.ndarray) -> np.ndarray:
 
 
 def first_frame(clip: str, variant: str | None):
-    frames, k5 = load_variant(clip, variant, DATA, count=1)
+    frames, k5 = shared_variant(clip, variant, count=1)
     return frames[0], k5[0]
 
 
@@ -45,7 +45,7 @@ def test_keyframe_eyes_behind_glasses(variant):
     and lid (KEYFRAME_EYE_WINDOW), which keeps the rims out.  Measured on every 10th face frame
     from 60 to 190: mean eye error 0.043-0.046 iod (with the tracker's wider window 0.062-0.075,
     which the rims drew up to 0.13 away)."""
-    frames, k5 = load_variant("bowing_cif_300f", variant, DATA)
+    frames, k5 = shared_variant("bowing_cif_300f", variant)
     errs = []
     for i in range(60, 200, 10):
         if not np.isfinite(k5[i]).all():

@@ -8,20 +8,20 @@ import json
 from fractions import Fraction
 
 import numpy as np
+import pytest
+from conftest import clip_path, landmarks, shared_variant
 
 from codec.analysis.face_tracker import FaceTracker
+from codec.bench.variants import VARIANTS
 from codec.encoder import encode
 from codec.encoding.refit import MAX_DRIFT, WINDOW
 from codec.encoding.scene_policy import ScenePolicy
-from codec.bench.variants import VARIANTS, load_variant
 from codec.files.y4m import Y4MReader
 from codec.frame import StreamInfo
-from conftest import SHARED_DATA as DATA
-from conftest import clip_path
 
 
 def test_drift_is_the_faces_move_from_its_keyframe_place_in_iod():
-    frames, _ = load_variant("akiyo_cif_60f", None, DATA, 1)
+    frames, _ = shared_variant("akiyo_cif_60f", None, 1)
     frame = frames[0]
     tracker = FaceTracker()
     tracker.start(frame)
@@ -36,6 +36,7 @@ def test_drift_is_the_faces_move_from_its_keyframe_place_in_iod():
     assert abs(tracker.drift() - shift / iod) < 0.1
 
 
+@pytest.mark.slow
 def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at_once(tmp_path):
     """Bowing's first appearance (reference face on frames 56-130): the face keyframe taken as he
     walks in is re-fitted once he has drifted across the room (at most 2 face keyframes, a
@@ -44,7 +45,7 @@ def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at
     face is no longer animated over the bowed head."""
     with Y4MReader(clip_path("bowing_cif_300f")) as reader:
         info, frames = reader.info, [f for _, f in zip(range(150), reader)]
-    ref = np.load(DATA / "bowing_cif_300f.landmarks.npz")["keypoints5"][:150]
+    ref = landmarks("bowing_cif_300f")["keypoints5"][:150]
     trace = tmp_path / "bowing.jsonl"
     encode(frames, tmp_path / "bowing.fcb", info=info, trace=trace)
     rows = [json.loads(line) for line in trace.read_text().splitlines()]
@@ -62,6 +63,7 @@ def test_a_man_who_walks_in_and_bows_is_refitted_once_then_coded_as_the_scene_at
     assert coded >= 0.9 * len(face_frames)
 
 
+@pytest.mark.slow
 def test_in_model_mode_a_man_who_drifts_slowly_is_refitted_without_a_jump(tmp_path):
     """Model mode has no base pictures to bring what a moving person uncovers: bowing's man, who
     keeps moving after his keyframe (no jump of the synthesis error), is re-fitted once he has
@@ -96,11 +98,12 @@ def test_in_model_mode_a_man_who_drifts_slowly_is_refitted_without_a_jump(tmp_pa
     assert late and max(late) <= MAX_DRIFT + max(steps), (max(late), max(steps))
 
 
+@pytest.mark.slow
 def test_a_lighting_change_keys_at_most_once_and_never_codes_the_scene(tmp_path):
     """akiyo lit up or dimmed from frame 30 on (the bright and dark variants' gains): the face is
     still there, so the encoder keeps the face model (measured: no new keyframe when lit up, one
     when dimmed) and never falls back to the scene."""
-    frames, _ = load_variant("akiyo_cif_60f", None, DATA)
+    frames, _ = shared_variant("akiyo_cif_60f", None)
     h, w = frames[0].y.shape
     for change in ("bright", "dark"):
         relit = frames[:30] + [VARIANTS[change].frame(f, w, h) for f in frames[30:]]

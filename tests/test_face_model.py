@@ -5,12 +5,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import landmarks
 
 from codec.errors import ModelError
 from codec.face.model import FEATURE_GROUPS, default_model, load_json
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
 CONTOURS = ("right_eye", "left_eye", "outer_lips", "inner_lips", "face_outline")
 
 
@@ -66,13 +66,12 @@ def test_feature_points_match_reference_definition():
     np.testing.assert_allclose(m.feature_points().mean(0), 0.0, atol=1e-5)  # model centre
 
 
-@pytest.mark.skipif(not (SHARED / "data").exists(), reason="needs ../shared/data")
 @pytest.mark.parametrize("clip", ["akiyo_cif_60f", "foreman_qcif_100f", "suzie_qcif_120f"])
 def test_groups_reproduce_reference_keypoints(clip):
     """Group means of the reference landmarks (via mediapipe_index) are keypoints5, and a
     frontal affine fit of the mesh to the first frame's landmarks leaves small residuals."""
     m = default_model()
-    ref = np.load(SHARED / "data" / f"{clip}.landmarks.npz")
+    ref = landmarks(clip)
     target = ref["landmarks"][0, :468].astype(np.float64)[m.mediapipe_index]
     points5 = np.stack([target[m.groups[g]].mean(0) for g in FEATURE_GROUPS])
     np.testing.assert_allclose(points5, ref["keypoints5"][0], atol=1e-3)

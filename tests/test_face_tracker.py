@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA, clip_path
+from conftest import clip_path, landmarks
 
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_tracker import FaceTracker, FrameAnalysis
@@ -39,7 +39,7 @@ def frames(name: str, n: int | None = None) -> list[Frame]:
 
 
 def reference(name: str) -> np.ndarray:
-    return np.load(SHARED_DATA / f"{name}.landmarks.npz")["keypoints5"].astype(np.float64)
+    return landmarks(name)["keypoints5"].astype(np.float64)
 
 
 def nme(p: np.ndarray, ref: np.ndarray) -> float:

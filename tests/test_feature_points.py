@@ -6,15 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from codec.bench.variants import load_variant
-from conftest import SHARED_DATA as DATA
-from conftest import run_tracker
+from conftest import run_tracker, shared_variant
 
 
 def _point_errors(clip: str, variant: str | None) -> np.ndarray:
     """Per tracked frame and point, the point's error over the reference iod."""
-    frames, ref = load_variant(clip, variant, DATA)
+    frames, ref = shared_variant(clip, variant)
     _, tracked, _ = run_tracker(frames)
     return np.array([np.linalg.norm(a.points5 - ref[i], axis=1) / np.linalg.norm(ref[i, 1] - ref[i, 0])
                      for i, a in tracked])

@@ -89,7 +89,8 @@ def test_report_psnr_agrees_with_independent_computation(freeze_runs, name, caps
 def test_report_with_decoded_file_box_and_plot(freeze_runs, tmp_path, capsys):
     ref, fcb, dec = freeze_runs["suzie_qcif_120f"]
     plot = tmp_path / "psnr.png"
-    assert report_main([str(ref), str(fcb), "--decoded", str(dec), "--box", "40,10,130,130", "--json", "--plot", str(plot)]) == 0
+    argv = [str(ref), str(fcb), "--decoded", str(dec), "--box", "40,10,130,130", "--json", "--plot", str(plot)]
+    assert report_main(argv) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["face_box"] == [40, 10, 130, 130]
     assert report["face_psnr_y"] is not None and 5 < report["face_psnr_y"] < 60

@@ -32,9 +32,9 @@ from hypothesis import strategies as st
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
 from codec.bitstream.param_trace import stream_trace
-from codec.encoding.pictures import encode_keyframe
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.decoder import Decoder
+from codec.encoding.pictures import encode_keyframe
 from codec.errors import BitstreamError, CodecError, DecodeWarning
 from codec.frame import Frame, StreamInfo
 
@@ -78,6 +78,7 @@ def test_random_bytes(data):
     assert fuzz.decode_case(SIGNATURE + data)[0] in ("ok", "capped", "error")
 
 
+@pytest.mark.slow
 @settings(max_examples=3000, **FAST)
 @given(st.sampled_from([FREEZE16, FREEZE32]), st.integers(0, 2**32), st.integers(1, 4))
 def test_mutated_freeze_streams(seed, rng_seed, rounds):
@@ -86,12 +87,14 @@ def test_mutated_freeze_streams(seed, rng_seed, rounds):
     fuzz.decode_case(data)
 
 
+@pytest.mark.slow
 @settings(max_examples=1200, **FAST)
 @given(st.sampled_from([MODEL32, MODEL32_REKEY]), st.integers(0, 2**32), st.integers(1, 4))
 def test_mutated_model_streams_parameter_layer(seed, rng_seed, rounds):
     fuzz.trace_case(_mutated(seed, rng_seed, rounds))
 
 
+@pytest.mark.slow
 @settings(max_examples=300, **FAST)
 @given(st.sampled_from([MODEL32, MODEL32_REKEY]), st.integers(0, 2**32), st.integers(1, 3))
 def test_mutated_model_streams_full_decode(seed, rng_seed, rounds):
@@ -179,7 +182,8 @@ def test_end_counts_and_keyframe_numbers_keep_the_output_bounded(end_count, key_
     packets = streams.split_packets(FREEZE16)
     middle = [(PacketType.FRAME, bytes([i, 1])) for i in range(frames_before)]
     if rekey:
-        middle.append((PacketType.KEYFRAME, Keyframe(key_number, Keyframe.from_payload(packets[1][1], "s").image).to_payload()))
+        image = Keyframe.from_payload(packets[1][1], "s").image
+        middle.append((PacketType.KEYFRAME, Keyframe(key_number, image).to_payload()))
         middle.append((PacketType.FRAME, bytes([key_number % 256, 1])))
     data = streams.join_packets(packets[:2] + middle + [(PacketType.END, end_payload(end_count))])
     outcome, frames = fuzz.decode_case(data, max_frames=None)
@@ -261,7 +265,8 @@ def test_a_gap_within_the_bound_is_concealed_lazily():
     """A keyframe 255 frames on, after one frame: within 256 + 16 x 1, so concealed — one frame at
     a time as they are taken, and recorded as one range."""
     image = Keyframe.from_payload(streams.split_packets(FREEZE16)[1][1], "seed").image
-    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
+    data = _freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"),
+                        build_packet(PacketType.KEYFRAME, Keyframe(256, image).to_payload()),
                         build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload(257)))
     with pytest.warns(DecodeWarning, match="frames 1-255 missing before a keyframe"):
         decoder = Decoder(io.BytesIO(data))
@@ -296,7 +301,8 @@ def test_payload_varints_over_4_bytes_are_refused(varint):
 ])
 def test_a_keyframe_picture_of_another_size_is_refused(side, message):
     h, w = side
-    other = encode_keyframe(Frame(np.zeros((h, w), np.uint8), np.zeros((h // 2, w // 2), np.uint8), np.zeros((h // 2, w // 2), np.uint8)))
+    chroma = np.zeros((h // 2, w // 2), np.uint8)
+    other = encode_keyframe(Frame(np.zeros((h, w), np.uint8), chroma, chroma.copy()))
     packets = streams.split_packets(FREEZE16)
     packets[1] = (PacketType.KEYFRAME, Keyframe(0, other).to_payload())
     with pytest.raises(BitstreamError, match=message):
@@ -344,7 +350,8 @@ def test_fc_decode_of_a_tiny_stream_claiming_2_28_frames_stops_in_small_memory(t
     under 1 GiB of address space and 1 MiB per file, writes the one frame, warns in one line naming
     the file, and exits 0 at once.  (It wrote until 100 GB or a MemoryError.)"""
     stream = tmp_path / "claims.fcb"
-    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"), build_packet(PacketType.END, end_payload((1 << 28) - 1))))
+    stream.write_bytes(_freeze_with(build_packet(PacketType.FRAME, b"\x00\x01"),
+                                    build_packet(PacketType.END, end_payload((1 << 28) - 1))))
     assert len(stream.read_bytes()) < 200
     out = tmp_path / "out.y4m"
     run = subprocess.run([str(BIN / "fc-decode"), str(stream), "-o", str(out), "--quiet"], preexec_fn=_limits,

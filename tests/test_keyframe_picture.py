@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
+from conftest import CLIPS, SHARED_DATA, clip_path
 
 from codec.bitstream.picture import decode_keyframe
 from codec.encoding.pictures import encode_keyframe
@@ -22,12 +22,13 @@ TOP_ROWS_MAX_ERROR = 12
 #: Chroma rows checked: the three that version 1 spoiled.
 TOP_ROWS = 3
 
-SHARED_CLIPS = sorted(p.name for p in SHARED_DATA.glob("*.y4m")) if SHARED_DATA.exists() else []
+#: Every clip in ../shared/data; without it, the clips conftest knows, which then skip.
+SHARED_CLIPS = sorted(p.stem for p in SHARED_DATA.glob("*.y4m")) or sorted(CLIPS)
 
 
 @pytest.mark.parametrize("clip", SHARED_CLIPS)
 def test_no_chroma_stripe_in_the_top_rows(clip):
-    with Y4MReader(SHARED_DATA / clip) as reader:
+    with Y4MReader(clip_path(clip)) as reader:
         middle = reader.estimated_frames() // 2
         frames = [f for i, f in zip(range(middle + 1), reader) if i in (0, middle)]
     for frame in frames:

@@ -11,18 +11,18 @@ import pytest
 
 from codec.bitstream.packets import StreamHeader
 from codec.bitstream.param_trace import stream_trace
-from codec.bitstream.reader import FcbReader
 from codec.bitstream.params import INTERPOLATED, ParamDecoder, frame_fields, level_frames
+from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.walk import FramePacket, walk_packets
 from codec.bitstream.writer import FcbWriter
-from codec.encoding.config import quantiser_for_quality
 from codec.encoding.appearance import AppearanceLayer
+from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
-from codec.report.packet_listing import inspect_packets
 from codec.face.fit import KeyframeFit
 from codec.face.model import default_model
 from codec.frame import Frame, StreamInfo
+from codec.report.packet_listing import inspect_packets
 
 MODEL = default_model()
 INFO = StreamInfo(176, 144, Fraction(30), (1, 1), "420jpeg")

@@ -42,9 +42,6 @@ from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
 from codec.encoding.param_coding import ParamEncoder
 from codec.errors import BitstreamError, DecodeWarning
-from codec.metrics import psnr
-from codec.report.packet_listing import inspect_packets
-from codec.report.report import stream_breakdown
 from codec.face.fit import (
     TRACKED_GROUPS,
     KeyframeFit,
@@ -57,6 +54,9 @@ from codec.face.fit import (
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
 from codec.files.y4m import Y4MReader
+from codec.metrics import psnr
+from codec.report.packet_listing import inspect_packets
+from codec.report.report import stream_breakdown
 
 MODEL = default_model()
 
@@ -147,7 +147,8 @@ def test_fit_round_trip_and_reference_fit_matches_landmarks():
     assert np.abs(q.offsets - fit.offsets).max() <= FIT_OFFSET_STEP / 2 + 1e-12  # rounded to the step
     assert decode_fit(encode_fit(q), "t").offsets.tolist() == q.offsets.tolist()
     lm = landmarks("suzie_qcif_120f")["landmarks"][0][MODEL.mediapipe_index]
-    assert np.abs(keyframe_points(MODEL, q) - lm).max() < FIT_OFFSET_STEP / 2 + 0.05  # the step's rounding, and the scale's and origin's
+    # the step's rounding, and the scale's and origin's
+    assert np.abs(keyframe_points(MODEL, q) - lm).max() < FIT_OFFSET_STEP / 2 + 0.05
     with pytest.raises(BitstreamError, match="malformed keyframe fit"):
         decode_fit(encode_fit(q)[:9], "t")  # the fixed fields cut short (the offsets' code never runs out)
 
@@ -340,7 +341,8 @@ def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
     assert frame_rows[2]["undecodable"] == "malformed frame parameters" and "pose" not in frame_rows[2]
     # Frame 3 is predicted from the levels the decoder kept: frame 1's, as the decoder does (§6 step 5).
     assert frame_rows[3]["intra"] == [False] and "undecodable" not in frame_rows[3]
-    assert frame_rows[3]["pose"][0][3] - frame_rows[1]["pose"][0][3] == pytest.approx(0.75)  # one step: frame 3 - frame 2
+    # one step: frame 3 - frame 2
+    assert frame_rows[3]["pose"][0][3] - frame_rows[1]["pose"][0][3] == pytest.approx(0.75)
 
 
 def test_report_measures_a_truncated_stream_as_the_decoder_shows_it(tmp_path, capsys):
@@ -361,7 +363,8 @@ def test_report_measures_a_truncated_stream_as_the_decoder_shows_it(tmp_path, ca
     assert report_main([str(clip_path("suzie_qcif_120f")), str(stream), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["frames"] == report["frames_compared"] == len(report["per_frame"]) == decoded
-    assert report["bytes"]["total"] == [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"][12]["offset"]
+    frame_packets = [r for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]
+    assert report["bytes"]["total"] == frame_packets[12]["offset"]
     assert all(row["bits"] > 0 for row in report["per_frame"])
 
 

@@ -7,12 +7,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from conftest import shared_variant
 
 from codec.analysis.face_detector import DetectedFace
 from codec.analysis.face_init import MOUTH_SHIFT_PER_BASE, five_points, initial_points, mouth_corners
 from codec.errors import AnalysisError
-from codec.bench.variants import load_variant
-from conftest import SHARED_DATA as DATA
 
 #: Eye centres of the drawn faces: 64 px apart, so frame pixels are canonical pixels (1/64 iod).
 EYES = np.array([[68.0, 60.0], [132.0, 60.0]])
@@ -65,7 +64,7 @@ def test_suzie_turned_mouth_corners(variant):
     """Suzie's frame 100 (head turned, mouth off the eyes' middle): before the slit was followed,
     one corner was put near the mouth's middle, 0.21-0.30 iod off (as is, at 1/2, mirrored);
     measured now 0.07-0.16."""
-    frames, k5 = load_variant("suzie_qcif_120f", variant, DATA, count=101)
+    frames, k5 = shared_variant("suzie_qcif_120f", variant, count=101)
     ref = k5[100]
     points = initial_points(frames[100].y).points5
     err = np.linalg.norm(points[3:] - ref[3:], axis=1) / np.linalg.norm(ref[1] - ref[0])
@@ -89,7 +88,7 @@ def test_small_face_mouth_corners_stay_off_the_nose_shadow():
     """Foreman at 1/3 (iod 8-10 px), every fifth frame with a face found (15 of 20): the nose's
     shadow reaches into the band searched for the slit, and its edge was taken for the slit on
     frame 1 (corners 0.47 iod off on average); measured now: worst frame 0.19, mean 0.10."""
-    frames, k5 = load_variant("foreman_qcif_100f", "third", DATA)
+    frames, k5 = shared_variant("foreman_qcif_100f", "third")
     errs = []
     for i in range(1, len(frames), 5):
         ref = k5[i]
@@ -120,7 +119,7 @@ def test_small_face_tracked_mouth_corners_do_not_drift():
     0.115); searched near the tracked corners, measured 0.057 and 0.051."""
     from conftest import run_tracker
 
-    frames, k5 = load_variant("foreman_qcif_100f", "half", DATA)
+    frames, k5 = shared_variant("foreman_qcif_100f", "half")
     _, tracked, _ = run_tracker(frames)
     err = {i: np.linalg.norm(a.points5[3:] - k5[i, 3:], axis=1).mean() / np.linalg.norm(k5[i, 1] - k5[i, 0])
            for i, a in tracked if not a.lost}

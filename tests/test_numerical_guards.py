@@ -78,11 +78,13 @@ def test_field_with_extreme_parameters_is_finite_or_refused(options):
 
 
 def test_field_with_zero_q_sigma_is_refused():
-    finite_or_clean(lambda: field_arrays(potential_field(CIRCLE, q_sigma=0)))
+    with pytest.raises(ValueError, match=r"q_sigma and i_max \(eq. 2.14\) must be finite and positive, got 0, 1.0"):
+        potential_field(CIRCLE, q_sigma=0)
 
 
 def test_field_with_zero_i_max_is_refused():
-    finite_or_clean(lambda: field_arrays(potential_field(CIRCLE, i_max=0)))
+    with pytest.raises(ValueError, match=r"q_sigma and i_max \(eq. 2.14\) must be finite and positive, got 4.0, 0"):
+        potential_field(CIRCLE, i_max=0)
 
 
 def test_field_samples_far_outside_are_clamped_and_finite():
@@ -117,7 +119,8 @@ def test_snake_with_extreme_parameters_stays_finite_and_inside(options):
 
 
 def test_snake_with_zero_damping_is_refused():
-    finite_or_clean(lambda: Snake(SnakeParams(gamma=0.0, max_iter=10)).fit(FIELD, RING).points)
+    with pytest.raises(ValueError, match="SnakeParams.gamma must be finite and positive, got 0.0"):
+        SnakeParams(gamma=0.0, max_iter=10)
 
 
 DEGENERATE = {
@@ -195,29 +198,33 @@ def test_two_layer_mesh_with_extreme_constants_is_finite_or_refused(params, inte
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_spring_relax_refuses_non_finite_targets(bad):
-    finite_or_clean(lambda: SpringMesh(GRID, EDGES).relax(np.full_like(GRID, bad), MASK))
+    mesh = SpringMesh(GRID, EDGES)
+    with pytest.raises(ValueError, match=r"spring targets must be finite and within 1e\+12 px"):
+        mesh.relax(np.full_like(GRID, bad), MASK)
+    np.testing.assert_array_equal(mesh.positions, GRID)  # refused before any step
 
 
-def test_spring_relax_with_a_target_beyond_1e154_is_finite_or_refused():
+def test_spring_relax_refuses_a_target_beyond_1e154():
+    """Squared, such a distance would overflow; targets are refused past MAX_COORDINATE (1e12 px)."""
     target = GRID.copy()
     target[0] += 1e200
-    finite_or_clean(lambda: SpringMesh(GRID, EDGES).relax(target, MASK))
+    with pytest.raises(ValueError, match=r"spring targets must be finite and within 1e\+12 px"):
+        SpringMesh(GRID, EDGES).relax(target, MASK)
 
 
-@pytest.mark.parametrize("params", [{"steps_per_frame": 0}, {"mass": 0}], ids=str)
-def test_spring_constants_that_divide_by_zero_are_refused(params):
-    finite_or_clean(lambda: TwoLayerMesh(GRID, EDGES, SpringParams(**params)).relax(GRID, MASK))
+@pytest.mark.parametrize("params, message", [
+    ({"steps_per_frame": 0}, "SpringParams.steps_per_frame must be a whole number >= 1, got 0"),
+    ({"mass": 0}, "SpringParams.mass must be finite and positive, got 0"),
+], ids=["steps_per_frame", "mass"])
+def test_spring_constants_that_divide_by_zero_are_refused(params, message):
+    with pytest.raises(ValueError, match=message):
+        SpringParams(**params)
 
 
 @pytest.mark.parametrize("integrator", ["explicit", "implicit"])
 def test_negative_mass_is_refused(integrator):
-    def run():
-        mesh = TwoLayerMesh(GRID, EDGES, SpringParams(mass=-1, integrator=integrator))
-        target = GRID.copy()
-        target[0] += 3
-        return mesh.relax(target, MASK)
-
-    finite_or_clean(run)
+    with pytest.raises(ValueError, match="SpringParams.mass must be finite and positive, got -1"):
+        SpringParams(mass=-1, integrator=integrator)
 
 
 def test_spring_mesh_refuses_non_finite_rest_vertices():

@@ -1,7 +1,8 @@
-"""MS-SSIM against pytorch-msssim, VMAF against libvmaf's value, chroma PSNR in the face box."""
+"""MS-SSIM against pytorch-msssim, VMAF against libvmaf run alongside, chroma PSNR in the face box."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import cv2
@@ -9,10 +10,10 @@ import numpy as np
 import pytest
 from conftest import sample_clip
 
-from codec.report.frame_quality import chroma_box, compare_frames
-from codec.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame
+from codec.metrics import MS_SSIM_WEIGHTS, ms_ssim, ms_ssim_scales, similarity_db, ssim
+from codec.report.frame_quality import chroma_box, compare_frames
 
 SAMPLE = Path(__file__).resolve().parents[1] / "codec" / "data" / "foreman_qcif_50f.y4m"
 
@@ -66,20 +67,80 @@ def test_similarity_db():
     assert similarity_db(1.0) == 100.0
 
 
-def test_vmaf_agrees_with_libvmaf():
-    """The bundled sample's first 30 frames against their luma blurred and quantised.
+def _libvmaf(ref: list[Frame], dist: list[Frame], log: Path) -> float:
+    """libvmaf's VMAF of ``dist`` against ``ref`` (its default model, vmaf_v0.6.1; mean over frames),
+    through the FFmpeg that PyAV bundles: the reference implementation, run on this machine."""
+    import gc
 
-    libvmaf's value, 72.472984 (pooled mean, model vmaf_v0.6.1), was measured with the ffmpeg that
-    the PyPI wheel imageio-ffmpeg 0.8.1 ships (n9.0.2, built with libvmaf), on the two clips this
-    test writes: ``ffmpeg -i dist.y4m -i ref.y4m -lavfi libvmaf=log_fmt=json:log_path=v.json -f null -``.
+    av = pytest.importorskip("av")
+    if "libvmaf" not in av.filter.filters_available:
+        pytest.skip("PyAV's FFmpeg has no libvmaf filter")
+    height, width = ref[0].y.shape
+
+    def drain(sink):
+        try:
+            while True:
+                sink.pull()
+        except (av.BlockingIOError, av.EOFError):
+            pass
+
+    def run():
+        graph = av.filter.Graph()
+        args = f"video_size={width}x{height}:pix_fmt=yuv420p:time_base=1/25:pixel_aspect=1/1"
+        sources = [graph.add("buffer", args) for _ in range(2)]  # libvmaf takes the distorted clip first
+        vmaf, sink = graph.add("libvmaf", f"log_fmt=json:log_path={log}"), graph.add("buffersink")
+        for pad, source in enumerate(sources):
+            source.link_to(vmaf, 0, pad)
+        vmaf.link_to(sink)
+        graph.configure()
+        for i, pair in enumerate(zip(dist, ref)):
+            for source, f in zip(sources, pair):
+                frame = av.VideoFrame.from_ndarray(np.concatenate([p.ravel() for p in f.planes]).reshape(-1, width),
+                                                   format="yuv420p")
+                frame.pts = i
+                source.push(frame)
+            drain(sink)
+        for source in sources:
+            source.push(None)
+        drain(sink)
+
+    run()
+    gc.collect()  # libvmaf pools the frames and writes its log when the graph is freed
+    return json.loads(log.read_text())["pooled_metrics"]["vmaf"]["mean"]
+
+
+def _blurred(frames: list[Frame], sigma: float, step: int) -> list[Frame]:
+    """The frames' luma blurred by ``sigma`` and quantised to ``step`` levels."""
+    return [Frame((cv2.GaussianBlur(f.y, (5, 5), sigma) // step * step + step // 2).astype(np.uint8), f.u, f.v)
+            for f in frames]
+
+
+def test_vmaf_agrees_with_libvmaf(tmp_path):
+    """The bundled sample's first 30 frames against their luma blurred and quantised, scored by
+    vmaf-torch here and by libvmaf on the same machine.
+
+    vmaf-torch computes in floating point where libvmaf uses fixed point; its authors measured
+    differences of at most 0.027 (mean 0.006) against libvmaf on the 79 clips of the Netflix
+    public dataset (vmaf-torch 1.1.0's README).  0.05 is that bound with a margin.
     """
     pytest.importorskip("vmaf_torch")
     with Y4MReader(SAMPLE) as reader:
         ref = [f for _, f in zip(range(30), reader)]
-    dist = [Frame((cv2.GaussianBlur(f.y, (5, 5), 1.0) // 8 * 8 + 4).astype(np.uint8), f.u, f.v) for f in ref]
-    q = compare_frames(ref, dist, vmaf=True)
-    assert q.vmaf == pytest.approx(72.472984, abs=0.05)
-    assert compare_frames(ref[:8], ref[:8], vmaf=True).vmaf > 99  # identical clips: the top of the scale
+    dist = _blurred(ref, 1.0, 8)
+    expected = _libvmaf(ref, dist, tmp_path / "vmaf.json")
+    assert 40 < expected < 95  # a middling distortion: neither end of the scale, where clipping hides errors
+    assert compare_frames(ref, dist, vmaf=True).vmaf == pytest.approx(expected, abs=0.05)
+
+
+def test_vmaf_is_highest_for_identical_clips_and_falls_as_the_distortion_grows():
+    pytest.importorskip("vmaf_torch")
+    with Y4MReader(SAMPLE) as reader:
+        ref = [f for _, f in zip(range(8), reader)]
+    scores = [compare_frames(ref, dist, vmaf=True).vmaf
+              for dist in (ref, _blurred(ref, 0.8, 4), _blurred(ref, 1.0, 8), _blurred(ref, 2.0, 16))]
+    assert scores[0] > 99  # identical clips: the top of the scale
+    assert all(0 <= s <= 100 for s in scores)
+    assert scores == sorted(scores, reverse=True) and len(set(scores)) == 4, scores
 
 
 def test_face_chroma_psnr_sees_a_chroma_defect_inside_the_box():

@@ -13,20 +13,20 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from conftest import clip_path
+from conftest import clip_path, shared_file
 from test_model_stream import reference_fit
 from test_synth_pose import TRAJECTORIES
 
+from codec.bench.face_box import face_box_from_landmarks
 from codec.decoder import Decoder
 from codec.encoder import encode
 from codec.encoding.config import quantiser_for_quality
 from codec.encoding.pose_search import DEFAULT_ROUNDS, PoseRefiner, reduce, to_reduced
-from codec.report import synth
-from codec.bench.face_box import face_box_from_landmarks
-from codec.metrics import psnr
 from codec.face.model import default_model
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, StreamInfo
+from codec.metrics import psnr
+from codec.report import synth
 from codec.synthesis.animator import FaceAnimator
 
 MODEL = default_model()
@@ -106,7 +106,7 @@ def test_search_raises_face_psnr_on_a_real_clip(tmp_path):
     clip = "suzie_qcif_120f"
     reader = Y4MReader(clip_path(clip))
     frames = [f for _, f in zip(range(40), reader)]
-    box = face_box_from_landmarks(clip_path(clip).with_suffix(".landmarks.npz"), 176, 144, 40)
+    box = face_box_from_landmarks(shared_file(f"{clip}.landmarks.npz"), 176, 144, 40)
     x0, y0, x1, y1 = box
     results = {}
     for rounds in (None, DEFAULT_ROUNDS):
@@ -135,7 +135,8 @@ def test_search_brings_the_coded_pose_closer_to_the_truth_on_a_synthetic_clip(tm
         trace = tmp_path / f"{rounds}.jsonl"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            encode(frames, tmp_path / "s.fcb", info=info, mode="model", trace=trace, search_rounds=rounds, quality=SEARCH_QUALITY)
+            encode(frames, tmp_path / "s.fcb", info=info, mode="model", trace=trace, search_rounds=rounds,
+                   quality=SEARCH_QUALITY)
         coded = np.array([json.loads(line)["pose_coded"] for line in trace.read_text().splitlines()])
         errors[rounds] = np.abs(coded - poses).mean(axis=0)[:3]
     assert errors[DEFAULT_ROUNDS].sum() < errors[None].sum()

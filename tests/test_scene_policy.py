@@ -12,8 +12,8 @@ from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.scene_policy import ScenePolicy
-from codec.report.packet_listing import inspect_packets
 from codec.frame import Frame, StreamInfo
+from codec.report.packet_listing import inspect_packets
 
 
 def _frame(value: float, noise: float = 2.0, seed: int = 0) -> Frame:

@@ -152,7 +152,8 @@ def test_worked_example_is_what_the_encoder_writes(tmp_path):
 
     grey = Frame(np.full((16, 16), 128, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))
     out = tmp_path / "tiny.fcb"
-    encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), mode="freeze", keyframe_quality=60)
+    encode([grey, grey], out, info=StreamInfo(16, 16, Fraction(25), (1, 1), "420jpeg"), mode="freeze",
+           keyframe_quality=60)
     assert out.read_bytes() == spec_hex_dump()
 
 

@@ -10,8 +10,8 @@ from conftest import clip_path
 
 from codec.cli import report_main, synth_main
 from codec.errors import CodecError
-from codec.report.synth import parse_trajectory
 from codec.files.y4m import Y4MReader
+from codec.report.synth import parse_trajectory
 
 TRAJECTORY = {
     "frames": 24,
@@ -51,7 +51,8 @@ def test_synth_renders_with_truth_and_its_stream_decodes_faithfully(tmp_path, ca
     traj = tmp_path / "traj.json"
     traj.write_text(json.dumps(TRAJECTORY))
     out, fcb = tmp_path / "synth.y4m", tmp_path / "truth.fcb"
-    assert synth_main([str(texture), str(out), "--trajectory", str(traj), "--fcb", str(fcb), "--keyframe-quality", "90"]) == 0
+    argv = [str(texture), str(out), "--trajectory", str(traj), "--fcb", str(fcb), "--keyframe-quality", "90"]
+    assert synth_main(argv) == 0
     truth = json.loads(out.with_suffix(".truth.json").read_text())
     frames = list(Y4MReader(out))
     assert len(frames) == truth["frames"] == 24 and len(truth["per_frame"][5]["points5"]) == 5

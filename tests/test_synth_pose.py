@@ -14,8 +14,8 @@ import pytest
 from conftest import clip_path
 
 from codec.analysis.face_tracker import FaceTracker
-from codec.report import synth
 from codec.face.model import default_model
+from codec.report import synth
 
 TRAJECTORIES = {
     # the trajectory: θy underestimated (MAE 0.077) when the nose was taken as matched

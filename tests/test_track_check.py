@@ -7,19 +7,19 @@ import json
 from fractions import Fraction
 
 import numpy as np
+from conftest import shared_variant
 
 from codec.analysis.face_init import initial_points
 from codec.analysis.face_tracker import FaceTracker
 from codec.analysis.track_check import CHECK_PERIOD, CONFIRMATIONS, MAX_DISAGREEMENT, TrackCheck
+from codec.bench.variants import side_by_side
 from codec.encoder import encode
 from codec.errors import AnalysisError
-from codec.bench.variants import load_variant, side_by_side
 from codec.frame import Frame, StreamInfo
-from conftest import SHARED_DATA as DATA
 
 
 def akiyo(count=1):
-    return load_variant("akiyo_cif_60f", None, DATA, count)
+    return shared_variant("akiyo_cif_60f", None, count)
 
 
 def test_a_track_off_the_face_is_judged_wrong_after_confirmation():
@@ -48,7 +48,7 @@ def test_one_bad_check_is_not_a_loss():
 
 def test_trace_says_what_was_tracked(tmp_path):
     """Five frames of suzie, then grey: the grey frames have no face, so no points or box."""
-    frames, _ = load_variant("suzie_qcif_120f", None, DATA, 5)
+    frames, _ = shared_variant("suzie_qcif_120f", None, 5)
     grey = Frame(np.full_like(frames[0].y, 128), frames[0].u.copy(), frames[0].v.copy())
     clip = frames + [grey] * 3
     info = StreamInfo(176, 144, Fraction(30))
@@ -66,8 +66,8 @@ def test_trace_says_what_was_tracked(tmp_path):
 
 def test_encoder_codes_the_face_asked_for(tmp_path):
     """Suzie (the larger face) and akiyo at half size side by side; ``face=1`` codes akiyo."""
-    suzie, ref_s = load_variant("suzie_qcif_120f", None, DATA, 3)
-    small, ref_a = load_variant("akiyo_cif_60f", "half", DATA, 3)
+    suzie, ref_s = shared_variant("suzie_qcif_120f", None, 3)
+    small, ref_a = shared_variant("akiyo_cif_60f", "half", 3)
     clip = side_by_side(suzie, small)
     info = StreamInfo(352, 144, Fraction(30))
     for face, ref in ((0, ref_s), (1, ref_a + [176, 0])):
@@ -81,7 +81,7 @@ def test_encoder_codes_the_face_asked_for(tmp_path):
 def test_a_face_that_walks_in_is_tracked_once_found():
     """Bowing's first appearance (frames 50-134): as the encoder, start on the first frame with
     a face and restart when lost.  Measured: coverage 0.99, mean NME 0.10 over the whole clip."""
-    frames, ref = load_variant("bowing_cif_300f", None, DATA, 135)
+    frames, ref = shared_variant("bowing_cif_300f", None, 135)
     tracker, started, covered, errs = FaceTracker(), False, 0, []
     face_frames = [i for i in range(50, 135) if np.isfinite(ref[i]).all()]
     for i in range(50, 135):
@@ -119,11 +119,13 @@ def test_cli_face_beyond_the_faces_found_codes_the_scene(tmp_path):
     frame is coded as the scene (nothing is refused, nobody is lost from the picture)."""
     import json
 
-    from codec.cli import encode_main
     from conftest import clip_path
 
+    from codec.cli import encode_main
+
     out, trace = tmp_path / "o.fcb", tmp_path / "t.jsonl"
-    assert encode_main([str(clip_path("suzie_qcif_120f")), str(out), "--face", "1", "--quiet", "--trace", str(trace)]) == 0
+    argv = [str(clip_path("suzie_qcif_120f")), str(out), "--face", "1", "--quiet", "--trace", str(trace)]
+    assert encode_main(argv) == 0
     rows = [json.loads(line) for line in trace.read_text().splitlines()]
     assert len(rows) == 120 and {r["mode"] for r in rows} == {"scene"}
     assert all(r["points5"] is None for r in rows)

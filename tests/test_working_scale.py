@@ -5,13 +5,12 @@ analysed as they are."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from conftest import run_tracker, shared_variant
 
 from codec.analysis.working_scale import MIN_WORKING_IOD, WorkingScale
-from codec.bench.variants import load_variant
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.model import default_model
-from conftest import SHARED_DATA as DATA
-from conftest import run_tracker
 
 
 def _points(iod: float, centre=(80.0, 60.0)) -> np.ndarray:
@@ -52,7 +51,7 @@ def test_a_fit_made_on_the_working_picture_lies_on_the_same_face_in_the_frame():
 
 
 def _track(clip: str, variant: str):
-    frames, ref = load_variant(clip, variant, DATA)
+    frames, ref = shared_variant(clip, variant)
     fit, tracked, restarts = run_tracker(frames)
     errs = []
     for i, a in tracked:
@@ -63,6 +62,7 @@ def _track(clip: str, variant: str):
     return fit, ref, np.array(errs), restarts
 
 
+@pytest.mark.slow
 def test_half_size_faces_are_tracked_on_the_enlarged_picture_in_frame_pixels():
     """suzie and foreman at half size (iod 15 and 13 px) are analysed at twice their size, and
     what the tracker returns (points, contours, the keyframe fit) lies on the half-size frame.
