@@ -29,6 +29,7 @@ from codec.encoding.config import (
     MAX_RATE_KBPS,
     MODES,
     PACKET_MS,
+    RECOVERY_PERIOD_S,
     EncoderConfig,
 )
 from codec.encoding.pictures import DEFAULT_QUALITY, crf_for_quality
@@ -134,6 +135,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 < value <= 3600:
+        raise argparse.ArgumentTypeError(f"{text} is outside 0-3600 s (exclusive of 0)")
+    return value
+
+
 _quality = _int_in(1, 100)
 _percent = _int_in(0, 100)
 _positive = _int_in(1, None)
@@ -186,6 +197,10 @@ def encode_parser() -> argparse.ArgumentParser:
         f"{DEFAULT_RATE_BITS_PER_PIXEL * 176 * 144 * 30 / 1000:.0f} kbit/s for QCIF at 30 fps, in proportion to "
         "pixels and frame rate); the closing summary prints the rate reached",
     )
+    p.add_argument("--recovery-period", type=_seconds, metavar="S",
+                   help="appearance mode: a recovery point in the base layer every S seconds, so that a lost packet "
+                   f"costs at most about S seconds of base pictures (e.g. {RECOVERY_PERIOD_S:g} on a lossy link; "
+                   "each costs some quality, most at CIF sizes: docs/failure.md); default none")
     p.add_argument(
         "--quality",
         type=_percent,
@@ -240,7 +255,8 @@ def encode_parser() -> argparse.ArgumentParser:
 def _encode_config(args: argparse.Namespace) -> EncoderConfig:
     """The encoder configuration of fc-encode's flags.  The mode's options default to None here
     (EncoderConfig's defaults apply), so a flag the mode does not take is refused where given."""
-    options = {"rate": args.rate, "keyframe_quality": args.keyframe_quality, "quality": args.quality,
+    options = {"rate": args.rate, "recovery_period": args.recovery_period, "keyframe_quality": args.keyframe_quality,
+               "quality": args.quality,
                "intra_period": args.intra_period, "frames_per_packet": args.frames_per_packet, "face": args.face,
                "search_rounds": args.pose_search, "init": _load_init(args.init)}
     options = {k: v for k, v in options.items() if v is not None}

@@ -32,7 +32,7 @@ from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import Mode, PacketType
+from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec, Mode, PacketType
 from codec.bitstream.walk import (
     BasePacket,
     Damaged,
@@ -127,6 +127,9 @@ class Decoder:
         self._animator: FaceAnimator | None = None
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
         self._base: PictureDecoder | None = None  # the keyframe's AV1 sequence, while intact
+        self._image_codec, self._keyframe_image = ImageCodec.AV1, b""  # the last keyframe's
+        #: BASE sequences count modulo 128 and mark recovery points from version 5 on (§4.4, §7)
+        self._recovery_points = self.header.version[0] >= 5
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
         self._base_last: tuple[int, int] | None = None  # its (sequence, frame_number); None at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
@@ -156,6 +159,7 @@ class Decoder:
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
         self._base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
         self._keyframe = self._base.decode(keyframe.image, "keyframe picture")
+        self._image_codec, self._keyframe_image = keyframe.image_codec, keyframe.image
         self._base_sequence, self._base_last, self._pending = 0, None, {}
         self._animator = None
         if self._model is not None and keyframe.fit:
@@ -163,25 +167,40 @@ class Decoder:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
+    def _restart_base(self) -> None:
+        """Begin the keyframe picture's AV1 sequence again, for a recovery point (§4.4)."""
+        self._base = PictureDecoder(self.header.width, self.header.height, self.name, self._image_codec)
+        self._base.decode(self._keyframe_image, "keyframe picture")
+
     def _base_picture(self, base: BasePicture, offset: int) -> None:
-        """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4)."""
-        if self._base is None:  # before any keyframe, or the sequence is broken
+        """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4); a
+        recovery point begins the sequence again, broken or not."""
+        if self._keyframe is None:  # before any keyframe
             return
         if (base.sequence, base.frame_number) == self._base_last:  # a retransmission of the last one
             return
-        expected = (self._base_sequence + 1) % 256
-        if base.sequence != expected:
-            self._warn(f"BASE packet at offset {offset} is number {base.sequence} of its sequence, expected {expected}: "
-                       "a base picture was lost; animating the last one until the next keyframe")
+        sequence, modulus = base.sequence, 256
+        if self._recovery_points:
+            sequence, modulus = base.sequence % SEQUENCE_MODULUS, SEQUENCE_MODULUS
+            if base.sequence & RECOVERY_POINT:
+                self._restart_base()  # the keyframe's sequence begins again, broken or not
+                self._base_sequence = (sequence - 1) % modulus
+        if self._base is None:  # the sequence is broken until a recovery point or keyframe
+            return
+        expected = (self._base_sequence + 1) % modulus
+        if sequence != expected:
+            self._warn(f"BASE packet at offset {offset} is number {sequence} of its sequence, expected {expected}: "
+                       "a base picture was lost; animating the last one until a recovery point or keyframe")
             self._base = None
             return
         try:
             picture = self._base.decode(base.image)
         except BitstreamError as exc:
-            self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until the next keyframe")
+            self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until a recovery point "
+                       "or keyframe")
             self._base = None
             return
-        self._base_sequence, self._base_last = base.sequence, (base.sequence, base.frame_number)
+        self._base_sequence, self._base_last = sequence, (base.sequence, base.frame_number)
         if base.frame_number >= self.frame_count:  # a frame still to come
             self._pending[base.frame_number] = picture
             while len(self._pending) > self._max_pending:  # a writer never holds back more (spec §4.4)

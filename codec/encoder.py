@@ -88,7 +88,8 @@ def _coder(config: EncoderConfig, writer: FcbWriter, info: StreamInfo, on_levels
     if config.mode == "appearance":
         from codec.encoding.appearance import AppearanceLayer
 
-        pictures = AppearanceLayer(info.width, info.height, float(info.fps), config.target_bit_rate(info))
+        pictures = AppearanceLayer(info.width, info.height, float(info.fps), config.target_bit_rate(info),
+                                   recovery_s=config.recovery_period)
     else:
         pictures = KeyframePictures(config.keyframe_quality)
     stack.callback(pictures.close)

@@ -6,21 +6,20 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import clip_path
+from conftest import clip_path, shared_file
 
-from codec.bitstream.picture import PictureDecoder
+from codec.bench.face_box import face_box_from_landmarks
 from codec.bitstream.packets import Keyframe
-from codec.bitstream.picture import upsample2
-from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
+from codec.bitstream.picture import PictureDecoder, upsample2
 from codec.bitstream.reader import FcbReader
+from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
 from codec.decoder import Decoder
 from codec.encoder import encode
 from codec.encoding.appearance import KEYFRAME_LOAN_S, MIN_PICTURE_BITS, AppearanceLayer, plan_rate
 from codec.errors import DecodeWarning
-from codec.bench.face_box import face_box_from_landmarks
-from codec.report.report import measure
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame
+from codec.report.report import measure
 
 
 def frames_of(name: str, n: int):
@@ -60,12 +59,13 @@ def test_plan_gives_each_picture_its_bits_and_half_size_at_low_rates():
 
 @pytest.fixture(scope="module")
 def suzie_appearance(tmp_path_factory):
-    """suzie's first 60 frames in appearance mode at 8 kbit/s (full-size base pictures)."""
+    """suzie's first 60 frames in appearance mode at 8 kbit/s (full-size base pictures), with a
+    recovery point every 0.5 s."""
     info, frames = frames_of("suzie_qcif_120f", 60)
     out = tmp_path_factory.mktemp("appearance") / "suzie.fcb"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        summary = encode(frames, out, info=info, rate=8)
+        summary = encode(frames, out, info=info, rate=8, recovery_period=0.5)
     return frames, out, summary
 
 
@@ -90,8 +90,9 @@ def test_every_keyframes_bits_are_lent_over_the_loan_time():
 
 
 def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appearance):
-    """The BASE images, decoded as one AV1 sequence with the keyframe's picture, are exactly the
-    decoded frames of their frame numbers; the frames between them are animated (not copies)."""
+    """The BASE images, decoded as one AV1 sequence with the keyframe's picture (begun again from
+    the keyframe's picture at each recovery point, spec §4.4), are exactly the decoded frames of
+    their frame numbers; the frames between them are animated (not copies)."""
     frames, out, summary = suzie_appearance
     assert summary.base_pictures >= 10
     with FcbReader(out) as reader:
@@ -100,8 +101,13 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
     sequence = PictureDecoder(176, 144, image_codec=key.image_codec)
     pictures = {0: sequence.decode(key.image, "keyframe")}
     bases = [e.base for e in events if isinstance(e, BasePacket)]
-    assert [b.sequence for b in bases] == list(range(1, len(bases) + 1))
+    assert [b.sequence & 0x7F for b in bases] == list(range(1, len(bases) + 1))
+    recovery_points = [b.frame_number for b in bases if b.sequence & 0x80]
+    assert len(recovery_points) >= 2  # 60 frames at 30 fps, one every 0.5 s
     for base in bases:
+        if base.sequence & 0x80:
+            sequence = PictureDecoder(176, 144, image_codec=key.image_codec)
+            sequence.decode(key.image, "keyframe")
         pictures[base.frame_number] = sequence.decode(base.image)
     decoded = list(Decoder(out))
     assert len(decoded) == len(frames)
@@ -112,16 +118,18 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
     assert any(not np.array_equal(decoded[n].y, decoded[n - 1].y) for n in between if n - 1 in pictures)
 
 
-def test_a_lost_base_packet_breaks_the_sequence_and_the_model_carries_on(suzie_appearance, tmp_path):
+def test_a_lost_base_packet_breaks_the_sequence_until_the_next_recovery_point(suzie_appearance, tmp_path):
     """With the third BASE packet lost, the decoder warns, shows every frame, and discards the
-    later BASE packets (they predict from the lost picture): its output is exactly that of the
-    stream without any BASE packet from the third on — the face model animating the last good
-    picture — and the frames before the loss are untouched."""
+    later BASE packets up to the next recovery point (they predict from the lost picture): its
+    output is exactly that of the stream without those packets — the face model animating the
+    last good picture — the frames before the loss are untouched, and from the recovery point on
+    the frames are those of the undamaged stream (spec §4.4)."""
     frames, out, _ = suzie_appearance
     data = out.read_bytes()
     with FcbReader(out) as reader:
         bases = [e for e in walk_packets(reader) if isinstance(e, BasePacket)]
     first_lost = bases[2].base.frame_number
+    recovery = next(i for i, e in enumerate(bases) if i > 2 and e.base.sequence & 0x80)
 
     def without(packets) -> bytes:
         kept, pos = b"", 0
@@ -131,21 +139,27 @@ def test_a_lost_base_packet_breaks_the_sequence_and_the_model_carries_on(suzie_a
 
     damaged, cut = tmp_path / "lost.fcb", tmp_path / "cut.fcb"
     damaged.write_bytes(without([bases[2].packet]))
-    cut.write_bytes(without([e.packet for e in bases[2:]]))
+    cut.write_bytes(without([e.packet for e in bases[2:recovery]]))
     with pytest.warns(DecodeWarning, match="a base picture was lost"):
         decoded = list(Decoder(damaged))
     assert len(decoded) == len(frames)
     for a, b in zip(decoded, Decoder(cut)):
         np.testing.assert_array_equal(a.y, b.y)
-    for a, b in zip(decoded[:first_lost], Decoder(out)):
+    clean = list(Decoder(out))
+    for a, b in zip(decoded[:first_lost], clean):
+        np.testing.assert_array_equal(a.y, b.y)
+    back = bases[recovery].base.frame_number
+    assert any(not np.array_equal(a.y, b.y) for a, b in zip(decoded[first_lost:back], clean[first_lost:back]))
+    for a, b in zip(decoded[back:], clean[back:]):
         np.testing.assert_array_equal(a.y, b.y)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("clip", ["suzie_qcif_120f", "foreman_qcif_100f"])
 def test_rate_control_reaches_the_target_and_quality_climbs_with_it(clip, tmp_path):
     """--rate 3, 6 and 12 on a whole 4 s clip: within 10 % of the target, face PSNR rising."""
     ref = clip_path(clip)
-    marks = ref.with_suffix(".landmarks.npz")
+    marks = shared_file(f"{clip}.landmarks.npz")
     faces = []
     for rate in (3, 6, 12):
         out = tmp_path / f"{rate}.fcb"
@@ -168,7 +182,7 @@ def test_appearance_beats_the_pure_model_when_it_spends_more(suzie_appearance, t
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         encode(frames, model, info=info, mode="model")
-        box = face_box_from_landmarks(clip_path("suzie_qcif_120f").with_suffix(".landmarks.npz"), 176, 144, 60)
+        box = face_box_from_landmarks(shared_file("suzie_qcif_120f.landmarks.npz"), 176, 144, 60)
         x0, y0, x1, y1 = box
 
         def face_psnr(path):

@@ -85,7 +85,8 @@ def test_signature():
 
 
 def header(**kw) -> StreamHeader:
-    fields = dict(width=176, height=144, fps=Fraction(30000, 1001), aspect=(12, 11), chroma="420paldv", mode=Mode.FREEZE)
+    fields = dict(width=176, height=144, fps=Fraction(30000, 1001), aspect=(12, 11), chroma="420paldv",
+                  mode=Mode.FREEZE)
     fields.update(kw)
     return StreamHeader(**fields)
 
@@ -125,7 +126,7 @@ def test_header_round_trip():
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda p: bytes([5, 0]) + p[2:], "unsupported .fcb version 5.0"),
+        (lambda p: bytes([6, 0]) + p[2:], "unsupported .fcb version 6.0"),
         (lambda p: bytes([3, 0]) + p[2:], "unsupported .fcb version 3.0"),
         (lambda p: p[:-1] + bytes([0]), "level interval or group length of 0"),
         (lambda p: p[:-2] + bytes([0]) + p[-1:], "level interval or group length of 0"),
@@ -190,12 +191,12 @@ def test_listing_numbers_freeze_frames_as_the_decoder_after_a_later_keyframe():
     import numpy as np
 
     from codec.bitstream.param_trace import stream_trace
-    from codec.encoding.pictures import encode_keyframe
     from codec.bitstream.writer import FcbWriter
     from codec.decoder import Decoder
+    from codec.encoding.pictures import encode_keyframe
     from codec.errors import DecodeWarning
-    from codec.report.packet_listing import inspect_packets
     from codec.frame import Frame, StreamInfo
+    from codec.report.packet_listing import inspect_packets
 
     grey = Frame(np.full((16, 16), 100, np.uint8), np.full((8, 8), 128, np.uint8), np.full((8, 8), 128, np.uint8))
     picture = encode_keyframe(grey)

@@ -1,96 +1,106 @@
-"""Encoding and decoding speed of the whole codec on the shared clips (run on demand).
+"""Does the codec keep up with a call?  fc-encode and fc-decode beside their real peers (run on demand).
 
-    python tools/bench_codec.py [--json] [--repeat N]
+    python tools/bench_codec.py [--clips A,B] [--repeat N] [--json] [-- FC-ENCODE OPTIONS]
 
-For each clip in ../shared/data: encoding fps (tracking, pose search, coding, one process) in
-appearance mode at its default rate and at the top of the rate range (16 kbit/s at QCIF, in
-proportion to the pixels: the most base pictures), in model mode, and in model mode without the
-pose search (``--no-pose-search``); decoding fps (parsing, AV1, spring mesh, warp, Y4M writing to
-memory) of the default appearance stream and of the model stream; best of N runs.  Each is given by wall clock and by
-this process's CPU time (``cpu``: frames per CPU-second, which other load on a shared machine
-disturbs less; above the wall figure when OpenCV runs threads in parallel).
-Targets: encoding >= 60 fps at QCIF and >= 30 fps at CIF in every mode; decoding >= 100 fps at
-QCIF and >= 50 fps at CIF.
+For each clip of ../shared/data, every command runs as a user runs it (a fresh process, start-up
+included, wall clock, best of N), in the same run, so that the ratios hold on any machine of the
+kind:
+
+* ``fc-encode CLIP OUT`` at the defaults (appearance mode, pose search on), against x264
+  ``-preset veryslow -tune zerolatency`` on one thread (a low-delay call encoder at its best);
+* ``fc-decode OUT -o OUT.y4m``, against ffmpeg decoding an AV1 stream of the same clip (SVT-AV1
+  preset 8, CRF 50, decoded by libdav1d) to a Y4M file.
+
+The targets (issue "Real time"): encoding within the clip's duration, decoding within half of it.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
-from codec.decoder import Decoder
-from codec.encoder import encode
-from codec.files.y4m import Y4MReader, Y4MWriter
-
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
-#: The top of the rate range --rate must reach at QCIF, kbit/s (in proportion at other sizes).
-TOP_RATE_KBPS = 16
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data"
+CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f")
+BIN = Path(sys.executable).parent
 
 
-def timed(run, repeat: int) -> tuple[float, float]:
-    """Best wall-clock and best CPU seconds of ``repeat`` calls of ``run``."""
-    wall, cpu = [], []
+def y4m_frames_and_fps(path: Path) -> tuple[int, float]:
+    """Frame count and frame rate of a Y4M file (8-bit 4:2:0), read from its header and size."""
+    with open(path, "rb") as f:
+        header = f.readline().split()
+    fields = {t[:1]: t[1:] for t in header[1:]}
+    w, h = int(fields[b"W"]), int(fields[b"H"])
+    num, den = (int(v) for v in fields[b"F"].split(b":"))
+    frame_bytes = len(b"FRAME\n") + w * h * 3 // 2
+    return (path.stat().st_size - len(b" ".join(header)) - 1) // frame_bytes, num / den
+
+
+def best_wall(command: list[str], repeat: int) -> float:
+    """Best wall-clock seconds of ``repeat`` runs of ``command`` (which must succeed)."""
+    times = []
     for _ in range(repeat):
-        t, c = time.perf_counter(), time.process_time()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run()
-        wall.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    return min(wall), min(cpu)
+        start = time.perf_counter()
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        times.append(time.perf_counter() - start)
+    return min(times)
 
 
-def bench(clip: str, repeat: int) -> dict:
-    frames = list(Y4MReader(SHARED / f"{clip}.y4m"))
-    info = Y4MReader(SHARED / f"{clip}.y4m").info
-    n = len(frames)
-    row = {"clip": clip, "size": f"{info.width}x{info.height}", "frames": n}
-    with tempfile.TemporaryDirectory() as tmp:
-        appearance, model = os.path.join(tmp, "a.fcb"), os.path.join(tmp, "m.fcb")
-        top = TOP_RATE_KBPS * info.width * info.height / (176 * 144)
-
-        def decode(stream: str) -> None:
-            decoder = Decoder(stream)
-            writer = Y4MWriter(io.BytesIO(), decoder.info)
-            for frame in decoder:
-                writer.write(frame)
-
-        runs = {
-            "encode_appearance_top": lambda: encode(frames, appearance, info=info, rate=top),
-            "encode_appearance": lambda: encode(frames, appearance, info=info),
-            "decode_appearance": lambda: decode(appearance),  # the stream of the default encode just before
-            "encode_model_no_search": lambda: encode(frames, model, info=info, mode="model", search_rounds=None),
-            "encode_model": lambda: encode(frames, model, info=info, mode="model"),
-            "decode_model": lambda: decode(model),
-        }
-        for name, run in runs.items():
-            wall, cpu = timed(run, repeat)
-            row[f"{name}_fps"], row[f"{name}_cpu_fps"] = n / wall, n / cpu
+def bench(clip: Path, repeat: int, fc_options: list[str], tmp: Path) -> dict:
+    frames, fps = y4m_frames_and_fps(clip)
+    stream, decoded = tmp / "fc.fcb", tmp / "fc.y4m"
+    av1, av1_decoded = tmp / "peer.obu", tmp / "peer.y4m"
+    ffmpeg = ["ffmpeg", "-loglevel", "error", "-y"]
+    subprocess.run([*ffmpeg, "-i", str(clip), "-c:v", "libsvtav1", "-preset", "8", "-crf", "50", "-f", "obu", str(av1)],
+                   check=True)
+    row = {
+        "clip": clip.stem, "frames": frames, "duration_s": frames / fps,
+        "fc_encode_s": best_wall([str(BIN / "fc-encode"), str(clip), str(stream), "-q", *fc_options], repeat),
+        "x264_s": best_wall([*ffmpeg, "-i", str(clip), "-c:v", "libx264", "-preset", "veryslow", "-tune",
+                             "zerolatency", "-threads", "1", "-f", "h264", str(tmp / "peer.264")], repeat),
+        "fc_decode_s": best_wall([str(BIN / "fc-decode"), str(stream), "-o", str(decoded), "-q"], repeat),
+        "av1_decode_s": best_wall([*ffmpeg, "-c:v", "libdav1d", "-i", str(av1), "-f", "yuv4mpegpipe",
+                                   str(av1_decoded)], repeat),
+    }
+    row["encode_vs_x264"] = row["fc_encode_s"] / row["x264_s"]
+    row["decode_vs_av1"] = row["fc_decode_s"] / row["av1_decode_s"]
+    row["encode_real_time"] = row["fc_encode_s"] <= row["duration_s"]
+    row["decode_half_time"] = row["fc_decode_s"] <= row["duration_s"] / 2
     return row
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--clips", default=",".join(CLIPS), help="clip names in --data (default %(default)s)")
+    p.add_argument("--data", type=Path, default=SHARED)
+    p.add_argument("--repeat", type=int, default=3, help="runs of each command; the best counts")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("fc_options", nargs="*", help="options for fc-encode (after --)")
     args = p.parse_args()
-    rows = [bench(c, args.repeat) for c in CLIPS]
+    if shutil.which("ffmpeg") is None:
+        print("bench_codec: needs ffmpeg (apt-get install ffmpeg)", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = [bench(args.data / f"{c}.y4m", args.repeat, args.fc_options, Path(tmp)) for c in args.clips.split(",")]
     load = os.getloadavg()[0]
     if args.json:
-        print(json.dumps({"rows": rows, "loadavg_1min": load}))
-    else:
-        names = [k[: -len("_fps")] for k in rows[0] if k.endswith("_fps") and not k.endswith("_cpu_fps")]
-        print(f"fps by wall clock (by CPU time), best of {args.repeat}; load {load:.1f}")
-        print("| clip | size | " + " | ".join(n.replace("_", " ") for n in names) + " |")
-        print("|---|---|" + "---|" * len(names))
-        for r in rows:
-            cells = " | ".join(f"{r[n + '_fps']:.1f} ({r[n + '_cpu_fps']:.1f})" for n in names)
-            print(f"| {r['clip']} | {r['size']} | {cells} |")
+        print(json.dumps({"rows": rows, "loadavg_1min": load, "fc_options": args.fc_options}))
+        return 0
+    print(f"wall clock, start-up included, best of {args.repeat}; load {load:.1f}; fc-encode {' '.join(args.fc_options)}")
+    print("| clip | duration s | fc-encode s | x264 veryslow zerolatency s | ratio | fc-decode s | ffmpeg AV1 decode s "
+          "| ratio | encode ≤ duration | decode ≤ duration/2 |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
+    for r in rows:
+        print(f"| {r['clip']} | {r['duration_s']:.1f} | {r['fc_encode_s']:.2f} | {r['x264_s']:.2f} | "
+              f"{r['encode_vs_x264']:.1f}x | {r['fc_decode_s']:.2f} | {r['av1_decode_s']:.2f} | {r['decode_vs_av1']:.1f}x | "
+              f"{'yes' if r['encode_real_time'] else 'no'} | {'yes' if r['decode_half_time'] else 'no'} |")
     return 0
 
 

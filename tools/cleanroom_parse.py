@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Clean-room parser of the .fcb bitstream, version 4.0.
+"""Clean-room parser of the .fcb bitstream, version 5.0 (and 4.x).
 
 Written from spec/bitstream.md and spec/conformance.md alone (no code of the
 ``codec`` package was read or imported), to show that the written
@@ -67,7 +67,7 @@ N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
 def parse_header(payload):
     r = Bytes(payload)
     major, minor = r.uint(1), r.uint(1)
-    if major != 4:                          # §3: version 4.x
+    if major not in (4, 5):                 # §3: versions 4.x and 5.x
         raise Reject(f"unsupported version {major}.{minor}")
     width, height = r.uint(2), r.uint(2)
     fps = [r.uint(4), r.uint(4)]

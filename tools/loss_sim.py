@@ -45,7 +45,7 @@ if str(REPO) not in sys.path:
 from codec.bitstream.container import read_packets, read_signature  # noqa: E402
 from codec.bitstream.syntax import SIGNATURE, PacketType  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
-from codec.encoding.config import DEFAULT_INTRA_PERIOD  # noqa: E402
+from codec.encoding.config import DEFAULT_INTRA_PERIOD, RECOVERY_PERIOD_S  # noqa: E402
 from codec.errors import CodecError, DecodeWarning  # noqa: E402
 from codec.metrics import psnr  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
@@ -69,21 +69,45 @@ def packet_spans(data: bytes) -> list[tuple[int, int, int]]:
     return [(p.offset, p.size, p.type) for p in read_packets(stream, "stream")]
 
 
-def damage(data: bytes, rate: float, seed: int, mode: str) -> tuple[bytes, int]:
-    """The stream with each packet but the HEADER and first KEYFRAME dropped or corrupted with
-    probability ``rate``; returns (bytes, packets hit)."""
+#: Mean length of a loss burst in packets, for the bursty channel (a Gilbert-Elliott channel
+#: whose bad state loses every packet: it leaves the bad state with probability 1/BURST).
+MEAN_BURST = 3
+
+
+def hits(n: int, rate: float, rng: random.Random, channel: str) -> list[bool]:
+    """Which of ``n`` packets the channel hits, at a mean ``rate``: ``random`` independently,
+    ``burst`` in bursts of MEAN_BURST packets on average (the same mean rate)."""
+    if channel == "random":
+        return [rng.random() < rate for _ in range(n)]
+    leave = 1 / MEAN_BURST
+    enter = rate * leave / (1 - rate) if rate < 1 else 1.0
+    bad, out = rng.random() < rate, []
+    for _ in range(n):
+        out.append(bad)
+        bad = rng.random() >= leave if bad else rng.random() < enter
+    return out
+
+
+def damage(data: bytes, rate: float, seed: int, mode: str, channel: str = "random") -> tuple[bytes, int]:
+    """The stream with packets after the HEADER and first KEYFRAME hit with probability ``rate``
+    (:func:`hits`): ``drop`` removes a hit packet, ``corrupt`` flips one bit of it, ``duplicate``
+    sends it twice (a retransmission); returns (bytes, packets hit)."""
     rng = random.Random(seed)
     spans = packet_spans(data)
     first_key = next(i for i, (_, _, t) in enumerate(spans) if t == PacketType.KEYFRAME)
+    hit_by = hits(len(spans), rate, rng, channel)
     out, hit = bytearray(SIGNATURE), 0
     for i, (off, size, ptype) in enumerate(spans):
         packet = bytearray(data[off : off + size])
-        if i > first_key and rng.random() < rate:
+        if i > first_key and hit_by[i]:
             hit += 1
             if mode == "drop":
                 continue
-            bit = rng.randrange(8 * size)
-            packet[bit // 8] ^= 1 << (bit % 8)
+            if mode == "duplicate":
+                out += packet
+            else:
+                bit = rng.randrange(8 * size)
+                packet[bit // 8] ^= 1 << (bit % 8)
         out += packet
     return bytes(out), hit
 
@@ -106,12 +130,13 @@ def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, li
     return float(np.mean(per)), per
 
 
-def encode_stream(clip: Path, mode: str, intra_period: int, out: Path) -> dict:
+def encode_stream(clip: Path, mode: str, intra_period: int, recovery: float, out: Path) -> dict:
     import codec
 
+    options = {"recovery_period": recovery or None} if mode == "appearance" else {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        summary = codec.encode(clip, out, mode=mode, intra_period=intra_period)
+        summary = codec.encode(clip, out, mode=mode, intra_period=intra_period, **options)
     return {"frames": summary.frames, "bytes": summary.total_bytes, "keyframes": summary.keyframes}
 
 
@@ -120,17 +145,19 @@ def run(args) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="loss_sim_"))
     jobs = []
     if args.stream:
-        jobs.append((Path(args.reference).stem, Path(args.reference), Path(args.stream), None))
+        jobs.append((Path(args.reference).stem, Path(args.reference), Path(args.stream), (None, None)))
     else:
         for name in args.clips:
             clip = SHARED / f"{name}.y4m"
             for period in args.intra_periods:
-                out = tmp / f"{name}_p{period}.fcb"
-                t = time.perf_counter()
-                info = encode_stream(clip, args.mode, period, out)
-                print(f"encoded {name} intra period {period}: {info} in {time.perf_counter() - t:.1f} s", file=sys.stderr)
-                jobs.append((name, clip, out, period))
-    for name, clip, stream, period in jobs:
+                for recovery in args.recovery_periods if args.mode == "appearance" else [0]:
+                    out = tmp / f"{name}_p{period}_r{recovery:g}.fcb"
+                    t = time.perf_counter()
+                    info = encode_stream(clip, args.mode, period, recovery, out)
+                    print(f"encoded {name} intra period {period} recovery {recovery:g} s: {info} in "
+                          f"{time.perf_counter() - t:.1f} s", file=sys.stderr)
+                    jobs.append((name, clip, out, (period, recovery)))
+    for name, clip, stream, (period, recovery) in jobs:
         with Y4MReader(clip) as reader:
             reference = [f.y.copy() for f in reader]
             width, height = reader.info.width, reader.info.height
@@ -142,7 +169,7 @@ def run(args) -> dict:
         base, _ = face_psnr(reference, clean, box)
         for rate in args.rates:
             for s in range(args.seeds if rate > 0 else 1):
-                damaged, hit = damage(data, rate / 100, 1000 * s + int(rate * 10), args.damage)
+                damaged, hit = damage(data, rate / 100, 1000 * s + int(rate * 10), args.damage, args.channel)
                 try:
                     frames, concealed, warned = decode_all(damaged)
                     value, _ = face_psnr(reference, frames, box)
@@ -150,12 +177,14 @@ def run(args) -> dict:
                 except CodecError as exc:
                     frames, concealed, warned, value, error = [], [], 0, float("nan"), str(exc)
                 results.append({
-                    "clip": name, "intra_period": period, "damage": args.damage, "rate_pct": rate, "seed": s,
+                    "clip": name, "intra_period": period, "recovery_s": recovery, "damage": args.damage,
+                    "channel": args.channel, "rate_pct": rate, "seed": s,
                     "packets": n_packets, "packets_hit": hit, "frames_decoded": len(frames), "frames_concealed": len(concealed),
                     "warnings": warned, "face_psnr_y": round(value, 3), "loss_free_face_psnr_y": round(base, 3),
                     "delta_db": round(value - base, 3), "error": error,
                 })
-        print(f"{name} intra period {period}: loss-free face PSNR {base:.2f} dB, box {box}", file=sys.stderr)
+        print(f"{name} intra period {period} recovery {recovery}: loss-free face PSNR {base:.2f} dB, box {box}",
+              file=sys.stderr)
     return {"face_boxes": "bounding box of the 468 reference landmarks over all frames", "results": results,
             "summary": summarise(results)}
 
@@ -163,11 +192,11 @@ def run(args) -> dict:
 def summarise(results: list[dict]) -> list[dict]:
     rows = {}
     for r in results:
-        rows.setdefault((r["clip"], r["intra_period"], r["rate_pct"]), []).append(r)
+        rows.setdefault((r["clip"], r["intra_period"], r["recovery_s"], r["rate_pct"]), []).append(r)
     out = []
-    for (clip, period, rate), rs in rows.items():
+    for (clip, period, recovery, rate), rs in rows.items():
         d = np.array([r["delta_db"] for r in rs], float)
-        out.append({"clip": clip, "intra_period": period, "rate_pct": rate, "runs": len(rs),
+        out.append({"clip": clip, "intra_period": period, "recovery_s": recovery, "rate_pct": rate, "runs": len(rs),
                     "loss_free_face_psnr_y": rs[0]["loss_free_face_psnr_y"],
                     "face_psnr_y_mean": round(float(np.nanmean([r["face_psnr_y"] for r in rs])), 3),
                     "delta_db_mean": round(float(np.nanmean(d)), 3), "delta_db_worst": round(float(np.nanmin(d)), 3),
@@ -178,10 +207,12 @@ def summarise(results: list[dict]) -> list[dict]:
 
 def table(summary: list[dict], damage_mode: str) -> str:
     lines = [f"damage: {damage_mode}",
-             "| clip | intra period | loss % | runs | face PSNR Y dB (mean) | Δ vs loss-free dB (mean) | Δ worst | concealed frames (mean) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| clip | intra period | recovery s | loss % | runs | face PSNR Y dB (mean) | Δ vs loss-free dB (mean) | Δ worst "
+             "| concealed frames (mean) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in summary:
-        lines.append(f"| {r['clip']} | {r['intra_period']} | {r['rate_pct']:g} | {r['runs']} | {r['face_psnr_y_mean']:.2f} | "
+        lines.append(f"| {r['clip']} | {r['intra_period']} | {r['recovery_s']} | {r['rate_pct']:g} | {r['runs']} | "
+                     f"{r['face_psnr_y_mean']:.2f} | "
                      f"{r['delta_db_mean']:+.2f} | {r['delta_db_worst']:+.2f} | {r['concealed_mean']:.1f} |")
     return "\n".join(lines)
 
@@ -195,8 +226,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=5, help="seeds per non-zero rate (default %(default)s)")
     ap.add_argument("--intra-periods", nargs="+", type=int, default=[DEFAULT_INTRA_PERIOD],
                     help="encoder --intra-period values (default: the encoder's %(default)s)")
-    ap.add_argument("--damage", choices=("drop", "corrupt"), default="drop")
-    ap.add_argument("--mode", choices=("model", "appearance"), default="model", help="the encodes' mode (default %(default)s)")
+    ap.add_argument("--damage", choices=("drop", "corrupt", "duplicate"), default="drop")
+    ap.add_argument("--channel", choices=("random", "burst"), default="random",
+                    help=f"random: packets hit independently; burst: a Gilbert-Elliott channel, mean burst {MEAN_BURST}")
+    ap.add_argument("--mode", choices=("model", "appearance"), default="appearance",
+                    help="the encodes' mode (default %(default)s)")
+    ap.add_argument("--recovery-periods", nargs="+", type=float, default=[0, RECOVERY_PERIOD_S],
+                    help="appearance mode: seconds between recovery points, 0 for none (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
     args = ap.parse_args(argv)
     if args.stream and not args.reference:
@@ -205,7 +241,7 @@ def main(argv=None) -> int:
     report = run(args)
     report["seconds"] = round(time.perf_counter() - t, 1)
     report["command"] = "python tools/loss_sim.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    print(json.dumps(report, indent=1) if args.json else table(report["summary"], args.damage))
+    print(json.dumps(report, indent=1) if args.json else table(report["summary"], f"{args.damage}, {args.channel} channel"))
     return 0
 
 

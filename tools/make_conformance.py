@@ -105,7 +105,7 @@ def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: in
     return buf.getvalue()
 
 
-def appearance_stream(n: int, target: float) -> bytes:
+def appearance_stream(n: int, target: float, recovery_s: float | None = None) -> bytes:
     """A MODEL stream with an appearance channel (spec §4.4): suzie's first ``n`` frames as base
     pictures, planned for ``target`` bits a second as ``fc-encode --rate`` plans them (half-size
     pictures at low targets), and the known trajectory of :func:`motion` as the parameters."""
@@ -114,7 +114,7 @@ def appearance_stream(n: int, target: float) -> bytes:
         sources = [reader.read_frame() for _ in range(n)]
     poses, coeffs = motion(n)
     fps = float(info.fps)
-    appearance = AppearanceLayer(info.width, info.height, fps, target)
+    appearance = AppearanceLayer(info.width, info.height, fps, target, recovery_s=recovery_s)
     buf = io.BytesIO()
     writer = FcbWriter(buf, 6)
     enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, pictures=appearance)
@@ -266,6 +266,12 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                           "the appearance stream with its third BASE packet sent twice (a "
                                           "retransmission): the copy is discarded and the frames are those of "
                                           "appearance_qcif (spec §4.4, Loss)", MODEL_LIMITS)
+    recovering = appearance_stream(40, 8000, recovery_s=0.5)
+    cases["appearance_recovery"] = (without_nth(recovering, "base", 1),
+                                    "an appearance stream with a recovery point (a BASE packet of sequence 1, "
+                                    "predicted from the keyframe picture alone) every 0.5 s and its second BASE packet "
+                                    "missing: the sequence breaks there and begins again at the next recovery point "
+                                    "(spec §4.4, Loss)", MODEL_LIMITS)
     unknown = build_packet(0x7E, b"a packet type this version does not define")
     cases["unknown_packet"] = (big[: rows[2]["offset"]] + unknown + big[rows[2]["offset"]:],
                                "an unknown packet type (0x7E) between frames: skipped", MODEL_LIMITS)

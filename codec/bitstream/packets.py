@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from fractions import Fraction
 
 from codec.bitstream.syntax import (
+    READ_MAJORS,
     VERSION_MAJOR,
     BasePayload,
     VERSION_MINOR,
@@ -123,9 +124,10 @@ class StreamHeader:
 
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "StreamHeader":
-        if len(payload) >= 2 and payload[0] != VERSION_MAJOR:
+        if len(payload) >= 2 and payload[0] not in READ_MAJORS:
             raise BitstreamError(
-                f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} (this decoder reads {VERSION_MAJOR}.x)"
+                f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} "
+                f"(this decoder reads {' and '.join(f'{m}.x' for m in READ_MAJORS)})"
             )
         p = parse_payload(HeaderPayload, payload, name, "stream header")
         if isinstance(p.chroma_siting, int) or isinstance(p.mode, int):

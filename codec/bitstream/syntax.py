@@ -40,8 +40,11 @@ from codec.errors import BitstreamError
 SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
-VERSION_MAJOR = 4
+VERSION_MAJOR = 5
 VERSION_MINOR = 0
+#: The major versions this implementation reads: 4.x differs only in BASE packets' sequence
+#: numbers, which count from the KEYFRAME and wrap, with no recovery points (spec §4.4, §7).
+READ_MAJORS = (4, 5)
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
 MAX_PAYLOAD = 1 << 24
@@ -201,8 +204,14 @@ FramePayload = Struct(
 
 #: BASE payload: a picture of the appearance channel's base layer (spec §4.4), the
 #: next frame of the AV1 sequence the last KEYFRAME's picture began, shown at ``frame_number``.
-#: ``sequence`` counts the BASE packets since that KEYFRAME (1 for the first, modulo 256), so a
-#: decoder knows when one is lost and the sequence cannot be decoded further.
+#: ``sequence``'s low 7 bits count the BASE packets since that KEYFRAME (modulo 128), so a decoder
+#: knows when one is lost; its high bit marks a recovery point, a picture predicted from the
+#: keyframe picture alone, where a broken sequence begins again.  (Version 4: all 8 bits count,
+#: modulo 256, and there are no recovery points.)
+#: The high bit of a BASE packet's sequence: a recovery point (from version 5 on).
+RECOVERY_POINT = 0x80
+#: What the rest of a BASE packet's sequence counts modulo (from version 5 on).
+SEQUENCE_MODULUS = 0x80
 BasePayload = Struct(
     "frame_number" / VarInt,
     "sequence" / Int8ul,

@@ -26,6 +26,7 @@ from fractions import Fraction
 from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE, BaseLayerEncoder
 from codec.bitstream.packets import BasePicture
 from codec.bitstream.picture import PictureDecoder, half_size
+from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
@@ -126,25 +127,54 @@ class AppearanceLayer:
     #: A base picture is texture-mapped from the decoder's mesh of its own frame.
     follows_mesh = True
 
-    def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan | None = None):
+    def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan | None = None,
+                 recovery_s: float | None = None):
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
-        self._encoder = BaseLayerEncoder(width, height, plan.base_frame_rate(fps), plan.base_rate, plan.half)
-        self.image_codec = self._encoder.image_codec
+        self.recovery_s = recovery_s
+        self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
+        self.image_codec = ImageCodec.AV1_HALF if plan.half else ImageCodec.AV1
         self._decoder: PictureDecoder | None = None
+        self._key: tuple[Frame, bytes] | None = None  # the keyframe's source and picture
         self._sequence = 0
         self._last = -plan.interval
+        self._recovered = 0  # the frame of the last recovery point or keyframe
         self.pictures = 0  # base pictures sent
         self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
 
+    def _new_encoder(self) -> BaseLayerEncoder:
+        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.plan.base_rate,
+                                self.plan.half)
+
     def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence;
-        returns its bytes and the decoded picture (always: the sequence's decoder needs it)."""
+        returns its bytes and the decoded picture (always: the sequence's decoder needs it).
+        With recovery points every sequence has an encoder of its own, so that a recovery point
+        can code the keyframe again to the same bytes; without, the rate control goes on across
+        keyframes."""
+        if self._encoder is None or self.recovery_s is not None:
+            self.close()
+            self._encoder = self._new_encoder()
         data = self._encoder.encode(frame, key=True)
+        self._key = frame, data
         self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
-        self._sequence, self._last = 0, number
+        self._sequence, self._last, self._recovered = 0, number, number
         self._loan, self._loan_from = 8 * len(data), number
         return data, self._decoder.decode(data, "keyframe picture")
+
+    def _restart(self) -> None:
+        """Begin the keyframe's sequence again, so the next picture is a recovery point (spec
+        §4.4): a new encoder codes the keyframe's source again, which gives the same bytes (one
+        thread, the same settings), and then the picture, predicted from the keyframe alone."""
+        encoder = self._new_encoder()
+        source, image = self._key
+        if encoder.encode(source, key=True) != image:
+            encoder.close()
+            raise RuntimeError("SVT-AV1 coded the keyframe again differently: the base layer cannot restart")
+        self._encoder.close()
+        self._encoder = encoder
+        self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
+        self._decoder.decode(image, "keyframe picture")
 
     def base_picture(self, number: int, frame: Frame, spent_bytes: int) -> tuple[BasePicture, Frame] | None:
         """Frame ``number``'s BASE packet and decoded picture if one is :meth:`due`, else None."""
@@ -162,11 +192,19 @@ class AppearanceLayer:
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
         """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the
-        decoder will show."""
+        decoder will show.  A recovery point (spec §4.4) when the last one, or the keyframe, is
+        ``recovery_s`` or more behind."""
+        recovery = (self.recovery_s is not None and self._sequence > 0
+                    and number - self._recovered >= self.recovery_s * self.fps)
+        if recovery:
+            self._restart()
+            self._recovered = number
         data = self._encoder.encode(frame)
         self._sequence, self._last = self._sequence + 1, number
         self.pictures += 1
-        return BasePicture(number, self._sequence, data), self._decoder.decode(data)
+        sequence = self._sequence % SEQUENCE_MODULUS | (RECOVERY_POINT if recovery else 0)
+        return BasePicture(number, sequence, data), self._decoder.decode(data)
 
     def close(self) -> None:
-        self._encoder.close()
+        if self._encoder is not None:
+            self._encoder.close()

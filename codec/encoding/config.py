@@ -24,7 +24,8 @@ __all__ = ["MODES", "MODE_OPTIONS", "ConfigError", "EncoderConfig", "quantiser_f
 MODES = ("appearance", "model", "freeze")
 #: The options of each mode (:class:`EncoderConfig`'s fields besides ``mode``).
 MODE_OPTIONS = {
-    "appearance": ("rate", "quality", "intra_period", "frames_per_packet", "init", "face", "search_rounds"),
+    "appearance": ("rate", "recovery_period", "quality", "intra_period", "frames_per_packet", "init", "face",
+                   "search_rounds"),
     "model": ("keyframe_quality", "quality", "intra_period", "frames_per_packet", "level_interval", "init", "face",
               "search_rounds"),
     "freeze": ("keyframe_quality", "frames_per_packet"),
@@ -51,6 +52,11 @@ PACKET_MS = 200
 #: frame anyway, so this adds no delay; the fastest shared head strays from the straight line by
 #: less than a quantiser step over 100 ms (docs/experiments.md).
 LEVEL_MS = 100
+#: Time between the base layer's recovery points that ``--recovery-period`` suggests for a lossy
+#: link, seconds (spec §4.4): after a lost BASE packet the base layer begins again at the next
+#: one.  Off by default: each costs the base layer's rate control a keyframe it never sends, free
+#: at QCIF rates and up to 4 dB of face PSNR at CIF (docs/failure.md).
+RECOVERY_PERIOD_S = 0.5
 #: Encoder-side hysteresis of the parameter quantiser, in steps
 #: (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
@@ -85,7 +91,9 @@ class EncoderConfig:
     """One encode's settings (``fc-encode --help`` says what each does).
 
     ``rate``: appearance mode's target in kbit/s, keyframes included (None: in proportion to
-    the stream's pixels, :data:`DEFAULT_RATE_BITS_PER_PIXEL`).  ``frames_per_packet`` and
+    the stream's pixels, :data:`DEFAULT_RATE_BITS_PER_PIXEL`).  ``recovery_period``: seconds
+    between the base layer's recovery points (None: none, a lost base picture then costs the
+    base layer until the next keyframe).  ``frames_per_packet`` and
     ``level_interval``: None for :data:`PACKET_MS` and :data:`LEVEL_MS` of frames.
     ``search_rounds``: the pose search by synthesis, at most that many quantiser-step moves a
     frame (None: code the tracked pose as measured).  ``init``: hand-given initial points
@@ -94,6 +102,7 @@ class EncoderConfig:
 
     mode: str = "appearance"
     rate: float | None = None
+    recovery_period: float | None = None
     keyframe_quality: int = DEFAULT_QUALITY
     quality: int = DEFAULT_PARAM_QUALITY
     intra_period: int = DEFAULT_INTRA_PERIOD
@@ -113,6 +122,8 @@ class EncoderConfig:
         if self.rate is not None and not self.rate > 0:
             raise ConfigError(f"target rate {self.rate:g} kbit/s must be positive")
         _check_range("target rate (kbit/s)", self.rate, 0, MAX_RATE_KBPS)
+        if self.recovery_period is not None and not self.recovery_period > 0:
+            raise ConfigError(f"recovery period {self.recovery_period:g} s must be positive (None: no recovery points)")
         _check_range("keyframe quality", self.keyframe_quality, 1, 100)
         _check_range("quality", self.quality, 0, 100)
         _check_range("intra period", self.intra_period, 1)
