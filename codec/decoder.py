@@ -28,9 +28,9 @@ import os
 import warnings
 from typing import BinaryIO, Iterator
 
-from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
+from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec, Mode, PacketType
 from codec.bitstream.walk import (

@@ -26,7 +26,7 @@ from typing import BinaryIO, Iterable
 
 from codec.bitstream.packets import codable_info
 from codec.bitstream.writer import FcbWriter
-from codec.encoding.config import DEFAULT_HYSTERESIS, EncoderConfig, ConfigError
+from codec.encoding.config import DEFAULT_HYSTERESIS, ConfigError, EncoderConfig
 from codec.encoding.trace import TraceWriter
 from codec.errors import Y4MError
 from codec.files.atomic import OutputFiles

@@ -22,10 +22,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from codec.bench.face_box import clip_with_face_box  # noqa: E402
 from codec.encoder import encode  # noqa: E402
 from codec.encoding import appearance  # noqa: E402
-from codec.bench.face_box import clip_with_face_box  # noqa: E402
 from codec.report.report import measure  # noqa: E402
+
 
 def forced_plan(interval: int, half: bool):
     """A stand-in for :func:`appearance.plan_rate` that keeps its split of the rate but fixes the

@@ -25,9 +25,9 @@ os.environ.setdefault("SVT_LOG", "1")
 
 import av  # noqa: E402
 
+from codec.bench.face_box import face_box_from_landmarks  # noqa: E402
 from codec.bitstream.picture import frame_of, upsample2  # noqa: E402
 from codec.encoding.pictures import downsample2, video_frame  # noqa: E402
-from codec.bench.face_box import face_box_from_landmarks  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
 
 #: name -> (svtav1-params, CRF or None for constant bit rate at --kbps)

@@ -22,8 +22,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.encoder import encode  # noqa: E402
 from codec.bench.face_box import face_box_from_landmarks  # noqa: E402
+from codec.encoder import encode  # noqa: E402
 from codec.report.report import measure  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")

@@ -21,12 +21,12 @@ import numpy as np
 
 from codec.bitstream.container import build_packet, crc_size, packet_crc, read_packets
 from codec.bitstream.packets import Keyframe, StreamHeader
-from codec.encoding.pictures import encode_keyframe
 from codec.bitstream.reader import FcbReader
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
 from codec.bitstream.writer import FcbWriter
 from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
+from codec.encoding.pictures import encode_keyframe
 from codec.errors import CodecError
 from codec.face.fit import KeyframeFit
 from codec.face.model import default_model

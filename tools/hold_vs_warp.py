@@ -23,10 +23,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.encoder import encode  # noqa: E402
 from codec.bench.face_box import clip_with_face_box  # noqa: E402
-from codec.report.report import measure  # noqa: E402
+from codec.encoder import encode  # noqa: E402
 from codec.frame import Frame  # noqa: E402
+from codec.report.report import measure  # noqa: E402
 from codec.synthesis.animator import FaceAnimator  # noqa: E402
 
 

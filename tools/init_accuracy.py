@@ -22,8 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.analysis.face_init import initial_points  # noqa: E402
-from codec.errors import AnalysisError  # noqa: E402
 from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
+from codec.errors import AnalysisError  # noqa: E402
 
 #: The frames measured, per clip.
 FRAMES = {"foreman_qcif_100f": (0,), "suzie_qcif_120f": (0,), "akiyo_cif_60f": (0,),

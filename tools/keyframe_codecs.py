@@ -33,9 +33,9 @@ sys.path.insert(0, str(REPO))
 
 from codec.bitstream.picture import decode_keyframe  # noqa: E402
 from codec.encoding.pictures import encode_keyframe  # noqa: E402
-from codec.metrics import mse, psnr_from_mse  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
 from codec.frame import Frame  # noqa: E402
+from codec.metrics import mse, psnr_from_mse  # noqa: E402
 
 #: Largest picture worth listing: a keyframe of a few-kbit/s stream is well under it.
 MAX_BYTES = 2500

@@ -47,8 +47,8 @@ from codec.bitstream.syntax import SIGNATURE, PacketType  # noqa: E402
 from codec.decoder import Decoder  # noqa: E402
 from codec.encoding.config import DEFAULT_INTRA_PERIOD, RECOVERY_PERIOD_S  # noqa: E402
 from codec.errors import CodecError, DecodeWarning  # noqa: E402
-from codec.metrics import psnr  # noqa: E402
 from codec.files.y4m import Y4MReader  # noqa: E402
+from codec.metrics import psnr  # noqa: E402
 
 SHARED = REPO.parent / "shared" / "data"
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")

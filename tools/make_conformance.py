@@ -29,19 +29,19 @@ from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader
 from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.params import Quantiser
-from codec.encoding.pictures import encode_keyframe
 from codec.bitstream.syntax import Mode
 from codec.bitstream.writer import FcbWriter
 from codec.decoder import Decoder
+from codec.encoding.appearance import AppearanceLayer
 from codec.encoding.config import quantiser_for_quality
 from codec.encoding.model_stream import ModelStreamEncoder
-from codec.encoding.appearance import AppearanceLayer
-from codec.report.packet_listing import inspect_packets
+from codec.encoding.pictures import encode_keyframe
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.geometry import fit_view
 from codec.face.model import default_model
 from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import Frame, StreamInfo
+from codec.report.packet_listing import inspect_packets
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"

@@ -27,14 +27,16 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.cli import peer_names  # noqa: E402
-from codec.errors import CodecError  # noqa: E402
-from codec.bench.compare import default_point  # noqa: E402
-from codec.bench.compare import compare  # noqa: E402
+from codec.bench.compare import (
+    compare,  # noqa: E402
+    default_point,  # noqa: E402
+)
 from codec.bench.peer_configs import CALL_MIN_FPS  # noqa: E402
 from codec.bench.peers import PEERS  # noqa: E402
 from codec.bench.rd_markdown import format_markdown, summary_header, summary_rows  # noqa: E402
 from codec.bench.rd_plot import plot_rate_over_time, plot_rd  # noqa: E402
+from codec.cli import peer_names  # noqa: E402
+from codec.errors import CodecError  # noqa: E402
 
 CLIPS = ("suzie_qcif_120f", "foreman_qcif_100f", "akiyo_cif_60f")
 LONG_CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f", "bowing_cif_300f")

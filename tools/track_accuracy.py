@@ -33,9 +33,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.analysis.face_tracker import FaceTracker  # noqa: E402
+from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
 from codec.errors import AnalysisError  # noqa: E402
 from codec.face.fit import TRACKED_GROUPS  # noqa: E402
-from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
 
 CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")

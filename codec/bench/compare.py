@@ -29,12 +29,12 @@ from codec.bench.elementary import access_unit_sizes
 from codec.bench.envelope import ENVELOPE_KEY, best_within, envelope, nearest_rate, spread
 from codec.bench.face_box import face_box_from_landmarks, landmarks_beside
 from codec.bench.fc_sweep import FC_SWEEP, encode_defaults, fc_label, for_clip, with_defaults
-from codec.metrics import similarity_db
 from codec.bench.peer_configs import CALL_MAX_SCALE_DIVISOR, CALL_MIN_FPS, FPS_DIVISORS, SCALE_DIVISORS, Config
 from codec.bench.peers import PEERS, CompareError, ffmpeg_path, peer_description
 from codec.bench.rd_points import cut_clip, fc_point
 from codec.bench.sweep import SATURATION_DB, Pool, peer_chain, perceptual_of_point, rate_cap
 from codec.files.y4m import Y4MReader
+from codec.metrics import similarity_db
 
 __all__ = ["BD_KEYS", "CURVE_KINDS", "compare", "default_point", "quality_value", "fc_bytes_by_frame", "peer_bytes_by_frame",
            "rate_over_time"]

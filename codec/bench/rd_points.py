@@ -19,15 +19,15 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
-from codec.errors import CodecWarning
 from codec.bench.elementary import access_unit_sizes
 from codec.bench.fc_sweep import fc_curve, fc_label, is_default, resolve
-from codec.report.frame_quality import Box, compare_frames
 from codec.bench.peer_configs import Config, repeat_frames
 from codec.bench.peers import CompareError, Peer, decode_command, ffmpeg_output, peer_command, run_ffmpeg, strip_command
+from codec.errors import CodecWarning
 from codec.files.atomic import atomic_output
 from codec.files.y4m import Y4MReader, Y4MWriter
 from codec.frame import kbit_per_s
+from codec.report.frame_quality import Box, compare_frames
 
 __all__ = ["PERCEPTUAL_KEYS", "QUALITY_KEYS", "brought_back", "cut_clip", "fc_point", "measure_decode", "peer_point"]
 

@@ -73,8 +73,8 @@ def _header(point: dict | None, title: str) -> list[str]:
 def draw_strip(clip: Path, fc_default: dict, nearest: dict[str, tuple[dict, Config]], frames: int,
                path: str | os.PathLike) -> dict:
     """Draw the strip to ``path`` (PNG); returns its layout: frames, column titles, sizes."""
-    from codec.decoder import Decoder
     from codec.bench.rd_points import brought_back
+    from codec.decoder import Decoder
     from codec.files.y4m import Y4MReader
 
     wanted = strip_frames(frames, fc_default.get("face_psnr_y_per_frame", []))

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from codec.bench.envelope import ENVELOPE_KEY
-from codec.report.frame_quality import Box
 from codec.bench.peer_configs import Config
 from codec.bench.peers import Peer
 from codec.bench.rd_points import PERCEPTUAL_KEYS, measure_decode, peer_point
+from codec.report.frame_quality import Box
 
 __all__ = ["RATE_CAP_FACTOR", "SATURATION_DB", "Pool", "peer_chain", "perceptual_of_point", "rate_cap"]
 

@@ -8,24 +8,23 @@ from dataclasses import dataclass, replace
 from fractions import Fraction
 
 from codec.bitstream.syntax import (
+    MAX_GROUP_FRAMES,
     READ_MAJORS,
     VERSION_MAJOR,
-    BasePayload,
     VERSION_MINOR,
+    BasePayload,
     ChromaSiting,
     EndPayload,
     FramePayload,
     HeaderPayload,
     ImageCodec,
     KeyframePayload,
-    MAX_GROUP_FRAMES,
     Mode,
     ModelGroup,
     parse_payload,
 )
 from codec.errors import BitstreamError, Y4MError, quoted
 from codec.frame import StreamInfo, check_dimensions
-
 
 #: Largest frame-rate and pixel-aspect terms the HEADER holds: its fps (u32) and aspect (u16)
 #: fields (spec §3).

@@ -8,7 +8,7 @@ from typing import BinaryIO
 
 from codec.bitstream.container import build_packet
 from codec.bitstream.packets import BasePicture, FrameGroup, Keyframe, StreamHeader, end_payload
-from codec.bitstream.params import INTERPOLATED, level_frames, pack_group
+from codec.bitstream.params import level_frames, pack_group
 from codec.bitstream.syntax import MAX_GROUP_FRAMES, SIGNATURE, PacketType
 
 

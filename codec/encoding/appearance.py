@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE, BaseLayerEncoder
 from codec.bitstream.packets import BasePicture
 from codec.bitstream.picture import PictureDecoder, half_size
 from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec
+from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE, BaseLayerEncoder
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:

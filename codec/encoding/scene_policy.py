@@ -20,8 +20,8 @@ rules hold in seconds, not frames:
 
 from __future__ import annotations
 
-from codec.metrics import psnr
 from codec.frame import Frame
+from codec.metrics import psnr
 
 #: How far (dB) the decoded scene keyframe's luma PSNR against the current frame may fall below
 #: its PSNR against the first frame after it before the scene is re-sent: 6 dB is four times the

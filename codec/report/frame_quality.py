@@ -16,8 +16,8 @@ from typing import Iterable
 import numpy as np
 
 from codec.errors import CodecError
-from codec.metrics import mse, ms_ssim, psnr_from_mse, ssim
 from codec.frame import Frame
+from codec.metrics import ms_ssim, mse, psnr_from_mse, ssim
 
 __all__ = ["FrameComparison", "check_box", "chroma_box", "compare_frames"]
 

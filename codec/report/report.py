@@ -35,11 +35,11 @@ from codec.bitstream.syntax import Mode, PacketType
 from codec.bitstream.walk import BasePacket, EndPacket, FramePacket, KeyframePacket, Overclaim, Truncated, walk_packets
 from codec.decoder import Decoder, stream_model
 from codec.errors import BitstreamError, CodecError, CodecWarning
-from codec.report.frame_quality import check_box, compare_frames
-from codec.metrics import psnr_from_mse
 from codec.face.fit import keyframe_points
 from codec.files.y4m import Y4MReader
 from codec.frame import Frame, kbit_per_s
+from codec.metrics import psnr_from_mse
+from codec.report.frame_quality import check_box, compare_frames
 
 COMPONENTS = ("header", "keyframe", "base", "pose", "contours", "overhead")
 
