@@ -229,8 +229,8 @@ def encode_parser() -> argparse.ArgumentParser:
     p.add_argument("--init", metavar="FILE.json", help="initial feature points given by hand (format: docs/design.md)")
     p.add_argument("--trace", metavar="FILE.jsonl", help="write one JSON object per frame: points, pose, contours "
                    "(appearance and model modes)")
-    p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe drawn "
-                   "on it (appearance and model modes)")
+    p.add_argument("--overlay", metavar="FILE.y4m", help="write the input with snakes, feature points and wireframe "
+                   "drawn on it (appearance and model modes)")
     p.add_argument(
         "--keyframe-quality",
         type=_quality,
@@ -242,8 +242,8 @@ def encode_parser() -> argparse.ArgumentParser:
         "--pose-search",
         type=_int_in(0, None),
         metavar="N",
-        help="appearance and model modes: render candidate poses as the decoder will and code the best match, moving at "
-        "most N quantiser steps from the tracked or previous pose (0: only choose between those two); "
+        help="appearance and model modes: render candidate poses as the decoder will and code the best match, moving "
+        "at most N quantiser steps from the tracked or previous pose (0: only choose between those two); "
         f"default {DEFAULT_ROUNDS}",
     )
     p.add_argument("--no-pose-search", action="store_true", help="appearance and model modes: code the tracked pose "
@@ -288,8 +288,8 @@ def _encode(args: argparse.Namespace) -> int:
     if not args.quiet:
         _say("fc-encode", f"{args.output}: {summary.line()}")
         if summary.target_kbps is not None and summary.kbps > 1.1 * summary.target_kbps:
-            _say("fc-encode", f"warning: {summary.kbps:.2f} kbit/s is over the {summary.target_kbps:g} kbit/s asked for: "
-                 "the keyframe and the parameters alone take that much here; --mode model goes lower")
+            _say("fc-encode", f"warning: {summary.kbps:.2f} kbit/s is over the {summary.target_kbps:g} kbit/s "
+                 "asked for: the keyframe and the parameters alone take that much here; --mode model goes lower")
     return 0
 
 
@@ -334,7 +334,8 @@ def report_parser() -> argparse.ArgumentParser:
     p.add_argument("--decoded", metavar="OUT.y4m", help="an existing decode of the stream (default: decode it here)")
     p.add_argument("--box", type=_box, metavar="x0,y0,x1,y1", help="face region for face-region PSNR (end-exclusive)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON (its keys: docs/report.md)")
-    p.add_argument("--plot", metavar="FILE.png", help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="draw per-frame PSNR and bits to a PNG (with --compare: the RD curves)")
     p.add_argument("--perceptual", action="store_true",
                    help="also MS-SSIM and VMAF on the frame and in the face box, and PSNR of U and V in the box "
                         "(VMAF takes about 20 ms a QCIF frame)")
@@ -411,7 +412,8 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def inspect_parser() -> argparse.ArgumentParser:
-    p = _parser("fc-inspect", "List the packets of a .fcb stream, one JSON object per line (offset, type, size, fields).")
+    p = _parser("fc-inspect",
+                "List the packets of a .fcb stream, one JSON object per line (offset, type, size, fields).")
     p.add_argument("input", help="input .fcb, or - for stdin")
     return p
 
@@ -436,8 +438,10 @@ def synth_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=_int_in(0, None), default=0, help="frame of a .y4m texture to use (default 0)")
     p.add_argument("--init", metavar="FILE.json", help="initial feature points by hand, as fc-encode --init")
     p.add_argument("--fcb", metavar="OUT.fcb", help="also encode the ground-truth parameters as a stream (no tracking)")
-    p.add_argument("--quality", type=_percent, default=DEFAULT_PARAM_QUALITY, metavar="Q", help="parameter quality of --fcb")
-    p.add_argument("--keyframe-quality", type=_quality, default=DEFAULT_QUALITY, metavar="Q", help="keyframe quality of --fcb")
+    p.add_argument("--quality", type=_percent, default=DEFAULT_PARAM_QUALITY, metavar="Q",
+                   help="parameter quality of --fcb")
+    p.add_argument("--keyframe-quality", type=_quality, default=DEFAULT_QUALITY, metavar="Q",
+                   help="keyframe quality of --fcb")
     return p
 
 

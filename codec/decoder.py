@@ -268,7 +268,8 @@ class Decoder:
                     # packet later on — often a FRAME packet whose type byte was hit — is discarded.
                     packet = event.packet
                     if packet.type == PacketType.KEYFRAME and self._keyframe is None:
-                        raise BitstreamError(f"{self.name}: the {packet.type_name} packet at offset {packet.offset} is damaged")
+                        raise BitstreamError(f"{self.name}: the {packet.type_name} packet at offset {packet.offset} "
+                                             "is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                 elif isinstance(event, KeyframePacket):
                     self._start_keyframe(event.keyframe)

@@ -80,8 +80,9 @@ def main() -> int:
     print("| structure | kbit/s | face PSNR Y dB |\n|---|---:|---:|")
     for name, (params, crf) in STRUCTURES.items():
         kbps, decoded = run(frames, args.step, args.half, fps, params, args.crf if crf else None, args.kbps)
-        psnr = [10 * np.log10(255 ** 2 / max(1e-9, np.mean((f.y[y0:y1, x0:x1].astype(float)
-                                                              - decoded[min(i // args.step, len(decoded) - 1)].y[y0:y1, x0:x1]) ** 2)))
+        psnr = [10 * np.log10(255 ** 2 / max(1e-9, np.mean(
+                    (f.y[y0:y1, x0:x1].astype(float)
+                     - decoded[min(i // args.step, len(decoded) - 1)].y[y0:y1, x0:x1]) ** 2)))
                 for i, f in enumerate(frames)]
         print(f"| {name} | {kbps:.2f} | {np.mean(psnr):.2f} |")
     return 0

@@ -93,13 +93,15 @@ def main() -> int:
     if args.json:
         print(json.dumps({"rows": rows, "loadavg_1min": load, "fc_options": args.fc_options}))
         return 0
-    print(f"wall clock, start-up included, best of {args.repeat}; load {load:.1f}; fc-encode {' '.join(args.fc_options)}")
+    print(f"wall clock, start-up included, best of {args.repeat}; load {load:.1f}; "
+          f"fc-encode {' '.join(args.fc_options)}")
     print("| clip | duration s | fc-encode s | x264 veryslow zerolatency s | ratio | fc-decode s | ffmpeg AV1 decode s "
           "| ratio | encode ≤ duration | decode ≤ duration/2 |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|---|")
     for r in rows:
         print(f"| {r['clip']} | {r['duration_s']:.1f} | {r['fc_encode_s']:.2f} | {r['x264_s']:.2f} | "
-              f"{r['encode_vs_x264']:.1f}x | {r['fc_decode_s']:.2f} | {r['av1_decode_s']:.2f} | {r['decode_vs_av1']:.1f}x | "
+              f"{r['encode_vs_x264']:.1f}x | {r['fc_decode_s']:.2f} | {r['av1_decode_s']:.2f} | "
+              f"{r['decode_vs_av1']:.1f}x | "
               f"{'yes' if r['encode_real_time'] else 'no'} | {'yes' if r['decode_half_time'] else 'no'} |")
     return 0
 

@@ -1,4 +1,5 @@
-"""The results table of README.md and docs/experiments.md: each shared clip coded at the default settings, in freeze mode,
+"""The results table of README.md and docs/experiments.md: each shared clip coded at
+the default settings, in freeze mode,
 in model mode without the pose search, in model mode, and in appearance mode (the default, at
 its default rate), measured with
 ``fc-report``'s code against the face box of the clip's reference landmarks.

@@ -87,7 +87,8 @@ def decode_case(data: bytes, max_frames: int | None = 64) -> tuple[str, int]:
             decoder = Decoder(io.BytesIO(data))
             for frame in decoder:
                 assert frame.y.shape == (decoder.header.height, decoder.header.width), "frame of the wrong size"
-                assert frame.u.shape == (decoder.header.height // 2, decoder.header.width // 2), "chroma of the wrong size"
+                assert frame.u.shape == (decoder.header.height // 2,
+                                         decoder.header.width // 2), "chroma of the wrong size"
                 n += 1
                 assert n <= bound, f"more than the {bound} frames spec §6 step 11 lets {len(data)} bytes claim"
                 if max_frames is not None and n >= max_frames:
@@ -128,7 +129,8 @@ def duplicate_case(rng: random.Random, data: bytes, decode: bool) -> str:
     repeated = repeat_frame_packets(rng, data)
     if repeated is None:
         return "skipped"
-    assert _parsed(join_packets(split_packets(data)), decode) == _parsed(repeated, decode), "a retransmitted packet changed the output"
+    assert (_parsed(join_packets(split_packets(data)), decode)
+            == _parsed(repeated, decode)), "a retransmitted packet changed the output"
     return "ok"
 
 
@@ -211,7 +213,8 @@ def main(argv=None) -> int:
         if now - last_report > args.report_every:
             last_report = now
             el = now - start
-            print(f"{stats['cases']} cases in {el:.0f} s ({stats['cases'] / el:.0f}/s), {stats['decode_cases']} full decodes "
+            print(f"{stats['cases']} cases in {el:.0f} s ({stats['cases'] / el:.0f}/s), "
+                  f"{stats['decode_cases']} full decodes "
                   f"({stats['model_decodes']} MODEL), {stats['crashes']} crashes, {stats['hangs']} hangs, "
                   f"peak RSS {peak_rss_mb():.0f} MB", file=sys.stderr, flush=True)
     elapsed = time.perf_counter() - start
@@ -224,9 +227,12 @@ def main(argv=None) -> int:
     else:
         print(f"{summary['cases']} cases in {summary['seconds']} s ({summary['cases_per_s']}/s): "
               f"{summary['trace_cases']} parameter-layer traces ({stats['trace_error']} CodecError), "
-              f"{summary['decode_cases']} full decodes ({stats['freeze_decodes']} FREEZE, {stats['model_decodes']} MODEL; "
-              f"{stats['decode_ok']} ok, {stats['decode_capped']} capped at {args.max_frames} frames, {stats['decode_error']} CodecError), "
-              f"{stats['frames']} frames, {stats['duplicate_checks']} duplicate checks; crashes {stats['crashes']}, hangs {stats['hangs']}; "
+              f"{summary['decode_cases']} full decodes ({stats['freeze_decodes']} FREEZE, "
+              f"{stats['model_decodes']} MODEL; "
+              f"{stats['decode_ok']} ok, {stats['decode_capped']} capped at {args.max_frames} frames, "
+              f"{stats['decode_error']} CodecError), "
+              f"{stats['frames']} frames, {stats['duplicate_checks']} duplicate checks; "
+              f"crashes {stats['crashes']}, hangs {stats['hangs']}; "
               f"peak RSS {summary['peak_rss_mb']} MB (RLIMIT_AS {args.max_memory_mb} MB)")
         for k, v in crash_kinds.items():
             print(f"  {v} x {k}")

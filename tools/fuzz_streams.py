@@ -149,7 +149,8 @@ def leb128(value: int) -> bytes:
 
 
 ABSURD_U16 = (0, 1, 2, 3, 4094, 4095, 4096, 4097, 4098, 8192, 32768, 65534, 65535)
-INTERESTING_VARINTS = (0, 1, 255, 256, 1 << 21, (1 << 24) - 1, 1 << 24, (1 << 24) + 1, (1 << 28) - 1, 1 << 28, 1 << 35, 1 << 63)
+INTERESTING_VARINTS = (0, 1, 255, 256, 1 << 21, (1 << 24) - 1, 1 << 24, (1 << 24) + 1, (1 << 28) - 1, 1 << 28,
+                       1 << 35, 1 << 63)
 
 
 # ----------------------------------------------------------------------------- mutations
@@ -177,7 +178,8 @@ def _bytes_mutation(rng: random.Random, data: bytes) -> bytes:
     elif kind == 6:  # random tail
         d += rng.randbytes(rng.randint(1, 64))
     else:  # random bytes after the signature
-        d = bytearray(SIGNATURE + rng.randbytes(rng.randint(0, 64))) if rng.random() < 0.5 else bytearray(rng.randbytes(rng.randint(0, 64)))
+        d = (bytearray(SIGNATURE + rng.randbytes(rng.randint(0, 64))) if rng.random() < 0.5
+             else bytearray(rng.randbytes(rng.randint(0, 64))))
     return bytes(d)
 
 
@@ -271,14 +273,16 @@ def _packet_mutation(rng: random.Random, data: bytes) -> bytes:
     elif kind == 7:  # oversized or overlong length field
         i = rng.randrange(len(packets))
         t, p = packets[i]
-        length = rng.choice((leb128(rng.choice(INTERESTING_VARINTS[:10])), b"\x80\x80\x80\x80\x00", b"\xff\xff\xff\xff\x0f",
-                             b"\xff\xff\xff\x7f", b"\x80\x80\x80\x88\x00", leb128(len(p) + rng.randint(1, 100))))
+        length = rng.choice((leb128(rng.choice(INTERESTING_VARINTS[:10])), b"\x80\x80\x80\x80\x00",
+                             b"\xff\xff\xff\xff\x0f", b"\xff\xff\xff\x7f", b"\x80\x80\x80\x88\x00",
+                             leb128(len(p) + rng.randint(1, 100))))
         head = join_packets(packets[:i])
         return head + raw_packet(t, length, p, rng.random() < 0.5) + join_packets(packets[i + 1 :])[len(SIGNATURE) :]
     elif kind == 8:  # a damaged CRC
         i = rng.randrange(len(packets))
         t, p = packets[i]
-        return join_packets(packets[:i]) + raw_packet(t, leb128(len(p)), p, False) + join_packets(packets[i + 1 :])[len(SIGNATURE) :]
+        return (join_packets(packets[:i]) + raw_packet(t, leb128(len(p)), p, False)
+                + join_packets(packets[i + 1 :])[len(SIGNATURE) :])
     elif kind == 9:  # cut the stream at a packet boundary
         del packets[rng.randrange(len(packets) + 1) :]
     else:  # move a packet (keyframe after frames, END first, ...)

@@ -55,7 +55,8 @@ def main() -> int:
                     with mock.patch.object(FaceAnimator, "draw", held):
                         hold = measure(ref, out, box=box)
                 a, h = animated["face_psnr_y"], hold["face_psnr_y"]
-                print(f"| {clip} | {rate:g} | {animated['kbps']['total']:.2f} | {a:.2f} | {h:.2f} | {a - h:+.2f} |", flush=True)
+                print(f"| {clip} | {rate:g} | {animated['kbps']['total']:.2f} | {a:.2f} | {h:.2f} | {a - h:+.2f} |",
+                      flush=True)
     return 0
 
 

@@ -111,13 +111,15 @@ def main(argv=None) -> int:
     for clip in args.clips:
         with Y4MReader(Path(args.data) / f"{clip}.y4m") as reader:
             frame = next(iter(reader))
-        print(f"## {clip} frame 0\n\n| codec | setting | bytes | Y dB | U dB | V dB | top-row chroma error |\n|---|---|---|---|---|---|---|")
+        print(f"## {clip} frame 0\n\n| codec | setting | bytes | Y dB | U dB | V dB | top-row chroma error |\n"
+              "|---|---|---|---|---|---|---|")
         for name, setting, coder in rows:
             size, decoded = coder(frame, setting)
             if size > MAX_BYTES:
                 continue
             y, u, v = (psnr_from_mse(mse(a, b)) for a, b in zip(frame.planes, decoded.planes))
-            stripe = max(int(np.abs(d[:3].astype(int) - s[:3]).max()) for d, s in ((decoded.u, frame.u), (decoded.v, frame.v)))
+            stripe = max(int(np.abs(d[:3].astype(int) - s[:3]).max())
+                         for d, s in ((decoded.u, frame.u), (decoded.v, frame.v)))
             print(f"| {name} | {setting} | {size} | {y:.2f} | {u:.2f} | {v:.2f} | {stripe} |")
         print()
     return 0

@@ -179,7 +179,8 @@ def run(args) -> dict:
                 results.append({
                     "clip": name, "intra_period": period, "recovery_s": recovery, "damage": args.damage,
                     "channel": args.channel, "rate_pct": rate, "seed": s,
-                    "packets": n_packets, "packets_hit": hit, "frames_decoded": len(frames), "frames_concealed": len(concealed),
+                    "packets": n_packets, "packets_hit": hit, "frames_decoded": len(frames),
+                    "frames_concealed": len(concealed),
                     "warnings": warned, "face_psnr_y": round(value, 3), "loss_free_face_psnr_y": round(base, 3),
                     "delta_db": round(value - base, 3), "error": error,
                 })
@@ -207,8 +208,8 @@ def summarise(results: list[dict]) -> list[dict]:
 
 def table(summary: list[dict], damage_mode: str) -> str:
     lines = [f"damage: {damage_mode}",
-             "| clip | intra period | recovery s | loss % | runs | face PSNR Y dB (mean) | Δ vs loss-free dB (mean) | Δ worst "
-             "| concealed frames (mean) |",
+             "| clip | intra period | recovery s | loss % | runs | face PSNR Y dB (mean) | Δ vs loss-free dB (mean) | "
+             "Δ worst | concealed frames (mean) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in summary:
         lines.append(f"| {r['clip']} | {r['intra_period']} | {r['recovery_s']} | {r['rate_pct']:g} | {r['runs']} | "
@@ -228,7 +229,8 @@ def main(argv=None) -> int:
                     help="encoder --intra-period values (default: the encoder's %(default)s)")
     ap.add_argument("--damage", choices=("drop", "corrupt", "duplicate"), default="drop")
     ap.add_argument("--channel", choices=("random", "burst"), default="random",
-                    help=f"random: packets hit independently; burst: a Gilbert-Elliott channel, mean burst {MEAN_BURST}")
+                    help=f"random: packets hit independently; burst: a Gilbert-Elliott channel, "
+                         f"mean burst {MEAN_BURST}")
     ap.add_argument("--mode", choices=("model", "appearance"), default="appearance",
                     help="the encodes' mode (default %(default)s)")
     ap.add_argument("--recovery-periods", nargs="+", type=float, default=[0, RECOVERY_PERIOD_S],
@@ -241,7 +243,8 @@ def main(argv=None) -> int:
     report = run(args)
     report["seconds"] = round(time.perf_counter() - t, 1)
     report["command"] = "python tools/loss_sim.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    print(json.dumps(report, indent=1) if args.json else table(report["summary"], f"{args.damage}, {args.channel} channel"))
+    print(json.dumps(report, indent=1) if args.json
+          else table(report["summary"], f"{args.damage}, {args.channel} channel"))
     return 0
 
 

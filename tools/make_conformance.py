@@ -203,18 +203,23 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     with Y4MReader(SHARED / "foreman_qcif_100f.y4m") as r:
         foreman = [r.read_frame() for _ in range(10)]
         foreman_info = r.info
-    cases["freeze_qcif"] = (freeze_stream(foreman, foreman_info), "FREEZE stream, 10 QCIF frames of foreman", EXACT_LIMITS)
-    cases["model_qcif"] = (model_stream(40), "MODEL stream, 40 QCIF frames: head turns, nods, mouth and blinks; intra every 10", MODEL_LIMITS)
-    cases["model_rekey"] = (model_stream(30, rekey_at=15), "MODEL stream with a second KEYFRAME (a re-sync) at frame 15", MODEL_LIMITS)
+    cases["freeze_qcif"] = (freeze_stream(foreman, foreman_info), "FREEZE stream, 10 QCIF frames of foreman",
+                            EXACT_LIMITS)
+    cases["model_qcif"] = (model_stream(40), "MODEL stream, 40 QCIF frames: head turns, nods, mouth and blinks; "
+                           "intra every 10", MODEL_LIMITS)
+    cases["model_rekey"] = (model_stream(30, rekey_at=15),
+                            "MODEL stream with a second KEYFRAME (a re-sync) at frame 15", MODEL_LIMITS)
     cases["model_one_frame"] = (model_stream(1), "MODEL stream of a single frame", MODEL_LIMITS)
     fine = Quantiser(1, 1, 1)
     cases["model_fine_steps"] = (model_stream(12, quantiser=fine, intra_period=4),
-                                 "MODEL stream with the smallest quantiser steps: large levels, long magnitude codes", MODEL_LIMITS)
+                                 "MODEL stream with the smallest quantiser steps: large levels, long magnitude codes",
+                                 MODEL_LIMITS)
     coarse = Quantiser(65535, 65535, 65535)
     poses = np.tile([[0.0, 0.0, 0.0, 65.535, -65.535]], (6, 1))
     poses[::2, 3:] = 0
     cases["model_coarse_steps"] = (model_stream(6, quantiser=coarse, poses=poses, coeffs=np.zeros((6, 4, 4))),
-                                   "MODEL stream with the largest quantiser steps (65535): one-level moves of 65 px", MODEL_LIMITS)
+                                   "MODEL stream with the largest quantiser steps (65535): one-level moves of 65 px",
+                                   MODEL_LIMITS)
     big = model_stream(20)
     rows = [r for r in packets(big) if r["type"] == "frame"]
     cases["model_damaged"] = (flip(big, [rows[3]["offset"] + 3, rows[11]["offset"] + 2]),
@@ -229,8 +234,8 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                              "between packets: the reader resynchronises (spec §6 step 6)", MODEL_LIMITS)
     cases["model_duplicates"] = (repeated(big, {rows[4]["offset"]: 3, rows[9]["offset"]: 1, rows[19]["offset"]: 2}),
                                  "MODEL stream with FRAME packets 4 (3 more times), 9 (once more) and 19 (twice more) "
-                                 "repeated in place, as a retransmitting link delivers them: the duplicates are dropped "
-                                 "(spec §5)", MODEL_LIMITS)
+                                 "repeated in place, as a retransmitting link delivers them: the duplicates are "
+                                 "dropped (spec §5)", MODEL_LIMITS)
     grouped = model_stream(40, rekey_at=16, frames_per_packet=3)
     cases["model_grouped"] = (grouped, "MODEL stream of 40 frames grouped 3 to a FRAME packet (spec §5), the group "
                               "before a KEYFRAME at frame 16 ending early (15 alone)", MODEL_LIMITS)
@@ -249,12 +254,12 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                         "frames 12-13 lie between the levels the decoder kept from frame 5 and frame "
                                         "14's", MODEL_LIMITS)
     cases["model_scene"] = (scene_stream(foreman[0]), "MODEL stream that starts with a scene keyframe (an empty fit: "
-                            "foreman's frame 0 shown as it is, spec §4.3), a face keyframe at frame 5, a scene keyframe "
-                            "at 15 and a face keyframe at 20; grouped 3 frames to a packet", MODEL_LIMITS)
+                            "foreman's frame 0 shown as it is, spec §4.3), a face keyframe at frame 5, a scene "
+                            "keyframe at 15 and a face keyframe at 20; grouped 3 frames to a packet", MODEL_LIMITS)
     appearance = appearance_stream(40, 8000)
     cases["appearance_qcif"] = (appearance, "MODEL stream with an appearance channel (version 2.1): full-size BASE "
-                                "pictures, an AV1 sequence begun by the keyframe, animated by the face model in between "
-                                "(spec §4.4); 40 frames grouped 6 to a packet", MODEL_LIMITS)
+                                "pictures, an AV1 sequence begun by the keyframe, animated by the face model in "
+                                "between (spec §4.4); 40 frames grouped 6 to a packet", MODEL_LIMITS)
     cases["appearance_half"] = (appearance_stream(40, 1500), "the appearance channel at half size (image_codec 3): "
                                 "pictures upsampled as spec §4.1.1 says", MODEL_LIMITS)
     cases["appearance_lost_base"] = (without_nth(appearance, "base", 3),
@@ -279,7 +284,8 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     cases["no_end"] = (big[: packets(big)[-1]["offset"]], "MODEL stream without its END packet", MODEL_LIMITS)
     cases["smallest"] = (freeze_stream([gradient_frame(2, 2)], StreamInfo(2, 2, Fraction(1), (1, 1), "420")),
                          "the smallest frame (2x2), one frame, C420 tag, 1 fps", EXACT_LIMITS)
-    cases["largest"] = (freeze_stream([gradient_frame(4096, 4096)], StreamInfo(4096, 4096, Fraction(60000, 1001), (1, 1), "420mpeg2"), 20),
+    cases["largest"] = (freeze_stream([gradient_frame(4096, 4096)],
+                                      StreamInfo(4096, 4096, Fraction(60000, 1001), (1, 1), "420mpeg2"), 20),
                         "the largest frame (4096x4096), one frame, C420mpeg2 tag", EXACT_LIMITS)
     tiny = gradient_frame(16, 16)
     cases["long"] = (freeze_stream([tiny] * 3000, StreamInfo(16, 16, Fraction(30000, 1001), (0, 0), "420paldv"), 40),

@@ -54,7 +54,8 @@ def measured_table(tally: BinTally) -> dict[str, tuple[int, ...]]:
     """Each context's probabilities of a 0 bin, in 1/256 (Laplace's rule, within 1-255)."""
     table = {}
     for context in sorted({c for c, _ in tally.counts} | set(PROBABILITIES)):  # 128 where never counted
-        size = len(PROBABILITIES[context]) if context in PROBABILITIES else SIGNED_PROBABILITIES if context in tally.signed else 1
+        size = (len(PROBABILITIES[context]) if context in PROBABILITIES
+                else SIGNED_PROBABILITIES if context in tally.signed else 1)
         row = []
         for k in range(size):
             n0, n1 = tally.counts.get((context, k), [0, 0])

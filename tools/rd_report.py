@@ -6,7 +6,8 @@ Each short clip (foreman, suzie, akiyo) runs :func:`codec.bench.compare.compare`
 peer grid (CRF x frame-rate divisor x size divisor, see codec/bench/peer_configs.py); each long
 clip (suzie 150 frames, akiyo and bowing 300) runs fc at its defaults against x264 and libaom-AV1
 (:data:`LONG_PEERS`) at the source's rate and at the conversational configurations
-(:data:`LONG_GRID`), for their total and steady-state rates and the rate over time. It writes ``report.md`` (a summary first, then each
+(:data:`LONG_GRID`), for their total and steady-state rates and the rate over time.
+It writes ``report.md`` (a summary first, then each
 clip with its picture strip, RD curves and rate over time), ``report.json`` (every point) and the
 PNGs, and prints progress to stderr. VMAF is measured on fc's points and the points of the peers'
 curves (``perceptual="curves"``).
@@ -27,9 +28,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.bench.compare import (
-    compare,  # noqa: E402
-    default_point,  # noqa: E402
+from codec.bench.compare import (  # noqa: E402
+    compare,
+    default_point,
 )
 from codec.bench.peer_configs import CALL_MIN_FPS  # noqa: E402
 from codec.bench.peers import PEERS  # noqa: E402
@@ -162,8 +163,10 @@ def write_report(results: list[dict], out: Path) -> None:
     md = [
         "# fc against waveform codecs at every frame rate and size: rate-distortion report",
         "",
-        f"Regenerate with {' and '.join(f'`{c}`' for c in commands)} from the repository root (it reads the clips in `../shared/data`); every "
-        f"number below comes from {'that run' if len(commands) == 1 else 'those runs, one per clip group'}. Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
+        f"Regenerate with {' and '.join(f'`{c}`' for c in commands)} from the repository root "
+        "(it reads the clips in `../shared/data`); every number below comes from "
+        f"{'that run' if len(commands) == 1 else 'those runs, one per clip group'}. "
+        f"Generated {datetime.date.today().isoformat()} in {elapsed:.0f} s "
         f"({jobs} worker processes on a {os.cpu_count()}-core machine shared with other work) from revision "
         f"{', '.join(revs)} with "
         f"{ffmpeg_version()}, Python {platform.python_version()}.",
@@ -173,7 +176,8 @@ def write_report(results: list[dict], out: Path) -> None:
         "",
         "## Summary: what each curve gives at fc's default rate",
         "",
-        "fc at its defaults in each mode (appearance, the default; model, the thesis's pure mode; freeze), then for each peer the best point at or below "
+        "fc at its defaults in each mode (appearance, the default; model, the thesis's pure mode; freeze), then for "
+        "each peer the best point at or below "
         "fc's default rate on three curves: **all** = the upper envelope over every configuration (CRF x frame "
         "rate x size), **conversational** = the envelope over configurations a video call would accept (>= "
         f"{CALL_MIN_FPS:g} fps and at least half the width and height), **full rate** = the source's rate and "

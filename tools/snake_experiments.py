@@ -119,7 +119,8 @@ def experiment_a_b(out: Path) -> dict:
         r = fit(image, SnakeParams(alpha=alpha, beta=beta, **THESIS), start, smooth_sigma)
         tag = key[0]
         plot_trajectory(out / f"fig_{tag}_trajectory.png", image, r,
-                        f"({tag}) noise var {noise:g}, α={alpha}, β={beta}, 30 points: {r.iterations} steps (cf. Fig {figs})")
+                        f"({tag}) noise var {noise:g}, α={alpha}, β={beta}, 30 points: {r.iterations} steps "
+                        f"(cf. Fig {figs})")
         plot_energy(out / f"fig_{tag}_energy.png", r, f"({tag}) energies per iteration (cf. Figs {figs})")
         res[key] = dict(summary_of(r, OBJECT), alpha=alpha, beta=beta, noise_var=noise,
                         start_min_distance_px=float(OBJECT.distance(start).min()))

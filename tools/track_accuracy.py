@@ -140,8 +140,8 @@ def main(argv=None) -> int:
     print(" ".join(f"{name:>{w}s}" if i else f"{name:{w}s}" for i, (name, w) in enumerate(cols)))
     for r in results:
         c = r["contour_px"]
-        row = [r["clip"], r["frames"], f"{r['coverage']:.2f}", f"{r['nme_mean']:.4f}", f"{r['nme_max']:.4f}", r["worst_frame"],
-               f"{r['nme_frame0']:.3f}", r["frames_over_0.20"], r["lost_frames"], r["restarts"],
+        row = [r["clip"], r["frames"], f"{r['coverage']:.2f}", f"{r['nme_mean']:.4f}", f"{r['nme_max']:.4f}",
+               r["worst_frame"], f"{r['nme_frame0']:.3f}", r["frames_over_0.20"], r["lost_frames"], r["restarts"],
                f"{c['right_eye']:.2f}", f"{c['left_eye']:.2f}", f"{c['outer_lips']:.2f}", f"{c['inner_lips']:.2f}",
                f"{r['fps']:.1f}", f"{r['cpu_fps']:.1f}"]
         print(" ".join(f"{str(v):>{w}s}" if i else f"{str(v):{w}s}" for i, (v, (_, w)) in enumerate(zip(row, cols))))

@@ -326,7 +326,8 @@ class FaceTracker:
             raise AnalysisError("FaceTracker.track called before start()")
         frame_y = self._luma(frame)
         if frame_y.shape != self._frame_shape:
-            raise AnalysisError(f"frame size {frame_y.shape[::-1]} differs from the keyframe's {self._frame_shape[::-1]}")
+            raise AnalysisError(f"frame size {frame_y.shape[::-1]} differs from the keyframe's "
+                                f"{self._frame_shape[::-1]}")
         res, scale = self._track(frame_y), self._scale
         if scale.identity:
             return res

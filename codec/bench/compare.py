@@ -36,8 +36,8 @@ from codec.bench.sweep import SATURATION_DB, Pool, peer_chain, perceptual_of_poi
 from codec.files.y4m import Y4MReader
 from codec.metrics import similarity_db
 
-__all__ = ["BD_KEYS", "CURVE_KINDS", "compare", "default_point", "quality_value", "fc_bytes_by_frame", "peer_bytes_by_frame",
-           "rate_over_time"]
+__all__ = ["BD_KEYS", "CURVE_KINDS", "compare", "default_point", "quality_value", "fc_bytes_by_frame",
+           "peer_bytes_by_frame", "rate_over_time"]
 
 #: The peers' curves: envelope over every configuration, over the conversational ones, and the
 #: source's own rate and size.

@@ -1,7 +1,8 @@
 """fc's side of the comparison: the sweep of :func:`codec.encode` settings, one RD point each.
 
 A setting is a keyword dict for :func:`codec.encode` (an
-:class:`~codec.encoding.config.EncoderConfig`'s fields); keywords left out take its defaults. The points form one curve per mode (``fc-<mode>``), and
+:class:`~codec.encoding.config.EncoderConfig`'s fields); keywords left out take its defaults.
+The points form one curve per mode (``fc-<mode>``), and
 each mode's point at the defaults (``"default": true``) is added when the sweep lacks it.
 """
 

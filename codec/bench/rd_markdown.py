@@ -112,8 +112,9 @@ def format_markdown(result: dict, plot: str | None = None, heading: str = "##", 
         f"{r['width']}x{r['height']}, {r['frames']} frames at {r['fps']:.3f} fps ({r['duration_s']:.2f} s); "
         f"face box {r['face_box']} (x0, y0, x1, y1, end-exclusive). Peer grid: frame-rate divisors "
         f"{g['fps_divisors']} x size divisors {g['scale_divisors']} x CRF; conversational = {g['conversational']}. "
-        f"Points measured: {counts or 'none'} (CRF chains stop above {g['rate_cap_kbps']:.2f} kbit/s, 4x fc's default rate at most, "
-        f"or when a step gains < {g['saturation_db']} dB). MS-SSIM, VMAF and chroma in the box on {g['perceptual_measured']}.",
+        f"Points measured: {counts or 'none'} (CRF chains stop above {g['rate_cap_kbps']:.2f} kbit/s, "
+        f"4x fc's default rate at most, or when a step gains < {g['saturation_db']} dB). MS-SSIM, VMAF and "
+        f"chroma in the box on {g['perceptual_measured']}.",
     ]
     if g["skipped"]:
         lines += ["", "Configurations not run: " + "; ".join(g["skipped"]) + "."]

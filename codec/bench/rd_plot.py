@@ -9,8 +9,8 @@ from codec.bench.compare import quality_value
 __all__ = ["COLORS", "PANELS", "plot_rate_over_time", "plot_rd"]
 
 #: One colour per codec, matplotlib's tab10 names.
-COLORS = {"fc-freeze": "tab:red", "fc-model": "tab:orange", "fc-appearance": "black", "x264": "tab:blue", "x265": "tab:green",
-          "av1": "tab:purple", "svtav1": "tab:brown"}
+COLORS = {"fc-freeze": "tab:red", "fc-model": "tab:orange", "fc-appearance": "black", "x264": "tab:blue",
+          "x265": "tab:green", "av1": "tab:purple", "svtav1": "tab:brown"}
 #: Line style of each peer curve.
 STYLES = {"all": "-", "conversational": "--", "full_rate": ":"}
 #: The panels: point key, axis label, whether to show it in dB (MS-SSIM).

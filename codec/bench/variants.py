@@ -135,7 +135,8 @@ def _frames(path: Path, count: int | None) -> Iterator[Frame]:
             yield f
 
 
-def load_variant(clip: str, variant: str | None, data: Path, count: int | None = None) -> tuple[list[Frame], np.ndarray]:
+def load_variant(clip: str, variant: str | None, data: Path,
+                 count: int | None = None) -> tuple[list[Frame], np.ndarray]:
     """The frames of ``clip`` (first ``count``) under ``variant`` (None: as is) and its keypoints5.
 
     Returns the frames and the reference five points, (frames, 5, 2), NaN where the reference has

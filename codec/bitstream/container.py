@@ -211,7 +211,8 @@ def read_packets(stream: BinaryIO, name: str, offset: int = len(SIGNATURE)) -> I
             resume = _resync(buf, 1)
             if resume is None and not inside:
                 raise BitstreamError(f"{name}: truncated packet at offset {buf.offset}")
-        yield RawPacket(buf.offset, ptype, bytes(buf.data[head : head + min(length, max(0, len(buf.data) - head))]), head, False)
+        yield RawPacket(buf.offset, ptype, bytes(buf.data[head : head + min(length, max(0, len(buf.data) - head))]),
+                        head, False)
         if resume is None:
             raise BitstreamError(f"{name}: damaged packet at offset {buf.offset} and no intact packet after it")
         buf.consume(resume)

@@ -186,7 +186,8 @@ class Keyframe:
 
     def to_payload(self) -> bytes:
         return KeyframePayload.build(
-            {"frame_number": self.frame_number, "image_codec": self.image_codec.name, "image": self.image, "fit": self.fit}
+            {"frame_number": self.frame_number, "image_codec": self.image_codec.name, "image": self.image,
+             "fit": self.fit}
         )
 
     @classmethod
@@ -234,7 +235,8 @@ class BasePicture:
     image: bytes
 
     def to_payload(self) -> bytes:
-        return BasePayload.build({"frame_number": self.frame_number, "sequence": self.sequence % 256, "image": self.image})
+        return BasePayload.build({"frame_number": self.frame_number, "sequence": self.sequence % 256,
+                                  "image": self.image})
 
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "BasePicture":

@@ -60,8 +60,8 @@ def stream_trace(path: str | os.PathLike) -> dict:
     """The parameter trace of a stream, as spec/conformance.md defines it."""
     with FcbReader(path) as reader:
         model = reader.header.mode == Mode.MODEL
-        trace = {"header": _header(reader), "keyframes": [], "bases": [], "frames": [], "damaged": [], "frame_count": None,
-                 "truncated": True}
+        trace = {"header": _header(reader), "keyframes": [], "bases": [], "frames": [], "damaged": [],
+                 "frame_count": None, "truncated": True}
         levels = ParamDecoder(reader.header.level_interval)
         face = False  # the last keyframe has a face-model fit
         for event in walk_packets(reader):
@@ -86,7 +86,8 @@ def stream_trace(path: str | os.PathLike) -> dict:
                                         for number in event.numbers]
             elif isinstance(event, BasePacket):
                 base = event.base
-                trace["bases"].append({"frame": base.frame_number, "sequence": base.sequence, "image_bytes": len(base.image)})
+                trace["bases"].append({"frame": base.frame_number, "sequence": base.sequence,
+                                       "image_bytes": len(base.image)})
             elif isinstance(event, EndPacket):
                 trace["frame_count"] = event.frame_count
                 trace["truncated"] = False
@@ -96,7 +97,8 @@ def stream_trace(path: str | os.PathLike) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1 or argv[0] in ("-h", "--help"):
-        print("usage: python -m codec.bitstream.param_trace STREAM.fcb   (prints the parameter trace as JSON)", file=sys.stderr)
+        print("usage: python -m codec.bitstream.param_trace STREAM.fcb   (prints the parameter trace as JSON)",
+              file=sys.stderr)
         return 2
     try:
         print(json.dumps(stream_trace(argv[0])))

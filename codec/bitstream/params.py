@@ -151,7 +151,8 @@ POSE_CONTEXTS = ("intra", "pose.")
 
 
 def params_bits(data: bytes, coded_count: int, name: str) -> dict[str, float]:
-    """Bits of a FRAME packet's ``params`` (of ``coded_count`` frames that carry levels) spent on the pose (with the intra flags) and on the
+    """Bits of a FRAME packet's ``params`` (of ``coded_count`` frames that carry
+    levels) spent on the pose (with the intra flags) and on the
     contours: the code's 8 x len(data) bits shared in proportion to the information content of
     each one's bins."""
     group = parse_payload(ModelGroup, data, name, "frame parameters", coded_count=coded_count)

@@ -137,7 +137,8 @@ FitPayload = Struct(
     "origin_y_q" / Int16sl,
     "vertex_count" / Int16ul,
     "offsets" / ArithCoded(Array(this.vertex_count, Struct(
-        "moved" / AeFlag("moved", lambda this, history: "moved.after_moved" if history.get("moved") else "moved.after_still",
+        "moved" / AeFlag("moved",
+                         lambda this, history: "moved.after_moved" if history.get("moved") else "moved.after_still",
                          remember="moved"),
         "d" / If(this.moved, Array(2, AeSigned("offset", fixed("offset")))),
     ))),

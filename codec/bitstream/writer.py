@@ -17,7 +17,8 @@ class FcbWriter:
 
     Frames are grouped ``frames_per_packet`` to a FRAME packet (spec §5); a keyframe or the end
     of the stream closes the group early.  In a MODEL group the frames that carry levels must be
-    those the header's level_interval names (:func:`codec.bitstream.params.level_frames`).  ``bytes_by_component`` counts what was written under
+    those the header's level_interval names (:func:`codec.bitstream.params.level_frames`).
+    ``bytes_by_component`` counts what was written under
     the names the report uses: ``header`` (signature and header packet), ``keyframe`` (picture
     and fit bytes), ``params`` (frame parameters: each packet's arithmetic code), ``base``
     (base-layer pictures, spec §4.4) and ``overhead`` (framing, CRCs, frame numbers and counts,
@@ -90,7 +91,8 @@ class FcbWriter:
             raise ValueError(f"frames {coded} of a group of {len(self._group)} carry levels, not those of "
                              f"level interval {self._level_interval}")
         params = pack_group([self._group[i] for i in coded], len(self._group), self.frames_per_packet)
-        size = self._packet(PacketType.FRAME, FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
+        size = self._packet(PacketType.FRAME,
+                            FrameGroup(self._group_start % 256, len(self._group), params).to_payload())
         self.bytes_by_component["params" if model else "overhead"] += len(params)  # else the group length alone
         self.bytes_by_component["overhead"] += size - len(params)
         self._group = []

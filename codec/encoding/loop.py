@@ -157,7 +157,8 @@ class EncodeLoop:
         jumps = [self.watch.observe(error) for error in self.coder.take_face_errors()]  # the frames just given levels
         drifted = self.tracker.drift() > MAX_DRIFT
         if self.coder.refreshes_scene:
-            self.refit_due = (drifted and number >= self.drift_retry) or (any(jumps) and self.tracker.detector_disagrees(frame))
+            self.refit_due = ((drifted and number >= self.drift_retry)
+                              or (any(jumps) and self.tracker.detector_disagrees(frame)))
         else:  # appearance mode: base pictures bring what a drift uncovers
             self.refit_due = any(jumps) and (drifted or self.tracker.detector_disagrees(frame))
         if self.overlay is not None:

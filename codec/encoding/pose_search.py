@@ -194,7 +194,8 @@ class PoseRefiner:
         carried = previous + motion
         # One batch for the starts and the first move's neighbours of the carried pose
         # (usually the best start), then a batch per further move.
-        first = np.concatenate([np.stack([tracked, previous, carried]), carried + moves[: len(moves) * min(self.rounds, 1)]])
+        first = np.concatenate([np.stack([tracked, previous, carried]),
+                                carried + moves[: len(moves) * min(self.rounds, 1)]])
         cost = costs(first)
         best, best_cost = first[int(np.argmin(cost))], float(cost.min())
         for _ in range(self.rounds - 1):

@@ -72,7 +72,8 @@ class KeyframeFit:
         offsets = np.asarray(self.offsets, dtype=np.float64)
         if not (np.isfinite(self.scale) and self.scale > 0 and np.isfinite(self.roll)):
             raise ModelError(f"keyframe fit: scale {self.scale} and roll {self.roll} must be finite, scale positive")
-        if offsets.ndim != 2 or offsets.shape[1] != 2 or not np.all(np.isfinite(offsets)) or not np.all(np.isfinite(origin)):
+        if (offsets.ndim != 2 or offsets.shape[1] != 2 or not np.all(np.isfinite(offsets))
+                or not np.all(np.isfinite(origin))):
             raise ModelError("keyframe fit: origin (2,) and offsets (N, 2) must be finite")
         object.__setattr__(self, "scale", float(self.scale))
         object.__setattr__(self, "roll", float(self.roll))

@@ -61,7 +61,8 @@ def _fit_fields(fit: KeyframeFit) -> dict:
 
 
 def _row(packet: RawPacket, fields: dict) -> dict:
-    return {"offset": packet.offset, "type": packet.type_name.lower(), "size": packet.size, "crc_ok": packet.crc_ok, **fields}
+    return {"offset": packet.offset, "type": packet.type_name.lower(), "size": packet.size, "crc_ok": packet.crc_ok,
+            **fields}
 
 
 def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
@@ -78,7 +79,8 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
     number and picture size.  A damaged packet is listed with
     ``crc_ok`` false and no decoded fields, a duplicated FRAME packet (which the decoder drops)
     with ``duplicate`` true and no decoded parameters; a stream cut inside a packet ends the
-    listing with a row of type ``truncated`` (the decoder decodes what came before it).  Every packet is listed, also after a packet that makes
+    listing with a row of type ``truncated`` (the decoder decodes what came before it).
+    Every packet is listed, also after a packet that makes
     the decoder stop for claiming too many missing frames.
     """
     with FcbReader(path) as reader:

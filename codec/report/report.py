@@ -125,7 +125,8 @@ def stream_face_box(path: str | os.PathLike) -> tuple[int, int, int, int] | None
         if reader.header.mode != Mode.MODEL:
             return None
         for packet in reader:
-            keyframe = Keyframe.from_payload(packet.payload, reader.name) if packet.type == PacketType.KEYFRAME and packet.crc_ok else None
+            keyframe = (Keyframe.from_payload(packet.payload, reader.name)
+                        if packet.type == PacketType.KEYFRAME and packet.crc_ok else None)
             if keyframe is not None and keyframe.fit:  # not a scene keyframe (spec §4.3)
                 fit = decode_fit(keyframe.fit, reader.name)
                 points = keyframe_points(stream_model(reader.header, reader.name), fit)

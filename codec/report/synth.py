@@ -61,7 +61,9 @@ def _series(spec, frames: int, what: str) -> np.ndarray:
         if unknown or "period" not in spec or float(spec["period"]) <= 0:
             raise CodecError(f"trajectory: {what} must be a list or {{amplitude, period > 0, phase, offset}}")
         f = np.arange(frames)
-        return float(spec.get("amplitude", 0.0)) * np.sin(2 * np.pi * f / float(spec["period"]) + float(spec.get("phase", 0.0))) + float(spec.get("offset", 0.0))
+        return (float(spec.get("amplitude", 0.0))
+                * np.sin(2 * np.pi * f / float(spec["period"]) + float(spec.get("phase", 0.0)))
+                + float(spec.get("offset", 0.0)))
     raise CodecError(f"trajectory: {what} must be a list or a sinusoid object")
 
 

@@ -22,7 +22,8 @@ def check_upsample(upsample) -> int:
     return int(upsample)
 
 
-def region_of_interest(image: np.ndarray, roi: tuple[int, int, int, int] | None) -> tuple[np.ndarray, tuple[float, float]]:
+def region_of_interest(image: np.ndarray,
+                       roi: tuple[int, int, int, int] | None) -> tuple[np.ndarray, tuple[float, float]]:
     """The float32 region (x, y, w, h) of a frame plane, clipped to the frame, and its origin (x, y).
 
     ``roi`` None is the whole frame.  AnalysisError for an empty plane or a region of less than

@@ -308,7 +308,8 @@ class FaceRenderer:
         """
         dst = np.asarray(dst_vertices, dtype=np.float64)
         y = render_plane(self.y, self.src, dst, self.triangles, self.feather)
-        uv = render_plane(self.uv, self.src_chroma, luma_to_chroma(dst, self.siting), self.triangles, self.feather / 2.0)
+        uv = render_plane(self.uv, self.src_chroma, luma_to_chroma(dst, self.siting), self.triangles,
+                          self.feather / 2.0)
         return y, np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
 
 
