@@ -29,8 +29,8 @@ def first_frame(clip: str, variant: str | None):
 def test_initial_points_fit_the_variants(clip, variant):
     """Measured: mean NME 0.03-0.09 on these frames (the Haar cascades it replaced: up to 0.36); the
     1/3-scaled foreman (inter-ocular 8.8 px, under the detector's reach) is the one miss."""
-    if (clip, variant) == ("foreman_qcif_100f", "third"):
-        pytest.skip("inter-ocular distance 8.8 px: the detector finds no face (see face_detector)")
+    if clip == "foreman_qcif_100f" and variant in ("third", "dim_third"):
+        pytest.skip("inter-ocular distance 8.8 px: the detectors find no face in frame 0 (see face_detector)")
     frame, ref = first_frame(clip, variant)
     err = nme(initial_points(frame.y).points5, ref)
     iod = np.linalg.norm(ref[0] - ref[1])

@@ -20,6 +20,14 @@ median 0.052, worst 0.094 (Haar path: median 0.29, worst 0.80); with the mouth f
 to its corners and the keyframe's eye window of face_init, median 0.038, worst 0.090.  Neither finds the 1/3-scaled
 foreman (iod 8.8 px) nor bowing shifted a quarter right on two frames.
 
+The HOG detector alone misses small faces in dim, low-contrast light (at a third of suzie's size
+and a quarter of her contrast it finds her in none of 8 frames).  Where it finds fewer faces
+than wanted, OpenCV's frontal-face Haar cascade (shipped in the opencv wheel) proposes more on
+the histogram-equalised picture; each proposal's box is carried to where the HOG detector would
+have put it, given to the same 5-point model, and kept only if the five points have a face's
+layout (:func:`plausible_layout`).  The keyframe fit then checks it again by its snakes' energies
+(:mod:`codec.analysis.face_init`).
+
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates;
 eyes are in the codec's order (the subject's right eye, on the image left, first).
 
@@ -41,7 +49,7 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["DetectedFace", "find_faces", "landmarks_in_box"]
+__all__ = ["DetectedFace", "find_faces", "landmarks_in_box", "plausible_layout"]
 
 #: The 5-point model file, shipped in the package beside this module.
 PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
@@ -51,6 +59,20 @@ PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat"
 #: of about 31 px; doubled twice, about 8 px: the smallest face the codec aims to fit.  Each
 #: doubling costs four times the time (CIF, no face: 7, 27, 109 ms).
 MAX_UPSAMPLING = 2
+#: OpenCV's frontal-face cascade, the second detector.
+CASCADE_FILE = "haarcascade_frontalface_default.xml"
+#: A cascade box carried to the HOG detector's: the HOG box is this fraction of the cascade box's
+#: width, its centre this many cascade widths lower.  Medians of 120 boxes of the shared clips and
+#: their half-size variants where both detectors found the face (interquartile ranges 0.77-0.92
+#: and 0.05-0.10); the sideways offset, -0.03, is left out: a face is left-right symmetric.
+CASCADE_TO_HOG_WIDTH, CASCADE_TO_HOG_DROP = 0.84, 0.076
+#: Smallest cascade box, pixels: a face of 8 px iod (the smallest the codec aims to fit, as
+#: MAX_UPSAMPLING) has a HOG box of about 2.6 iod, so a cascade box of 2.6 x 8 / 0.84 = 25 px.
+MIN_CASCADE_BOX = 24
+#: A face's layout in its five points, iod units: the nose base lies below the eyes' midpoint by
+#: 0.5-1.2 iod (about 0.8 on a frontal face; a tilt or turn shortens it) and the eye line is
+#: within 45 degrees of level.
+NOSE_DROP_RANGE = (0.5, 1.2)
 #: dlib's 5-point indices: the subject's left eye's two corners, the right eye's, the nose base.
 _EYE_A, _EYE_B, _NOSE_BASE = (0, 1), (2, 3), 4
 
@@ -95,6 +117,41 @@ def _predictor():
     return dlib.shape_predictor(str(PREDICTOR_PATH))
 
 
+@cache
+def _cascade():
+    import cv2
+
+    return cv2.CascadeClassifier(cv2.data.haarcascades + CASCADE_FILE)
+
+
+def plausible_layout(face: DetectedFace) -> bool:
+    """Whether the five points have a face's layout: the eye line within 45 degrees of level and
+    the nose base below the eyes' midpoint by :data:`NOSE_DROP_RANGE` iod."""
+    across = face.eyes[1] - face.eyes[0]
+    iod = float(np.hypot(*across))
+    if iod <= 0 or abs(across[1]) > abs(across[0]):
+        return False
+    down = np.array([-across[1], across[0]]) / iod  # perpendicular to the eye line, into the face
+    drop = float(np.dot(face.nose_base - face.eyes.mean(0), down)) / iod
+    return NOSE_DROP_RANGE[0] <= drop <= NOSE_DROP_RANGE[1]
+
+
+def _cascade_rects(y: np.ndarray, found: list):
+    """dlib rectangles of the cascade's faces, placed as the HOG detector places its boxes, that
+    are not faces ``found`` already holds (their centres within half a box of each other)."""
+    import cv2
+    import dlib
+
+    rects = []
+    for x, top, w, h in _cascade().detectMultiScale(cv2.equalizeHist(y), 1.1, 3, minSize=(MIN_CASCADE_BOX,) * 2):
+        cx, cy, side = x + w / 2, top + h / 2 + CASCADE_TO_HOG_DROP * w, CASCADE_TO_HOG_WIDTH * w
+        if any(abs(cx - r.center().x) < r.width() / 2 and abs(cy - r.center().y) < r.height() / 2 for r in found):
+            continue
+        rects.append(dlib.rectangle(int(round(cx - side / 2)), int(round(cy - side / 2)),
+                                    int(round(cx + side / 2)), int(round(cy + side / 2))))
+    return rects
+
+
 def landmarks_in_box(y: np.ndarray, box: tuple[int, int, int, int]) -> DetectedFace:
     """The 5-point model's eyes and nose base for a face in the box (x0, y0, x1, y1), whole
     pixels of the luma plane ``y`` (the predictor alone, without the detector: the box is placed
@@ -116,10 +173,12 @@ def _landmarks(y: np.ndarray, rect) -> DetectedFace:
 def find_faces(y: np.ndarray, wanted: int = 1) -> list[DetectedFace]:
     """Frontal faces in the luma plane ``y``, largest (by box area) first; [] for none.
 
-    The picture is doubled (up to :data:`MAX_UPSAMPLING` times) only while fewer than
-    ``wanted`` faces are found: a doubled picture's search covers every size the smaller one
-    did, and smaller faces too, so a frame with one large face costs one unscaled pass, and
-    asking for the second face looks for smaller ones.
+    The HOG detector's faces come first, then, if it found fewer than ``wanted``, the cascade's
+    that have a face's layout (module docstring).  The picture is doubled for the HOG detector
+    (up to :data:`MAX_UPSAMPLING` times) only while fewer than ``wanted`` faces are found: a
+    doubled picture's search covers every size the smaller one did, and smaller faces too, so a
+    frame with one large face costs one unscaled pass, and asking for the second face looks for
+    smaller ones.
     """
     y = np.ascontiguousarray(y)
     if y.ndim != 2 or y.dtype != np.uint8:
@@ -130,4 +189,8 @@ def find_faces(y: np.ndarray, wanted: int = 1) -> list[DetectedFace]:
         if len(rects) >= wanted:
             break
     rects.sort(key=lambda r: r.area(), reverse=True)
-    return [_landmarks(y, r) for r in rects]
+    faces = [_landmarks(y, r) for r in rects]
+    if len(faces) < wanted:  # the cascade's proposals, checked by the 5-point model
+        extra = [_landmarks(y, r) for r in sorted(_cascade_rects(y, rects), key=lambda r: r.area(), reverse=True)]
+        faces += [f for f in extra if plausible_layout(f)]
+    return faces

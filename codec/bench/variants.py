@@ -114,6 +114,21 @@ def _gain(gain: float, offset: float) -> Variant:
     return Variant(f"gain{gain:.2f}{offset:+.0f}", frame, lambda p, w, h: np.asarray(p, np.float64))
 
 
+def _then(first: Variant, second: Variant) -> Variant:
+    """``first``, then ``second`` on its result (points likewise)."""
+
+    def frame(f, w, h):
+        g = first.frame(f, w, h)
+        return second.frame(g, g.y.shape[1], g.y.shape[0])
+
+    def points(p, w, h):
+        sw, sh = first.frame(Frame(np.zeros((h, w), np.uint8), np.zeros((h // 2, w // 2), np.uint8),
+                                   np.zeros((h // 2, w // 2), np.uint8)), w, h).y.shape[::-1]
+        return second.points(first.points(p, w, h), sw, sh)
+
+    return Variant(f"{first.name}+{second.name}", frame, points)
+
+
 #: The named variants.  Shift: a quarter of the frame puts the face near one edge (the shared
 #: clips frame it in the middle); gains: a camera's exposure step (+-1/3 stop-ish).
 VARIANTS: dict[str, Variant] = {
@@ -124,6 +139,8 @@ VARIANTS: dict[str, Variant] = {
     "corner": _shifted(-0.2, 0.15),
     "bright": _gain(1.25, 20.0),
     "dark": _gain(0.6, 0.0),
+    # a small face in dim light: a third of the size, a third of the contrast, lifted off black
+    "dim_third": _then(_scaled(1 / 3), _gain(0.3, 8.0)),
 }
 
 
