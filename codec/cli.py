@@ -125,26 +125,22 @@ def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
     return parse
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 < value <= MAX_RATE_KBPS:
-        raise argparse.ArgumentTypeError(f"{text} is outside 0-{MAX_RATE_KBPS:g} (exclusive of 0)")
-    return value
+def _float_in(hi: float, unit: str = "") -> Callable[[str], float]:
+    """argparse type of a number in (0, hi]."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        if not 0 < value <= hi:
+            raise argparse.ArgumentTypeError(f"{text} is outside 0-{hi:g}{unit} (exclusive of 0)")
+        return value
+
+    return parse
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 < value <= 3600:
-        raise argparse.ArgumentTypeError(f"{text} is outside 0-3600 s (exclusive of 0)")
-    return value
-
-
+_positive_float = _float_in(MAX_RATE_KBPS)
+_seconds = _float_in(3600, " s")
 _quality = _int_in(1, 100)
 _percent = _int_in(0, 100)
 _positive = _int_in(1, None)

@@ -121,6 +121,19 @@ class StreamHeader:
             }
         )
 
+    def coding_fields(self) -> dict:
+        """The fields that name the face model and the coding (JSON-ready), as the packet listing
+        and the parameter trace show them."""
+        return {
+            "model_id": self.model_id,
+            "model_hash": self.model_hash.hex(),
+            "angle_step_urad": self.angle_step_urad,
+            "translation_step_mpx": self.translation_step_mpx,
+            "contour_step_mpx": self.contour_step_mpx,
+            "group_frames": self.group_frames,
+            "level_interval": self.level_interval,
+        }
+
     @classmethod
     def from_payload(cls, payload: bytes, name: str) -> "StreamHeader":
         if len(payload) >= 2 and payload[0] not in READ_MAJORS:

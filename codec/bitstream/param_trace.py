@@ -28,13 +28,7 @@ def _header(reader: FcbReader) -> dict:
         "aspect": list(h.aspect),
         "chroma_siting": int(h.chroma_siting),
         "mode": int(h.mode),
-        "model_id": h.model_id,
-        "model_hash": h.model_hash.hex(),
-        "angle_step_urad": h.angle_step_urad,
-        "translation_step_mpx": h.translation_step_mpx,
-        "contour_step_mpx": h.contour_step_mpx,
-        "group_frames": h.group_frames,
-        "level_interval": h.level_interval,
+        **h.coding_fields(),
     }
 
 

@@ -37,13 +37,7 @@ def _header_fields(reader: FcbReader) -> dict:
         "aspect": f"{h.aspect[0]}:{h.aspect[1]}",
         "chroma": h.chroma,
         "mode": h.mode.name.lower(),
-        "model_id": h.model_id,
-        "model_hash": h.model_hash.hex(),
-        "angle_step_urad": h.angle_step_urad,
-        "translation_step_mpx": h.translation_step_mpx,
-        "contour_step_mpx": h.contour_step_mpx,
-        "group_frames": h.group_frames,
-        "level_interval": h.level_interval,
+        **h.coding_fields(),
     }
 
 
