@@ -242,6 +242,11 @@ def compare(
                    for c, pts in fc.items()},
             "fc_defaults": encode_defaults(),
         }
+        low_delay = [name for name in peers if PEERS[name].low_delay]
+        if low_delay:  # the headline: what a call codec gives, every low-delay peer's best point
+            calls = envelope((p for name in low_delay for p in points[name] if p["conversational"]), key)
+            result["low_delay"] = {"peers": low_delay, "envelope": calls,
+                                   "bd": {c: _bd(calls, pts) for c, pts in fc.items()}}
         if fc_default is not None:
             picks = {f"{name} {kind}": nearest_rate(curves[name][kind], fc_default["kbps_total"])
                      for name in peers for kind in ("all", "conversational")}

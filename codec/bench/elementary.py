@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from codec.bench.peers import CompareError
 
-__all__ = ["access_unit_sizes"]
+__all__ = ["access_unit_sizes", "av1_shows_every_frame_at_once"]
 
 #: H.264 NAL unit types that open an access unit after a picture (Table 7-1, 7.4.1.2.3): SEI,
 #: SPS, PPS, access-unit delimiter, prefix NAL, subset SPS and types 16-18 (reserved for it).
@@ -62,8 +62,8 @@ def _annexb_starts(data: bytes, fmt: str) -> list[int]:
     return starts
 
 
-def _obu_starts(data: bytes) -> list[int]:
-    starts: list[int] = []
+def _obus(data: bytes):
+    """(offset, obu_type) of each OBU of a low-overhead AV1 stream (AV1 5.3)."""
     pos = 0
     while pos < len(data):
         header = data[pos]
@@ -79,12 +79,33 @@ def _obu_starts(data: bytes) -> list[int]:
             shift += 7
             if not byte & 0x80:
                 break
-        if obu_type == 2 or not starts:  # OBU_TEMPORAL_DELIMITER opens a temporal unit
-            starts.append(pos)
+        yield pos, obu_type
         pos = p + size
     if pos != len(data):
         raise CompareError("AV1 stream ends inside an OBU")
+
+
+def _obu_starts(data: bytes) -> list[int]:
+    starts: list[int] = []
+    for pos, obu_type in _obus(data):
+        if obu_type == 2 or not starts:  # OBU_TEMPORAL_DELIMITER opens a temporal unit
+            starts.append(pos)
     return starts
+
+
+def av1_shows_every_frame_at_once(data: bytes) -> bool:
+    """Whether every temporal unit of an AV1 stream holds exactly one frame OBU (obu_type 6, a
+    frame header with its tile data) and no lone frame header (obu_type 3): no hidden frame
+    coded ahead (an alt-ref) and no ``show_existing_frame`` of one, so coded order is display
+    order, as a low-delay encoder must give it."""
+    frames: list[int] = []
+    for _, obu_type in _obus(data):
+        if obu_type == 2 or not frames:
+            frames.append(0)
+        if obu_type == 3:
+            return False
+        frames[-1] += obu_type == 6
+    return all(n == 1 for n in frames)
 
 
 def access_unit_sizes(data: bytes, fmt: str) -> list[int]:

@@ -54,6 +54,9 @@ class Peer:
     min_side: int = 1
     crf_step: int = 6
     min_crf: int = 15
+    #: No frame reordering and no lookahead: what a call runs (checked on every stream,
+    #: :func:`codec.bench.rd_points.check_low_delay`).
+    low_delay: bool = False
 
     def encode_args(self, crf: int | str) -> list[str]:
         """ffmpeg's codec options for one point (``crf`` may be a placeholder text)."""
@@ -81,6 +84,19 @@ PEERS: dict[str, Peer] = {
               "-threads", "1", "-row-mt", "0")),
         Peer("svtav1", "AV1 (SVT-AV1, preset 4)", "libsvtav1", "obu", 63,
              ("-preset", "4", "-crf", "{crf}", "-g", "{gop}", "-svtav1-params", "lp=1"), min_side=64),
+        # Low delay, as a call codec runs: x264's zerolatency tune (no B-frames, no lookahead);
+        # libaom without lag, at a constant quantiser (with -lag-in-frames 0 and -crf alone it
+        # holds inter frames at one quantiser whatever the CRF); SVT-AV1's low-delay prediction
+        # structure, which Debian's SVT-AV1 1.4 runs at preset 8 only.
+        Peer("x264ld", "x264 (veryslow, zerolatency)", "libx264", "h264", 51,
+             ("-preset", "veryslow", "-tune", "zerolatency", "-crf", "{crf}", "-g", "{gop}", "-keyint_min", "{gop}",
+              "-sc_threshold", "0", "-threads", "1"), sei_filter="6", low_delay=True),
+        Peer("av1ld", "AV1 (libaom, cpu-used 4, no lag, constant q)", "libaom-av1", "obu", 63,
+             ("-cpu-used", "4", "-lag-in-frames", "0", "-crf", "{crf}", "-qmin", "{crf}", "-qmax", "{crf}", "-b:v", "0",
+              "-g", "{gop}", "-keyint_min", "{gop}", "-threads", "1", "-row-mt", "0"), low_delay=True),
+        Peer("svtav1ld", "AV1 (SVT-AV1, preset 8, low delay)", "libsvtav1", "obu", 63,
+             ("-preset", "8", "-crf", "{crf}", "-g", "{gop}", "-svtav1-params", "lp=1:pred-struct=1"), min_side=64,
+             low_delay=True),
     )
 }
 

@@ -59,6 +59,11 @@ def summary_rows(result: dict) -> list[str]:
     return out
 
 
+def _bd_cell(entry: dict | None) -> str:
+    v = entry["bd_rate_pchip"] if entry else None
+    return "–" if v is None else (f"{v['value']:+.1f} %" if v["overlap"] else "no overlap")
+
+
 def _bd_table(result: dict) -> list[str]:
     fc_default = default_point(result["fc"])
     if fc_default is None or not result["bd"]:
@@ -121,6 +126,14 @@ def format_markdown(result: dict, plot: str | None = None, heading: str = "##", 
     for label, link in (("picture strip", strip), ("RD curves", plot), ("rate over time", rate_plot)):
         if link:
             lines += ["", f"![{label} of {r['clip']}]({link})"]
+    calls = r.get("low_delay")
+    if calls:
+        lines += ["", f"**Against the low-delay conversational envelope** ({', '.join(calls['peers'])}: no "
+                  "reordering, no lookahead; the best of them at every rate, >= 10 fps and >= half size), BD-rate "
+                  "(pchip) of fc's curves:", ""]
+        for curve, bd in calls["bd"].items():
+            cells = [f"{metric} {_bd_cell(bd.get(metric))}" for metric in ("face_psnr_y", "psnr_y", "face_vmaf")]
+            lines.append(f"* {curve}: " + ", ".join(cells))
     rows = at_fc_rate(r)
     if rows:
         lines += ["", "What each curve gives at fc's default rate (peers: the best point at or below it):", "",

@@ -15,11 +15,13 @@ to the end of the first keyframe packet, the same definition as fc-report's.
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
-from codec.bench.elementary import access_unit_sizes
+from codec.bench.elementary import access_unit_sizes, av1_shows_every_frame_at_once
 from codec.bench.fc_sweep import fc_curve, fc_label, is_default, resolve
 from codec.bench.peer_configs import Config, repeat_frames
 from codec.bench.peers import CompareError, Peer, decode_command, ffmpeg_output, peer_command, run_ffmpeg, strip_command
@@ -90,6 +92,21 @@ def measure_decode(peer: Peer, stream: Path, config: Config, reference: Path, fr
     return out
 
 
+def check_low_delay(data: bytes, stream: Path, fmt: str, what: str) -> None:
+    """Refuse a low-delay peer's stream that reorders frames: AV1 with a hidden or repeated frame
+    (:func:`codec.bench.elementary.av1_shows_every_frame_at_once`), H.264/HEVC with B-frame
+    reordering (ffprobe's ``has_b_frames``, from the stream's reorder depth)."""
+    if fmt == "obu":
+        ordered = av1_shows_every_frame_at_once(data)
+    else:
+        probe = subprocess.run([shutil.which("ffprobe") or "ffprobe", "-v", "error", "-select_streams", "v:0",
+                                "-show_entries", "stream=has_b_frames", "-of", "csv=p=0", str(stream)],
+                               capture_output=True, text=True)
+        ordered = probe.returncode == 0 and probe.stdout.strip() == "0"
+    if not ordered:
+        raise CompareError(f"{what}: the stream reorders frames, so it is not low delay")
+
+
 def peer_point(peer: Peer, reference: Path, crf: int, config: Config, workdir: Path, frames: int, box: Box | None,
                perceptual: bool = True) -> dict:
     """Encode, parse, decode and measure one peer point (the perceptual measures and VMAF left
@@ -107,6 +124,8 @@ def peer_point(peer: Peer, reference: Path, crf: int, config: Config, workdir: P
     else:
         run_ffmpeg(peer_command(peer, reference, crf, stream, config.encode_filter()), what)
     data = stream.read_bytes()
+    if peer.low_delay:
+        check_low_delay(data, stream, peer.fmt, what)
     aus = access_unit_sizes(data, peer.fmt)
     quality = measure_decode(peer, stream, config, reference, frames, box, perceptual, what)
     if quality["frames_decoded"] != config.coded_frames(frames):
