@@ -157,13 +157,17 @@ class Decoder:
     def _start_keyframe(self, keyframe: Keyframe) -> None:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
-        self._base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
-        self._keyframe = self._base.decode(keyframe.image, "keyframe picture")
+        base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
+        picture = base.decode(keyframe.image, "keyframe picture")
+        fit = None
+        if self._model is not None and keyframe.fit:
+            fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
+        # decoded whole: from here on the keyframe replaces the last one
+        self._base, self._keyframe = base, picture
         self._image_codec, self._keyframe_image = keyframe.image_codec, keyframe.image
         self._base_sequence, self._base_last, self._pending = 0, None, {}
         self._animator = None
-        if self._model is not None and keyframe.fit:
-            fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
+        if fit is not None:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
@@ -272,7 +276,14 @@ class Decoder:
                                              "is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                 elif isinstance(event, KeyframePacket):
-                    self._start_keyframe(event.keyframe)
+                    try:
+                        self._start_keyframe(event.keyframe)
+                    except BitstreamError as exc:
+                        if self._keyframe is None:  # nothing to show without the first
+                            raise
+                        # a later keyframe that does not decode is damaged though its CRC holds
+                        self._warn(f"{self._unnamed(exc)} (KEYFRAME packet at offset {event.packet.offset}): "
+                                   "skipped as damaged")
                     yield from self._conceal(event.missing, "missing before a keyframe")
                 elif isinstance(event, FramePacket):
                     yield from self._frame(event)
