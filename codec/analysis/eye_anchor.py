@@ -12,11 +12,7 @@ The predictor is given what it was trained on: the box of dlib's face detector a
 face.  So the box is placed relative to the eyes as the detector places it (:data:`BOX_SIDE`,
 :data:`BOX_DROP`), and the predictor runs on the face turned upright and scaled to 64 px
 between the eyes (the canonical image of :class:`codec.analysis.face_init.Canonical`), which
-makes it independent of the face's roll and size.  Measured with tools/track_accuracy.py
-(five-point NME mean, the eyes averaged in as :mod:`codec.analysis.feature_points` does): on the
-face as it lies in the frame, suzie (roll up to 0.5 rad) at 1/2, 1/3, shifted right and darker
-went from 0.0685, 0.0946, 0.0569, 0.0626 to 0.0706, 0.0994, 0.0607, 0.0664; upright, to 0.0682,
-0.0985, 0.0554, 0.0638.
+makes it independent of the face's roll and size.
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 eyes in the codec's order (the subject's right eye first).  One call costs about a millisecond.
@@ -32,11 +28,9 @@ from codec.analysis.face_init import CANON_IOD, Canonical
 __all__ = ["BOX_DROP", "BOX_SIDE", "predicted_eyes"]
 
 #: The detector's box relative to the eyes, in the eyes' inter-ocular distance (iod): a square
-#: this wide ...  Measured on every 10th frame of the shared clips and bowing, as they are and
-#: at half size: per-clip means 2.47-2.75 (deviations 0.04-0.22); their mean.
+#: this wide ... (the mean of the per-clip means on every 10th frame of the shared clips and bowing)
 BOX_SIDE = 2.6
-#: ... centred this far below the eyes' midpoint (per-clip means 0.46-0.65, deviations
-#: 0.06-0.17; their mean), and on the face's midline (per-clip means -0.06 to +0.04).
+#: ... centred this far below the eyes' midpoint (measured the same way), on the face's midline.
 BOX_DROP = 0.58
 #: The upright picture reaches this far beyond the box, iod, so that what the predictor reads
 #: just outside its box is the picture and not a replicated border (set by hand: 8 pixels of

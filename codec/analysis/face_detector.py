@@ -7,21 +7,10 @@ model file ``shape_predictor_5_face_landmarks.dat`` beside this module, CC0, see
 the nose (the point under the nose tip where the septum meets the lip); an eye centre is the
 midpoint of its two corners.
 
-Chosen over the OpenCV Haar cascades after measurement, on the first frames of the shared clips
-and of their variants (:mod:`codec.bench.variants`: scaled by 1/2 and 1/3, mirrored, shifted,
-darker, brighter) and frames 61, 81, 101, 121 of bowing (glasses) and its variants, against the
-reference landmarks: the detector's eye centres were within 0.00-0.07 inter-ocular distances
-(iod) of the references on every detected shared-clip frame (faces down to 9.9 px iod), and the
-keyframe's (:mod:`codec.analysis.face_init`) within 0.11 there and 0.03-0.17 on bowing; the
-Haar path misplaced an eye by 0.16-0.26 iod on four shared-clip frames (1/3-scaled foreman and
-suzie, mirrored and darker suzie) and by up to 0.83 on bowing.  With the nose and
-mouth steps of :mod:`codec.analysis.face_init`, the five points' mean NME on those 56 frames:
-median 0.052, worst 0.094 (Haar path: median 0.29, worst 0.80); with the mouth followed out
-to its corners and the keyframe's eye window of face_init, median 0.038, worst 0.090.  Neither finds the 1/3-scaled
-foreman (iod 8.8 px) nor bowing shifted a quarter right on two frames.
+Chosen over OpenCV's Haar cascades because its eyes were the more accurate on the shared clips
+and their variants (``python tools/init_accuracy.py``; figures in docs/experiments.md).
 
-The HOG detector alone misses small faces in dim, low-contrast light (at a third of suzie's size
-and a quarter of her contrast it finds her in none of 8 frames).  Where it finds fewer faces
+The HOG detector alone misses small faces in dim, low-contrast light.  Where it finds fewer faces
 than wanted, OpenCV's frontal-face Haar cascade (shipped in the opencv wheel) proposes more on
 the histogram-equalised picture; each proposal's box is carried to where the HOG detector would
 have put it, given to the same 5-point model, and kept only if the five points have a face's
@@ -54,17 +43,15 @@ __all__ = ["DetectedFace", "find_faces", "landmarks_in_box", "plausible_layout"]
 #: The 5-point model file, shipped in the package beside this module.
 PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
 #: How many times the picture may be doubled for the detector, tried in turn until a face is
-#: found.  The HOG window is 80 x 80 pixels, and a face box is about 2.6 iod wide (measured on
-#: the shared clips: 2.4-2.8 at their own size), so unscaled the smallest face found has an iod
-#: of about 31 px; doubled twice, about 8 px: the smallest face the codec aims to fit.  Each
-#: doubling costs four times the time (CIF, no face: 7, 27, 109 ms).
+#: found.  The HOG window is 80 x 80 pixels and a face box about 2.6 iod wide, so unscaled the
+#: smallest face found has an iod of about 31 px; doubled twice, about 8 px: the smallest face
+#: the codec aims to fit.  Each doubling costs four times the time.
 MAX_UPSAMPLING = 2
 #: OpenCV's frontal-face cascade, the second detector.
 CASCADE_FILE = "haarcascade_frontalface_default.xml"
 #: A cascade box carried to the HOG detector's: the HOG box is this fraction of the cascade box's
-#: width, its centre this many cascade widths lower.  Medians of 120 boxes of the shared clips and
-#: their half-size variants where both detectors found the face (interquartile ranges 0.77-0.92
-#: and 0.05-0.10); the sideways offset, -0.03, is left out: a face is left-right symmetric.
+#: width, its centre this many cascade widths lower: medians of 120 boxes of the shared clips
+#: where both detectors found the face (no sideways offset: a face is left-right symmetric).
 CASCADE_TO_HOG_WIDTH, CASCADE_TO_HOG_DROP = 0.84, 0.076
 #: Smallest cascade box, pixels: a face of 8 px iod (the smallest the codec aims to fit, as
 #: MAX_UPSAMPLING) has a HOG box of about 2.6 iod, so a cascade box of 2.6 x 8 / 0.84 = 25 px.

@@ -4,8 +4,8 @@ The thesis placed its first snakes by hand (§2.7).  Here the keyframe is analys
 automatically:
 
 1. **Face, eyes and nose base**: dlib's HOG face detector and 5-point shape predictor
-   (:mod:`codec.analysis.face_detector`; why this detector: see there).  The faces are ordered
-   by size; the largest is used unless another is asked for.  None: :class:`AnalysisError`.
+   (:mod:`codec.analysis.face_detector`).  The faces are ordered by size; the largest is used
+   unless another is asked for.  None: :class:`AnalysisError`.
 2. **Nose tip and mouth corners**, in the canonical image of the eyes (eyes horizontal, 64 px
    apart, so every size is a fraction of the face's own inter-ocular distance, iod): the nose
    tip a measured distance above the nose base; the mouth the darkest horizontal valley (the
@@ -19,11 +19,8 @@ face are canonical pixels, 1/64 iod (:data:`CANON_IOD`).
 :func:`eye_centres` and :func:`mouth_corners` re-run the eye and mouth steps near given points;
 the tracker uses them every frame against drift.  There an eye centre is the centre of the
 eye's dark region (lashes, iris, lid shadow) moved down by :data:`EYE_DROP` of the iod (the
-darkest part, the upper lashes, lies above the centre of the lid contour that the reference eye
-centre is the mean of; the offset had the same sign on all three shared clips), and the mouth
-corners are the ends of the slit looked for near the tracked corners' line
-(:data:`TRACKED_SLIT_BAND`); the constants of those steps were tuned on frames 0, 10, 30, 70, 90
-of the shared clips.
+upper lashes lie above the centre of the lid contour), and the mouth corners are the ends of
+the slit looked for near the tracked corners' line (:data:`TRACKED_SLIT_BAND`).
 
 Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at integer coordinates,
 in the order of :data:`codec.face.model.FEATURE_GROUPS`: right-eye centre, left-eye centre, nose
@@ -49,14 +46,11 @@ __all__ = ["Canonical", "FaceDetection", "eye_centres", "five_points", "initial_
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
 EYE_DARK_FRACTION = 0.08    # eye: the darkest fraction of its window
 EYE_DROP = 0.02            # eye centre: moved this much of the iod down, towards the lid contour's centre
-#: Keyframe eye centre: this much of the detector's, the rest the dark region's centre.  Measured
-#: with tools/track_accuracy.py (mean NME foreman / suzie / akiyo): detector alone 0.0605 / 0.0626
-#: / 0.0354, dark region alone 0.0617 / 0.0754 / 0.0415 (with EYE_DROP), half each 0.0598 /
-#: 0.0598 / 0.0364.
+#: Keyframe eye centre: this much of the detector's, the rest the dark region's centre (half
+#: each tracked best over the shared clips, tools/track_accuracy.py).
 EYE_DETECTOR_WEIGHT = 0.5
 #: ... where the two lie within this fraction of the iod of each other (else the detector's
-#: alone): on the shared clips' first frames they differ by 0.00-0.12 iod; on bowing, where a
-#: dark glasses frame draws the dark region, by up to 0.8.
+#: alone): on the shared clips' first frames they differ by 0.00-0.12 iod.
 EYE_AGREEMENT = 0.2
 
 # Canonical face image: eyes at (-32, 0) and (+32, 0), x right, y down (pixels of that image).
@@ -64,21 +58,17 @@ CANON_IOD = 64.0
 CANON_X = (-96, 96)
 CANON_Y = (-64, 128)
 
-# Nose and mouth from the detector's nose base, canonical pixels (1/64 iod).  Measured with the
-# detector on every fifth frame of the shared clips (foreman, suzie, akiyo, bowing's face frames),
-# against the reference points in the canonical image of the detected eyes:
-#: The nose tip lies this far above the nose base: per-clip means 9.6, 11.8, 6.0 and 6.8 px
-#: (standard deviations 1.8-1.9): their mean, 0.13 iod.
+# Nose and mouth from the detector's nose base, canonical pixels (1/64 iod), measured against
+# the reference points on every fifth frame of the shared clips.
+#: The nose tip lies this far above the nose base: the mean of the per-clip means, 0.13 iod.
 NOSE_TIP_ABOVE_BASE = 8.5
-#: The slit between the lips is searched this far below the nose base: the reference mouth line
-#: lies 16-31 px below it (per-clip means 17-30, deviations 2.5-3.4); the band keeps a beard,
-#: the chin or the nostrils (which fooled a search over the whole lower face on bowing) out.
+#: The slit between the lips is searched this far below the nose base (the reference mouth line
+#: lies 16-31 px below it); the band keeps a beard, the chin or the nostrils out.
 MOUTH_BELOW_NOSE_BASE = (8, 42)
 #: The slit is followed out from below the nose base, moved this share of the base's sideways
 #: offset from the eyes' middle: a turned head moves a point sideways in proportion to its depth
-#: in front of the eyes, which is 1.69 face-model units for the slit (the middle of MediaPipe
-#: vertices 13 and 14) and 2.43 for the nose base (vertex 2, the vertex nearest dlib's nose base
-#: on every shared clip, 0.03-0.06 iod), in codec/face/face_model.json; their ratio, 0.7.
+#: in front of the eyes, 1.69 face-model units for the slit and 2.43 for the nose base
+#: (codec/face/face_model.json); their ratio.
 MOUTH_SHIFT_PER_BASE = 0.7
 
 
@@ -98,9 +88,8 @@ class FaceDetection:
     eyes_agree : bool
         Whether both eyes' two measures, the detector's and the dark region's, lie within
         :data:`EYE_AGREEMENT` of each other.  Where one does not, that eye is the detector's
-        alone (see :func:`five_points`), and the fit is doubtful: on bowing_cif_300f's blurred
-        walk-in frames the dark region is drawn to the glasses' rim, and the detector puts the
-        eye 0.06-0.14 iod out.
+        alone (see :func:`five_points`), and the fit is doubtful (a glasses' rim may draw the
+        dark region).
     """
 
     points5: np.ndarray
@@ -166,24 +155,15 @@ class Canonical:
 # Canonical regions and windows below are in canonical pixels (1/64 iod), tuned with the
 # constants above.
 #: On the keyframe an eye's dark region is looked for within this half-width and half-height
-#: (canonical pixels) of the detector's eye: the iris and the lid line over it (the iris is
-#: about 0.19 iod across, 12 mm of 63) with room for the detector's error (within 0.07 iod of
-#: the references on the shared clips), 0.16 x 0.09 iod; so that a brow, the eye's corners or a
-#: glasses frame (its rims 0.2-0.3 iod above and below the eye centre on bowing) stay out.
-#: Measured with tools/track_accuracy.py over 30 variants of the shared clips (as they are, at
-#: 1/2 and 1/3, mirrored, shifted, darker, brighter): against the 20 x 12 of the tracker's window
-#: the mean NME went from 0.0555 to 0.0554 and 23 variants met a mean of 0.06 instead of 21:
-#: bowing mirrored went from 0.069 to 0.055, foreman at 1/2 from 0.062 to 0.057, but bowing as
-#: it is from 0.066 to 0.070, at 1/2 from 0.067 to 0.073, foreman shifted right (re-keyed on a
-#: face half out of the picture) from 0.045 to 0.067.
+#: (canonical pixels, 0.16 x 0.09 iod) of the detector's eye: the iris (about 0.19 iod across)
+#: and the lid over it, with room for the detector's error (within 0.07 iod on the shared
+#: clips), so that a brow, the eye's corners or a glasses' rim (0.2-0.3 iod off) stay out.
 KEYFRAME_EYE_WINDOW = (10, 6)
 #: The window of the tracker's per-frame re-detection (:func:`eye_centres`), around the tracked
 #: eye: wider, since the tracked eye may have drifted.
 TRACKED_EYE_WINDOW = (20, 12)
 #: ... and neither narrower than this many frame pixels each way: on a smaller face the window
-#: would see the blur of a pixel or two, not an eye (at 1/3 size foreman's keyframe window would
-#: be 1.4 x 0.8 pixels: with this floor its mean NME is 0.122, without it 0.166, with the
-#: tracker's window 0.120).
+#: would see the blur of a pixel or two, not an eye.
 MIN_EYE_WINDOW_PX = 2.5
 #: Canonical regions the per-frame refinements need (eyes; mouth), x0, x1, y0, y1.
 EYE_REGION = (-52, 52, -12, 12)
@@ -201,14 +181,9 @@ SLIT_GAP = 3
 #: pixels of the middle's darkest row (and within the rows searched).
 SLIT_START = 4
 #: Re-detected near tracked mouth corners, the slit is looked for within this many canonical
-#: pixels (0.2 iod) above and below their line, and followed out from their middle.  Searched
-#: over the whole of MOUTH_REGION instead, the slit's row was the edge of the nose's shadow on
-#: the keyframes of bowing_cif_300f (all its variants) and of foreman at 1/2 and 1/3, 0.42-0.52
-#: iod above the keyframe's corners: later detections that found the slit were 0.4 iod off
-#: what the keyframe said, so never averaged in, and the corners drifted (foreman at 1/2: the
-#: left corner 0.15-0.26 iod off over frames 89-97).  0.2 iod keeps a line that far above out
-#: and holds the slit of a smile (its corners 0.1-0.15 iod above its middle); bands of 0.16 and
-#: 0.25 iod tracked the same to 0.0001 mean NME (tools/track_accuracy.py, 30 variants).
+#: pixels (0.2 iod) above and below their line, and followed out from their middle: that keeps
+#: the nose shadow's edge (0.42-0.52 iod above the corners) out and holds a smile's slit (its
+#: corners 0.1-0.15 iod above its middle).
 TRACKED_SLIT_BAND = 13
 
 
@@ -266,10 +241,9 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float) -
     lo_row = int(np.clip(np.floor(slit_rows[0] - oy), 0, len(profile) - 1))
     hi_row = int(np.clip(np.ceil(slit_rows[1] - oy), lo_row + 1, len(profile)))
     rows = np.where((np.arange(len(profile)) >= lo_row) & (np.arange(len(profile)) < hi_row), profile, np.inf)
-    # in the band (below the nose base on a keyframe, around the tracked mouth line later) the
-    # slit is a valley of the profile, a row darker than its neighbours on both sides: the
-    # band's darkest row may be the edge of the nose's shadow reaching into its top (on a
-    # small, blurred face), while the slit lies well inside it (see MOUTH_BELOW_NOSE_BASE)
+    # the slit is a valley of the profile, a row darker than its neighbours on both sides: the
+    # band's darkest row may be the edge of the nose's shadow reaching into its top (a small,
+    # blurred face)
     valley = np.zeros(len(profile), bool)
     valley[1:-1] = (profile[1:-1] <= profile[:-2]) & (profile[1:-1] <= profile[2:])
     if (valley & np.isfinite(rows)).any():

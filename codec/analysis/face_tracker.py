@@ -4,78 +4,38 @@ Points are float64 (M, 2) arrays of (x, y) frame pixels, pixel centres at intege
 the five feature points are in the order of :data:`codec.face.model.FEATURE_GROUPS` (right-eye
 centre, left-eye centre, nose tip, right mouth corner, left mouth corner; the subject's right
 is the image left).  Only the luma plane is analysed.  Sizes scale with the keyframe's
-inter-ocular distance (iod), so QCIF and CIF faces are handled alike; a face smaller than the
-shared clips' is analysed on its region enlarged to their size
-(:mod:`codec.analysis.working_scale`), and everything the tracker returns is in frame pixels.
-
-This module orchestrates; each step lives in its own module and the tracker's state in typed,
-immutable objects (:mod:`codec.analysis.tracker_state`): a :class:`~codec.analysis.tracker_state.Keyframe`
-made once per keyframe, and a :class:`~codec.analysis.tracker_state.Motion` made for every
-tracked frame.
+inter-ocular distance (iod); a face smaller than the shared clips' is analysed on its region
+enlarged (:mod:`codec.analysis.working_scale`), and everything returned is in frame pixels.
+This module orchestrates; the state lives in immutable objects
+(:mod:`codec.analysis.tracker_state`): a ``Keyframe`` per keyframe, a ``Motion`` per frame.
 
 Keyframe (:meth:`FaceTracker.start`, :meth:`FaceTracker.restart`): the five points come from
-:mod:`codec.analysis.face_init` (dlib's face detector and 5-point model, then image analysis;
-the largest face, or the ``face``-th largest) or from the user's init file; the eye and lip
-snakes start from the model's contours placed on them (:mod:`codec.analysis.face_layout`) and
-settle in their potential fields; :func:`codec.analysis.model_fit.fit_keyframe` fits the model.
-The fit is checked before it is trusted: when the settled snakes' mean potential (eq. 2.21) is
-above the loss threshold ``MAX_ENERGY`` (no feature edges under them: not a face, or a misfit),
-the keyframe is refused as the tracker would declare its first frame lost.  A fit that is only
-doubtful, because an eye's two measures disagree
-(:attr:`~codec.analysis.face_init.FaceDetection.eyes_agree`) or the outer lips' snake settles
-above ``LIPS_DOUBT`` (weak lip edges: a mouth blurred or in motion), is refused with
-:class:`~codec.errors.DoubtfulFitError` up to ``DOUBT_PATIENCE`` times in a row, so that the
-next frames may give a better keyframe, and taken after that: a keyframe's error stays with
-its whole track, as every re-detection is measured against it.  On bowing_cif_300f (the man
-walking in, then straightening up from his bow) this took the five-point NME from 0.070 to
-0.049, at 1/2 from 0.073 to 0.053 (tools/track_accuracy.py).
+:mod:`codec.analysis.face_init` or the user's init file; the eye and lip snakes start from the
+model's contours placed on them (:mod:`codec.analysis.face_layout`) and settle;
+:func:`codec.analysis.model_fit.fit_keyframe` fits the model.  A fit whose snakes' mean
+potential (eq. 2.21) is above ``MAX_ENERGY`` is refused; a doubtful one (an eye's two measures
+disagree, or the outer lips above ``LIPS_DOUBT``) is refused with
+:class:`~codec.errors.DoubtfulFitError` up to ``DOUBT_PATIENCE`` times in a row, because a
+keyframe's error stays with its whole track.
 
 Per frame (:meth:`FaceTracker.track`):
 
-1. **Rigid motion of the face region** (:mod:`codec.analysis.rigid_motion`, with the optical
-   flow of :mod:`codec.analysis.optical_flow`): corner features of the keyframe's face region,
-   followed frame to frame and re-matched against the keyframe, give a similarity keyframe ->
-   frame (RANSAC), started from the centre-of-gravity prediction of eq. 2.24 applied to the whole
-   region; with their depth on the keyframe mesh they also give the face's 3-D rigid motion
-   (orthographic, eq. 3.3), which predicts the five points.
-2. **Feature points** (:mod:`codec.analysis.feature_points`): each followed on its own patch,
-   accepted near the rigid prediction (eyes 0.15 iod, nose 0.35, mouth corners 0.25), and
-   averaged with the initialisation's detectors re-run near it where they agree with it or with
-   its rigid prediction (eye centres within 0.06 iod, mouth corners within 0.12 iod, weight
-   0.5), then with the eye centres of dlib's 5-point model re-run on the face turned upright
-   (within 0.15 iod, weight 0.5; :mod:`codec.analysis.eye_anchor`), each less what it says on
-   the keyframe itself, so a still face gives exactly the keyframe's points.
-3. **Contours.**  Each tracked contour starts as the keyframe's snake start (the model contour
-   placed on the keyframe's points) under the similarity, shifted with its feature's local
-   motion, and is refined by its snake in its own potential field (Sobel for the eyes,
-   horizontal edges for the lips, §2.7) on an upsampled region (:mod:`codec.analysis.features`);
-   the eye contours are centred on the eye points (the reference eye centre is the mean of the
-   eyelid contour) and the outer lips' corner vertices pinned to the mouth corners, so contours
-   and points agree.
-4. **Pose** from the five points by the network (:class:`~codec.analysis.pose.PoseEstimator`),
-   relative to the keyframe.  The network models the model's feature vertices moving
-   rigidly; of the measured points only the eye centres do.  The nose tip's patch changes
-   as the head turns (its surroundings lie deeper), so its match lags the tip by about half
-   of its parallax, the very signal of θx and θy (on fc-synth clips θy came out at 0.4-0.7 of
-   the truth); the mouth corners move with speech.  So the network is given the measured eye
-   centres (before the 5-point model's are averaged in: see
-   :class:`~codec.analysis.feature_points.TrackedPoints`) and the 3-D prediction of the nose tip
-   and mouth corners
-   (:data:`~codec.analysis.face_layout.POINTS_FROM_3D`); the reported points stay the measured ones.
-5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features follow
-   (:data:`~codec.analysis.rigid_motion.MIN_FEATURES`); the transform is implausible (scale
-   outside 0.6-1.6, roll beyond 0.7 rad, face centre out of the frame); the face region no longer
-   correlates with the previous frame's (NCC < 0.15 on two frames in a row, so that one sudden
-   change of appearance, a fast turn or motion blur, is not a loss; or a blank region: covered,
-   gone); a point left its
-   keyframe layout by more than 0.6 iod (shape); the snakes' mean potential (eq. 2.21) is above
-   0.6 I_max, i.e. no feature edges (energy), or one eye's is while the eye is in the picture
-   (covered or turned away: the pose needs both eyes; an eye at the picture's edge is predicted
-   from the face's motion); the pose is beyond 0.7 rad; or the face detector,
-   re-run every half second, puts the points elsewhere on three frames in a row
-   (:mod:`codec.analysis.track_check`: a track that started from a misfit or slid off the
-   face).  Once lost, the tracker stays lost (returning the last good measurement, flagged)
-   until :meth:`FaceTracker.restart` succeeds.
+1. **Rigid motion** (:mod:`codec.analysis.rigid_motion`): corner features of the face region
+   give a similarity keyframe -> frame (RANSAC, started from eq. 2.24's prediction) and the 3-D
+   rigid motion (orthographic, eq. 3.3) that predicts the five points.
+2. **Feature points** (:mod:`codec.analysis.feature_points`): each followed on its own patch and
+   averaged with the initialisation's detectors re-run near it.
+3. **Contours**: each keyframe snake start, carried by the similarity and its feature's motion,
+   is refined by its snake (§2.7, :mod:`codec.analysis.features`) and pinned to the points.
+4. **Pose** by the network (:class:`~codec.analysis.pose.PoseEstimator`, eq. 3.5), relative to
+   the keyframe, from the measured eye centres and the 3-D prediction of the nose tip and mouth
+   corners (:data:`~codec.analysis.face_layout.POINTS_FROM_3D`): the nose tip's patch lags its
+   parallax and the mouth corners move with speech.  The reported points stay the measured ones.
+5. **Loss** (``FrameAnalysis.lost``, with ``reason``): too few face features; an implausible
+   transform; the region unlike the previous frame's on two frames in a row; a point out of its
+   keyframe layout; no edges under the snakes (eq. 2.21), or under one eye in the picture; an
+   implausible pose; or the detector disagreeing (:mod:`codec.analysis.track_check`).  Once
+   lost, the tracker returns the last good measurement, flagged, until a restart succeeds.
 
 Memory is bounded: the keyframe, the previous frame and a few small arrays.
 """
@@ -114,17 +74,11 @@ MAX_ANGLE = 0.7               # rad: face roll, and each pose angle
 SCALE_RANGE = (0.6, 1.6)      # face scale relative to the keyframe
 MAX_ENERGY = 0.6              # mean snake potential / I_max
 MAX_LAYOUT = 0.6              # iod: a point's move within the face
-#: A keyframe fit is doubtful when its outer lips' snake settles with a mean potential (eq. 2.21)
-#: above this share of I_max: weak lip edges, a mouth blurred or in motion.  On 510 fits of the
-#: shared clips (every 5th frame of foreman, suzie and akiyo, every frame of bowing's face
-#: frames 50-204; as they are, at 1/2 and mirrored) the outer lips measured a median of 0.16 and
-#: a 90th percentile of 0.20; the fits above 0.20 had a mean five-point NME of 0.08, those below
-#: 0.045.  A fit whose eyes' two measures disagree is doubtful too
-#: (:attr:`codec.analysis.face_init.FaceDetection.eyes_agree`).
+#: A keyframe fit is doubtful when its outer lips' snake settles above this share of I_max
+#: (eq. 2.21; weak lip edges): the 90th percentile of 510 fits on the shared clips.
 LIPS_DOUBT = 0.2
-#: A doubtful fit is refused this many times in a row (DoubtfulFitError; the next frame may
-#: give a better one: 0.1 s at 30 fps, as long as the blur of a step or of a head coming up),
-#: and taken after that.
+#: A doubtful fit is refused this many times in a row, then taken: 0.1 s at 30 fps, as long as
+#: the blur of a step or of a head coming up.
 DOUBT_PATIENCE = 3
 
 

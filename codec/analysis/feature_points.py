@@ -46,11 +46,8 @@ CORNER_GATE = 0.12
 CORNER_WEIGHT = 0.5
 #: The 5-point model's eye centres are averaged in within this distance, iod: the distance an eye
 #: followed by the flow may lie from the rigid prediction (:data:`RADIUS`); further, it is not
-#: the same eye.  Per frame they lie 0.03-0.06 iod from the references on the shared clips (mean
-#: per eye), about as far as the tracked eyes (0.03-0.07): so the weight is a half.  Measured
-#: with tools/track_accuracy.py on the shared clips, as they are, at 1/2 and mirrored (before the
-#: gates took in the rigid prediction): gates of 0.10 and 0.20 and weights of 0.3 and 0.7 moved
-#: the mean NMEs by -0.003 to +0.004 from these.
+#: the same eye.  Weight a half: per frame they lie about as far from the references as the
+#: tracked eyes do (0.03-0.06 against 0.03-0.07 iod on the shared clips).
 ANCHOR_GATE = RADIUS[0]
 ANCHOR_WEIGHT = 0.5
 # Lucas-Kanade settings of the feature points: a window this wide (iod), two pyramid levels, and
@@ -68,12 +65,8 @@ class TrackedPoints:
     ``pose_points`` are ``points`` with :data:`~codec.analysis.face_layout.POINTS_FROM_3D` taken
     from the 3-D rigid prediction where there is one: the nose tip's patch changes with the
     rotation (its surroundings lie deeper), so its match lags the tip out of the image plane.
-    Their eyes are those before the 5-point model's are averaged in.  With the anchored eyes the
-    tracked pose itself comes nearer the truth (fc-synth clip of tests/test_refine.py: mean
-    error of θy 0.0121 -> 0.0079 rad), but the pose search (:mod:`codec.encoding.pose_search`),
-    which starts from it, then codes a pose further from it (θx, θy, θz summed 0.0257 -> 0.0278
-    rad, against 0.0252 for the tracked pose), and the coded faces are no better (face PSNR in
-    model mode, tools/clip_table.py: foreman, suzie, akiyo +0.04, -0.06, +0.01 dB).
+    Their eyes are those before the 5-point model's are averaged in: with the anchored ones
+    the pose search (:mod:`codec.encoding.pose_search`) coded a pose further from the truth.
     """
 
     points: np.ndarray

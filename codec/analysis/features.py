@@ -40,10 +40,9 @@ DISTANCE = "chamfer"
 #: Grid pixels between the eyes the fields are computed at (upsampling = round(GRID_IOD / iod)).
 GRID_IOD = 70.0
 #: Largest normal move of a contour point away from its start (the keyframe contour carried by
-#: the face motion), fraction of the inter-ocular distance.  Measured against the reference
-#: contours, every increase of this freedom (0.015 -> 0.03 -> 0.06 iod for the eyes) moved the
-#: contours further from the reference: the Sobel / horizontal edges the snakes find (lashes,
-#: lid shadow, the mouth slit) are not where the reference draws the lids and lips.
+#: the face motion), fraction of the inter-ocular distance.  Kept small: more freedom moved the
+#: contours further from the reference ones, as the edges the snakes find (lashes, lid shadow,
+#: the mouth slit) are not where the reference draws the lids and lips.
 MOVE_EYE = 0.03
 MOVE_LIPS = 0.04
 EDGE_OPERATOR = {"right_eye": "sobel", "left_eye": "sobel", "outer_lips": "horizontal", "inner_lips": "horizontal"}

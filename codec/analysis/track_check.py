@@ -25,15 +25,12 @@ __all__ = ["CHECK_PERIOD", "MAX_DISAGREEMENT", "TrackCheck", "detector_disagreem
 #: a second.
 CHECK_PERIOD = 15
 #: The track is judged wrong when its five points lie further than this from the detector's,
-#: on average, in the detector's inter-ocular distances (iod).  Measured on every frame of the
-#: shared clips, where the track is right (mean NME 0.04-0.06): median disagreement 0.02-0.05,
-#: and above 0.18 only on isolated frames (suzie's head turn: one frame in five; akiyo: two
-#: single frames at 0.39), which CONFIRMATIONS filters.  A track 0.2-0.25 iod off (foreman at
-#: half size after a restart on a blurred frame) disagrees by 0.19-0.24 on every frame.
+#: on average, in the detector's inter-ocular distances (iod): on the shared clips, where the
+#: track is right, it is above 0.18 only on isolated frames, while a track 0.2-0.25 iod off
+#: disagrees by 0.19-0.24 on every frame.
 MAX_DISAGREEMENT = 0.18
 #: ... on this many checks in a row, made on consecutive frames once one check has failed: the
-#: detector alone errs on single frames (a head turn, a blink: on suzie and akiyo it disagreed
-#: with a good track by up to 0.39 iod on isolated frames).
+#: detector alone errs on single frames (a head turn, a blink).
 CONFIRMATIONS = 3
 #: A detected face is compared only when its eye midpoint lies within this many of its iod of
 #: the tracked one: another face in the picture is not a second opinion on this one.

@@ -35,14 +35,8 @@ __all__ = ["MARGIN", "MIN_WORKING_IOD", "WorkingScale"]
 #: The smallest iod the tracker analyses a face at, pixels: about the smallest of the shared
 #: clips' faces (foreman's, 26.6 px in the reference, 25-26 px as detected), on which its
 #: pixel-sized settings were set.  A smaller face is enlarged by the smallest whole factor that
-#: brings it to this, so a face at half the shared clips' size is analysed at their size.
-#: Measured with tools/track_accuracy.py (five-point NME mean / worst frame; foreman, suzie,
-#: akiyo at half size): 0.088 / 0.25, 0.078 / 0.17, 0.041 / 0.07 analysed as they are;
-#: 0.072 / 0.17, 0.069 / 0.14, 0.038 / 0.07 enlarged twice; and foreman at full size (enlarged
-#: twice too) 0.059 / 0.18 -> 0.056 / 0.15.  A larger working size (40 px: every shared face
-#: enlarged, the half-size ones three times) gave 0.066-0.075, 0.065-0.069 and 0.036-0.041 at
-#: half size over three ways of cropping and rounding, moved the full-size NMEs by -0.004 to
-#: +0.002, and cost the tracker 20-60 % of its speed at full size.
+#: brings it to this, so a face at half the shared clips' size is analysed at their size (a
+#: larger working size cost 20-60 % of the tracker's speed for little gain).
 MIN_WORKING_IOD = 26.0
 #: The enlarged region: the five points' bounding box grown by this many iod on every side.
 #: The face box reaches 0.45 iod beyond the points (:data:`codec.analysis.face_region.BOX_MARGIN`)

@@ -150,8 +150,6 @@ FIT_ROLL_STEP = 1 / 4096  #: radians
 FIT_ORIGIN_STEP = 1 / 16  #: px
 #: px: half a pixel rounds the contour vertices' offsets by at most 1/4 px, under the tracker's
 #: error (five-point NME 0.04-0.06 of the inter-ocular distance, 1-2 px at QCIF; docs/experiments.md).
-#: Measured as tools/clip_table.py measures: from 1/4 px to 1/2 px the keyframe fit shrinks by
-#: 10-12 bytes and the face PSNR moves by +0.04 / -0.01 / -0.02 dB (suzie / foreman / akiyo).
 FIT_OFFSET_STEP = 1 / 2
 
 #: Pose parameters and tracked contour groups in every MODEL-mode FRAME packet.

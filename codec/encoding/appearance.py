@@ -30,49 +30,35 @@ from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE,
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
-#: measured on the shared QCIF clips in appearance mode, which codes every frame's levels
-#: (``tools/clip_table.py``: pose and contours 0.37 / 0.48 kbit/s on suzie at 30 fps / foreman at
-#: 25 fps, plus 3 bytes of FRAME framing per 200 ms group: 16 / 24 bits a frame).  The rate
-#: control sets this much aside.
+#: measured on the shared QCIF clips in appearance mode (16-24 bits a frame, ``tools/clip_table.py``).
+#: The rate control sets this much aside.
 PARAM_BITS_PER_FRAME = 20
 #: Bits of framing per BASE packet: type, length, frame number, sequence, CRC-8 (spec §4.4).
 BASE_FRAMING_BITS = 6 * 8
 #: Fewest bits a base picture should get: the base frame rate is the highest that leaves each
-#: picture this much.  Measured with tools/appearance_grid.py on suzie and foreman (QCIF, 3-16
-#: kbit/s, pictures every 2, 3, 4 or 6 frames, full and half size; docs/appearance.md): planned
-#: this way, the interval is the best of the four or within 0.3 dB of it in 10
-#: of the 12 clip-and-rate cells — fewer bits, and an AV1 inter picture cannot follow the face's
-#: changes; more, and the model must carry the frames in between too far.
+#: picture this much (set with tools/appearance_grid.py): fewer bits, and an AV1 inter picture
+#: cannot follow the face's changes; more, and the model must carry the frames in between too far.
 MIN_PICTURE_BITS = 500
 #: Below this target, in bits per frame (5 kbit/s at 30 fps), the base layer codes half-size
-#: pictures (``image_codec`` 3).  Measured with tools/appearance_grid.py (docs/appearance.md): on
-#: suzie (QCIF), half size at its best interval beat full size as planned by 1.1,
-#: 0.4, 0.6 and 0.1 dB of face PSNR at 2, 3, 4 and 6 kbit/s, and full size led from 8 up; on
-#: foreman (QCIF, before the arithmetic code) the two were within 0.2 dB at 4-8 kbit/s and full
-#: size 0.4 dB ahead at 3.  On akiyo (CIF) full size led at 8 and 16 kbit/s by 0.6-0.9 dB: the
-#: crossover does not grow with the picture's size, so the threshold is a rate, not a rate per pixel.
+#: pictures (``image_codec`` 3): the crossover measured with tools/appearance_grid.py, which does
+#: not grow with the picture's size, so the threshold is a rate, not a rate per pixel.
 HALF_SIZE_BELOW_BITS_PER_FRAME = 5000 / 30
 #: Longest time between base pictures, in seconds: beyond it the face model's picture is too
 #: old (eyes and mouth in another state) whatever the rate.
 MAX_BASE_INTERVAL_S = 0.5
-#: Shortest time between base pictures, in seconds (two frames at 25-30 fps): the grid above
-#: measured intervals from two frames up, and SVT-AV1 at the base layer's preset takes 4-8 ms a
-#: QCIF picture, 20-40 ms a CIF one, which at every frame would leave no time for the analysis.
+#: Shortest time between base pictures, in seconds (two frames at 25-30 fps): SVT-AV1 takes
+#: 20-40 ms a CIF picture, which at every frame would leave no time for the analysis.
 MIN_BASE_INTERVAL_S = 1 / 15
 #: Fewest bits per second the base layer is given (SVT-AV1 needs a positive rate).
 MIN_BASE_RATE = 1000
 #: The base layer's rate control is asked for this much more than its share: the budget line
 #: of :meth:`AppearanceLayer.due` caps the total, so the layer should aim a little high rather
-#: than leave the budget unspent (SVT-AV1's control lands 2-9 % under its rate on the shared
-#: clips from 6 kbit/s up).
+#: than leave the budget unspent (SVT-AV1's control lands 2-9 % under its rate).
 BASE_RATE_HEADROOM = 1.1
 #: Seconds over which the budget line lends a keyframe's bits: the stream may run that far
 #: ahead of ``target x time`` after a keyframe and must be back on the line by then, so the
-#: keyframe does not hold back the next base pictures for a second or more.  Lent for the first
-#: keyframe only, a later one (a face that comes, or a scene after it has gone) stopped the base
-#: pictures while the person moved: on bowing_cif_300f none came for 8 frames after the scene
-#: keyframe at 132, and the upright man stayed on screen while he bowed; lent for every
-#: keyframe, 12.80 kbit/s at 34.20 dB of face PSNR against 14.12 at 33.78.
+#: keyframe does not hold back the next base pictures for a second or more.  Every keyframe's
+#: bits are lent, a face's or a scene's.
 KEYFRAME_LOAN_S = 2.0
 
 

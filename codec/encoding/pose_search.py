@@ -49,9 +49,8 @@ SEARCH_WIDTH = 88
 #: Steps (in quantiser levels) a move may take on one parameter.
 MOVES = (1, -1)
 #: Lagrange multiplier of the search's rate term, in squared grey levels per pixel of the box
-#: per bit of the coded pose: a move must buy that much error to spend a bit.  Measured: at
-#: 0.05 a still clip's pose drifts by a step (suzie's first frame, repeated), at 0.5 it stays
-#: zero, and the shared clips lose under 0.05 dB to 0.05.
+#: per bit of the coded pose: a move must buy that much error to spend a bit.  Large enough
+#: that a still clip's pose does not drift by a step.
 LAMBDA = 0.5
 #: Most moves to a neighbouring pose per frame.
 DEFAULT_ROUNDS = 2

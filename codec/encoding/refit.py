@@ -3,33 +3,26 @@
 The pose search (:mod:`codec.encoding.pose_search`) renders, for every frame, what the decoder
 will show and measures it against the source inside the face's box; its ``face_error`` is that
 difference's RMS in grey levels.  The error grows slowly as the face turns away from the
-keyframe's view (on the shared clips from 4-7 just after the keyframe to about 30 on suzie's
-head turn); it *jumps* when the track is lost or the model misfits the face (a wrong pose, the
-points on the chin).  So the watch compares each frame's error with the median of the
-previous :data:`WINDOW` frames' and asks for a new keyframe (a re-fit) when it is over
-:data:`JUMP` times that on :data:`HOLD` frames in a row: one frame's blink or a flash does not
-re-key, and the window only counts once it is full, so the error's early growth after a
-keyframe does not either.  The encoder then asks the face detector for a second opinion
-(:meth:`codec.analysis.face_tracker.FaceTracker.detector_disagrees`) and re-fits only where it
-puts the face elsewhere: suzie's head turn raises the error as much as a lost track does (2.9x
-against 3.4x on bowing as the man bows out of view), and a new keyframe there cost 0.9 dB of
-face PSNR and 1.4 kbit/s.  A lighting change raises the error once and for good: it re-keys
-once, and the new keyframe's window then holds the new level.
+keyframe's view; it *jumps* when the track is lost or the model misfits the face.  So the watch
+compares each frame's error with the median of the previous :data:`WINDOW` frames' and asks for
+a new keyframe (a re-fit) when it is over :data:`JUMP` times that on :data:`HOLD` frames in a
+row: a blink or a flash does not re-key, and the window only counts once it is full, so the
+error's early growth after a keyframe does not either.  The encoder then asks the face detector
+for a second opinion (:meth:`codec.analysis.face_tracker.FaceTracker.detector_disagrees`) and
+re-fits only where it puts the face elsewhere: a head turn can raise the error as much as a lost
+track does.  A lighting change raises the error once and for good: it re-keys once, and the new
+keyframe's window then holds the new level.
 
 A second reason to re-fit is the face's *drift*
-(:meth:`codec.analysis.face_tracker.FaceTracker.drift`): a face that has moved far
-from its keyframe place uncovers background the keyframe does not hold, and the decoder can
-only stretch the rings of background around the head over it (a smeared band behind a person
-who walks across the room, the body sheared beside the head).  The detector agrees with such a
-track, so a jump re-fits where the face has drifted over :data:`MAX_DRIFT` as well as where the
-detector disagrees.  That is appearance mode's rule, where the base pictures bring the
-uncovered background.  In model mode a drift over :data:`MAX_DRIFT` re-fits by itself, jump or
-none: a person who walks slowly raises the face region's error gradually, never by a jump,
-while the band beside the head smears (bowing_cif_300f, frames 76-130: 1.5-2 iod from the
-keyframe, no jump).  With the hysteresis of scene keyframes: not sooner than the scene policy's
-refresh time (1 s) after the face keyframe, so a person still walking in is not re-keyed every
-few frames, and not sooner than its face-check interval after a re-fit that found no face (the
-detector costs 140-240 ms a CIF frame).
+(:meth:`codec.analysis.face_tracker.FaceTracker.drift`): a face that has moved far from its
+keyframe place uncovers background the keyframe does not hold, and the decoder can only stretch
+the rings of background around the head over it.  The detector agrees with such a track, so a
+jump re-fits where the face has drifted over :data:`MAX_DRIFT` as well as where the detector
+disagrees (appearance mode, where the base pictures bring the uncovered background).  In model
+mode a drift over :data:`MAX_DRIFT` re-fits by itself, jump or none (a person who walks slowly
+never makes the error jump), with the hysteresis of scene keyframes: not sooner than the scene
+policy's refresh time after the face keyframe, and not sooner than its face-check interval
+after a re-fit that found no face.
 
 And the watch says whether the render is *off* (:attr:`SynthesisErrorWatch.off`): the last
 judged frame's error was a jump.  When the tracker has lost the face and the detector finds
@@ -48,22 +41,15 @@ __all__ = ["HOLD", "JUMP", "MAX_DRIFT", "WINDOW", "SynthesisErrorWatch"]
 #: Frames of recent synthesis error the baseline is the median of: half a second at 30 fps,
 #: long enough that one blink (100-150 ms, 3-5 frames) does not move a median.
 WINDOW = 15
-#: A jump: the error over this many times its recent median.  Measured on the shared clips
-#: (default settings): frame to frame the error rises by at most 1.6x its 15-frame median while
-#: the track holds (foreman's camera shake at frame 31: 13 -> 21 -> 28, 2.0x; suzie's head
-#: turn, frames 41-48: 11 -> 35 over eight frames, above 2x from frame 45).
+#: A jump: the error over this many times its recent median (on the shared clips it rises by at
+#: most 1.6x its 15-frame median from frame to frame while the track holds).
 JUMP = 2.0
 #: ... on this many frames in a row (a blink or a flash is shorter: 100 ms at 30 fps).
 HOLD = 3
 #: A face drifted from its keyframe place: its eyes' midpoint over this many keyframe
-#: inter-ocular distances (iod) away.  Measured on the encoder's traces of the shared clips
-#: (``fc-encode --trace``, default settings): the faces stay within 1.05 iod of their keyframe
-#: places (foreman's camera pan; 95th percentiles 0.54-0.85), while the man who walks into
-#: bowing_cif_300f drifts 3.7 iod from the keyframe taken as he came in.  The decoder stretches
-#: the background between its head rings, at 1.6 and 3.5 face radii
-#: (:data:`codec.synthesis.animator.HEAD_RING_MOVING`, ``HEAD_RING_STATIC``): a band 2.3 iod
-#: wide beside the face (the model's outline lies 1.2 iod from its centre there), which a drift
-#: of 1.5 iod squeezes to a third on one side and stretches by two thirds on the other.
+#: inter-ocular distances (iod) away: the shared clips' faces stay within 1.05 iod, and the band
+#: the decoder stretches between its head rings (:data:`codec.synthesis.animator.HEAD_RING_MOVING`,
+#: ``HEAD_RING_STATIC``) is 2.3 iod wide beside the face, which 1.5 iod squeezes to a third.
 MAX_DRIFT = 1.5
 
 

@@ -5,8 +5,7 @@ spec §4.3): the decoder shows the picture as it is, and the FRAME packets after
 parameters.  :class:`ScenePolicy` decides three things, each from the frame rate so that the
 rules hold in seconds, not frames:
 
-* when to look for a face again (the face initialisation is slow: about 240 ms a CIF frame,
-  measured on bowing_cif_300f with ``codec.analysis.face_init.initial_points``);
+* when to look for a face again (the face initialisation is slow: about 240 ms a CIF frame);
 * when the scene has changed enough to send a new scene keyframe: the decoded keyframe's luma
   PSNR against the current frame has fallen REFRESH_DB below its PSNR against the first frame
   after it (the picture's own noise: its coding error plus the frame-to-frame noise of a still
@@ -34,10 +33,7 @@ REFRESH_DB = 6.0
 MIN_REFRESH_SECONDS = 1.0
 #: How often scene coding looks for a face, seconds: with the initialisation's 240 ms a CIF
 #: frame, every 0.25 s costs 32 ms a frame at 30 fps while the scene is coded (the CIF speed
-#: target leaves 40), and a face that appears is coded within a quarter of a second.  At 0.5 s
-#: bowing_cif_300f's man, who straightens up from his bow at frame 157, was found at frame 170
-#: in model mode, and his face was coded on 0.88 of the reference's face frames; at 0.25 s, on
-#: 0.97.
+#: target leaves 40), and a face that appears is coded within a quarter of a second.
 FACE_CHECK_SECONDS = 0.25
 #: How long a lost face, not found again, is tracked on before the encoder switches to scene
 #: coding, seconds: long enough that a blink or one bad frame does not send a keyframe.

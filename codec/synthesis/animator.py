@@ -26,13 +26,9 @@ from codec.synthesis.warp import FaceRenderer, signed_areas
 #: Rings of extra vertices around the face outline, as multiples of the outline's distance from
 #: the model centre: the inner ring moves with the head (hair, ears, jaw), the outer one stays
 #: where it is in the keyframe (background), so the head's surroundings stretch smoothly
-#: instead of tearing at the outline.  Measured as tools/clip_table.py measures, on the shared
-#: QCIF clips at the default settings (face PSNR Y, suzie / foreman): rings 1.3 / 1.75 (version
-#: 1) 21.84 / 19.63 dB, 1.5 / 2.2 22.14 / 20.43, 1.6 / 2.6 22.16 / 20.66, 1.6 / 3.5 22.16 / 20.75,
-#: 1.8 / 3.2 22.13 / 20.83.  A moving ring at 1.6 carries the hair round the face with the head
-#: (at 1.3 the keyframe's hair stayed put: a second head outline where the head turned), and a
-#: static ring far out stretches the background over a wide band, so no hard seam shows where
-#: the head moves by a third of its width (look at suzie's frames 48-72).
+#: instead of tearing at the outline.  A moving ring at 1.6 carries the hair round the face with
+#: the head, and a static ring far out stretches the background over a wide band, so no hard seam
+#: shows (face PSNR measured with tools/clip_table.py).
 HEAD_RING_MOVING = 1.6
 HEAD_RING_STATIC = 3.5
 

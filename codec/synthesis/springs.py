@@ -12,12 +12,9 @@ Time is measured in frame intervals: a frame is ``steps_per_frame`` steps of
 ``dt = 1 / steps_per_frame``.  Every call runs a fixed number of steps and Gauss-Seidel sweeps,
 so the result depends on the inputs only (no data-dependent iteration counts).
 
-Explicit or implicit (measured with tools/bench_synthesis.py on the shipped wireframe, default
-constants): explicit Euler at 24 steps per frame costs ~2 ms a frame and stays within 0.03 %
-of the delta of a 96-step run; the implicit step at 6 steps costs about twice as much and lags
-by ~1.5 % of the delta (its large step damps the motion).  Explicit diverges beyond its bound;
-the implicit step stays stable at any step (tested at one step per frame), so it is the choice
-for stiffer constants.
+Explicit Euler is the default: with the default constants it is cheaper and more accurate
+than the implicit step (tools/bench_synthesis.py), but it diverges beyond its bound; the
+implicit step stays stable at any step, so it is the choice for stiffer constants.
 
 The constants are :class:`~codec.synthesis.spring_params.SpringParams`.
 
