@@ -92,10 +92,11 @@ def _coder(config: EncoderConfig, writer: FcbWriter, info: StreamInfo, on_levels
                                    recovery_s=config.recovery_period)
     else:
         pictures = KeyframePictures(config.keyframe_quality)
-    stack.callback(pictures.close)
-    return ModelStreamEncoder(writer, info, default_model(), config.quantiser, intra_period=config.intra_period,
-                              hysteresis=DEFAULT_HYSTERESIS, search_rounds=config.search_rounds, pictures=pictures,
-                              level_interval=config.levels_every(float(info.fps)), on_levels=on_levels)
+    coder = ModelStreamEncoder(writer, info, default_model(), config.quantiser, intra_period=config.intra_period,
+                               hysteresis=DEFAULT_HYSTERESIS, search_rounds=config.search_rounds, pictures=pictures,
+                               level_interval=config.levels_every(float(info.fps)), on_levels=on_levels)
+    stack.callback(coder.close)
+    return coder
 
 
 def encode(

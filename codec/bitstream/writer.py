@@ -67,6 +67,13 @@ class FcbWriter:
         """Frames in the group not yet written."""
         return len(self._group)
 
+    def closes_group(self, frame_number: int) -> bool:
+        """Whether :meth:`frame` of ``frame_number`` writes a FRAME packet: it completes the
+        group, or does not follow the group's last frame."""
+        if self._group and frame_number != self._group_start + len(self._group):
+            return True
+        return len(self._group) + 1 == self.frames_per_packet
+
     def frame(self, frame_number: int, fields: dict | str | None = None) -> None:
         """Add a frame to the current group: its number and, in MODEL mode, its parameters'
         fields (:func:`codec.bitstream.params.frame_fields`), or :data:`INTERPOLATED` for a frame

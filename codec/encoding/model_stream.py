@@ -12,6 +12,8 @@ model animates between.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from codec.bitstream.packets import Keyframe, StreamHeader
@@ -29,6 +31,31 @@ from codec.frame import Frame, StreamInfo
 from codec.synthesis.animator import FaceAnimator
 
 __all__ = ["KeyframePictures", "ModelStreamEncoder", "model_header_fields"]
+
+
+class _Background:
+    """A call run on a thread of its own while the caller goes on (SVT-AV1 and dav1d release
+    the interpreter while they code); :meth:`result` waits for it and re-raises its error."""
+
+    def __init__(self, call, *args):
+        self._result, self._error = None, None
+        self._thread = threading.Thread(target=self._run, args=(call, *args), daemon=True)
+        self._thread.start()
+
+    def _run(self, call, *args) -> None:
+        try:
+            self._result = call(*args)
+        except BaseException as exc:  # handed to the caller in result()
+            self._error = exc
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._result
 
 
 def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
@@ -110,6 +137,10 @@ class ModelStreamEncoder:
         #: The decoder's synthesis, frame by frame (appearance channel): the mesh of each frame
         #: is where a base picture is texture-mapped from.
         self.animator: FaceAnimator | None = None
+        #: The base picture being coded on its own thread, and the mesh it is mapped from: taken
+        #: in (:meth:`_take_base`) before anything needs the picture or the stream's bytes, so
+        #: SVT-AV1 codes it while the tracker measures the next frame.
+        self._base_job: tuple[_Background, np.ndarray] | None = None
         writer.header(StreamHeader.for_stream(info, Mode.MODEL, level_interval=level_interval,
                                               **model_header_fields(model, quantiser)))
 
@@ -125,6 +156,26 @@ class ModelStreamEncoder:
         levels since the last call, in frame order; none without a pose search."""
         errors, self._face_errors = self._face_errors, []
         return errors
+
+    def _take_base(self) -> None:
+        """Write the base picture coded in the background, and texture the mesh with it."""
+        if self._base_job is None:
+            return
+        job, vertices = self._base_job
+        self._base_job = None
+        base, shown = job.result()
+        self.writer.base(base)
+        self.animator.retexture(shown, vertices)
+        if self.refiner is not None:
+            self.refiner.retexture()
+
+    def close(self) -> None:
+        """Close the picture strategy, once a base picture still being coded is done (an encode
+        stopped by an error or a signal must not free SVT-AV1 under it)."""
+        if self._base_job is not None:
+            self._base_job[0].join()
+            self._base_job = None
+        self.pictures.close()
 
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
         self.finish()
@@ -158,6 +209,7 @@ class ModelStreamEncoder:
     def scene_frame(self, number: int, frame: Frame) -> None:
         """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
         latest base picture, where the strategy sends them)."""
+        self._take_base()
         base = self.pictures.base_picture(number, frame, self.writer.total_bytes)
         if base is not None:
             self.writer.base(base[0])
@@ -178,6 +230,7 @@ class ModelStreamEncoder:
     def finish(self) -> None:
         """Code the held frames, the last of them with levels (before a keyframe and at the end:
         the writer then closes the group there)."""
+        self._take_base()
         if not self._pending:
             return
         *between, (number, pose, coeffs, source) = self._pending
@@ -207,12 +260,10 @@ class ModelStreamEncoder:
         when one is due)."""
         if self.pictures.follows_mesh:
             vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
-            base = self.pictures.base_picture(number, source, self.writer.total_bytes) if source is not None else None
-            if base is not None:
-                self.writer.base(base[0])
-                self.animator.retexture(base[1], vertices)
-                if self.refiner is not None:
-                    self.refiner.retexture()
+            if source is not None and self.pictures.due(number, self.writer.total_bytes):
+                self._base_job = _Background(self.pictures.picture, number, source), vertices
+                if self.writer.closes_group(number):  # its BASE packet goes before this FRAME packet
+                    self._take_base()
         self.writer.frame(number, data)
         if self.on_levels is not None:
             self.on_levels(number, pose_hat, coeffs_hat)
