@@ -1,9 +1,9 @@
 """VMAF (Netflix's Video Multi-Method Assessment Fusion, model vmaf_v0.6.1) of a decoded clip,
 computed frame by frame with ``vmaf-torch`` (BSD-3; it embeds the model, no download).
 
-Debian 12's ffmpeg is built without libvmaf, so libvmaf is not the engine here; on the bundled
-sample with a blur-and-quantise distortion this module gives libvmaf's value within 0.01
-(``tests/test_perceptual_metrics.py`` states it with the command that measured it).
+Debian 12's ffmpeg is built without libvmaf; PyAV's bundled FFmpeg has it, and
+``tests/test_perceptual_metrics.py`` checks this module against it on the same pair of clips
+(within 0.05: vmaf-torch's own agreement with libvmaf on Netflix's public clips is 0.027).
 
 The features of each frame are ADM2 and the four VIF scales of the (reference, decoded) pair,
 and motion2 of the reference: min(SAD(i, i-1), SAD(i, i+1)) of the blurred luma, 0 for the first
