@@ -32,7 +32,7 @@ from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
 from codec.bitstream.picture import PictureDecoder
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec, Mode, PacketType
+from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, Mode, PacketType
 from codec.bitstream.walk import (
     BasePacket,
     Damaged,
@@ -127,7 +127,7 @@ class Decoder:
         self._animator: FaceAnimator | None = None
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
         self._base: PictureDecoder | None = None  # the keyframe's AV1 sequence, while intact
-        self._image_codec, self._keyframe_image = ImageCodec.AV1, b""  # the last keyframe's
+        self._keyframe_packet: Keyframe | None = None  # the last keyframe: a recovery point begins it again
         #: BASE sequences count modulo 128 and mark recovery points from version 5 on (§4.4, §7)
         self._recovery_points = self.header.version[0] >= 5
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
@@ -157,24 +157,22 @@ class Decoder:
     def _start_keyframe(self, keyframe: Keyframe) -> None:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
-        base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
-        picture = base.decode(keyframe.image, "keyframe picture")
+        base, picture = self._begin_sequence(keyframe)
         fit = None
         if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
         # decoded whole: from here on the keyframe replaces the last one
-        self._base, self._keyframe = base, picture
-        self._image_codec, self._keyframe_image = keyframe.image_codec, keyframe.image
+        self._base, self._keyframe, self._keyframe_packet = base, picture, keyframe
         self._base_sequence, self._base_last, self._pending = 0, None, {}
         self._animator = None
         if fit is not None:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
 
-    def _restart_base(self) -> None:
-        """Begin the keyframe picture's AV1 sequence again, for a recovery point (§4.4)."""
-        self._base = PictureDecoder(self.header.width, self.header.height, self.name, self._image_codec)
-        self._base.decode(self._keyframe_image, "keyframe picture")
+    def _begin_sequence(self, keyframe: Keyframe) -> tuple[PictureDecoder, Frame]:
+        """A new decoder of the AV1 sequence ``keyframe``'s picture begins, and that picture."""
+        base = PictureDecoder(self.header.width, self.header.height, self.name, keyframe.image_codec)
+        return base, base.decode(keyframe.image, "keyframe picture")
 
     def _base_picture(self, base: BasePicture, offset: int) -> None:
         """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4); a
@@ -187,7 +185,7 @@ class Decoder:
         if self._recovery_points:
             sequence, modulus = base.sequence % SEQUENCE_MODULUS, SEQUENCE_MODULUS
             if base.sequence & RECOVERY_POINT:
-                self._restart_base()  # the keyframe's sequence begins again, broken or not
+                self._base, _ = self._begin_sequence(self._keyframe_packet)  # begun again, broken or not
                 self._base_sequence = (sequence - 1) % modulus
         if self._base is None:  # the sequence is broken until a recovery point or keyframe
             return

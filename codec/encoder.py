@@ -154,12 +154,10 @@ def encode(
         loop = EncodeLoop(coder, tracker, float(info.fps), trace_writer, overlay_writer)
         keyframes = loop.run(_chain(first, frames), bar)
         writer.end()
-    pictures = getattr(coder, "pictures", None)
-    appearance = config.mode == "appearance"
     return EncodeSummary(writer.frames_written, float(info.fps), dict(writer.bytes_by_component),
                          time.perf_counter() - start, keyframes,
-                         config.target_bit_rate(info) if appearance else None,
-                         pictures.pictures if appearance else 0)
+                         config.target_bit_rate(info) if config.mode == "appearance" else None,
+                         coder.pictures.pictures)
 
 
 def _chain(first: Frame, rest: Iterable[Frame]) -> Iterable[Frame]:

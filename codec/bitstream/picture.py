@@ -113,7 +113,6 @@ class PictureDecoder:
         return upsample2(frame) if self.half else frame
 
 
-def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream",
-                    image_codec: ImageCodec = ImageCodec.AV1) -> Frame:
-    """A keyframe picture on its own: the first picture of a fresh :class:`PictureDecoder`."""
-    return PictureDecoder(width, height, name, image_codec).decode(data, "keyframe picture")
+def decode_keyframe(data: bytes, width: int, height: int, name: str = "stream") -> Frame:
+    """A full-size keyframe picture on its own: the first picture of a fresh :class:`PictureDecoder`."""
+    return PictureDecoder(width, height, name).decode(data, "keyframe picture")

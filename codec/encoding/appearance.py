@@ -143,10 +143,14 @@ class AppearanceLayer:
             self._encoder = self._new_encoder()
         data = self._encoder.encode(frame, key=True)
         self._key = frame, data
-        self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
         self._sequence, self._last, self._recovered = 0, number, number
         self._loan, self._loan_from = 8 * len(data), number
-        return data, self._decoder.decode(data, "keyframe picture")
+        return data, self._begin_decoding(data)
+
+    def _begin_decoding(self, keyframe_image: bytes) -> Frame:
+        """A new decoder of the sequence, as the decoder has it: the keyframe picture decoded."""
+        self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
+        return self._decoder.decode(keyframe_image, "keyframe picture")
 
     def _restart(self) -> None:
         """Begin the keyframe's sequence again, so the next picture is a recovery point (spec
@@ -159,12 +163,7 @@ class AppearanceLayer:
             raise RuntimeError("SVT-AV1 coded the keyframe again differently: the base layer cannot restart")
         self._encoder.close()
         self._encoder = encoder
-        self._decoder = PictureDecoder(self.width, self.height, image_codec=self.image_codec)
-        self._decoder.decode(image, "keyframe picture")
-
-    def base_picture(self, number: int, frame: Frame, spent_bytes: int) -> tuple[BasePicture, Frame] | None:
-        """Frame ``number``'s BASE packet and decoded picture if one is :meth:`due`, else None."""
-        return self.picture(number, frame) if self.due(number, spent_bytes) else None
+        self._begin_decoding(image)
 
     def due(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` gets a base picture: ``interval`` frames after the last, if

@@ -12,7 +12,7 @@ model animates between.
 
 from __future__ import annotations
 
-import threading
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 
 import numpy as np
 
@@ -33,31 +33,6 @@ from codec.synthesis.animator import FaceAnimator
 __all__ = ["KeyframePictures", "ModelStreamEncoder", "model_header_fields"]
 
 
-class _Background:
-    """A call run on a thread of its own while the caller goes on (SVT-AV1 and dav1d release
-    the interpreter while they code); :meth:`result` waits for it and re-raises its error."""
-
-    def __init__(self, call, *args):
-        self._result, self._error = None, None
-        self._thread = threading.Thread(target=self._run, args=(call, *args), daemon=True)
-        self._thread.start()
-
-    def _run(self, call, *args) -> None:
-        try:
-            self._result = call(*args)
-        except BaseException as exc:  # handed to the caller in result()
-            self._error = exc
-
-    def join(self) -> None:
-        self._thread.join()
-
-    def result(self):
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._result
-
-
 def model_header_fields(model: FaceModel, quantiser: Quantiser) -> dict:
     """The HEADER fields that name the face model and the quantiser of a MODEL stream."""
     return {
@@ -74,8 +49,8 @@ class KeyframePictures:
     ``quality`` (1-100), and nothing between keyframes.
 
     The picture strategy's interface, which :class:`codec.encoding.appearance.AppearanceLayer`
-    shares: :meth:`key` codes a keyframe's picture, :meth:`base_picture` a frame's base picture
-    when one is due (never here); ``refreshes_scene`` says whether a changed scene needs a new
+    shares: :meth:`key` codes a keyframe's picture; :meth:`due` says whether a frame gets a base
+    picture (never here), which ``picture`` then codes; ``refreshes_scene`` says whether a changed scene needs a new
     scene keyframe (here it does: nothing else brings it), ``follows_mesh`` whether base
     pictures are texture-mapped from the decoder's mesh of their own frame.
     """
@@ -93,8 +68,8 @@ class KeyframePictures:
         picture = encode_keyframe(frame, self.quality)
         return picture, decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
 
-    def base_picture(self, number: int, frame: Frame, spent_bytes: int) -> None:
-        return None
+    def due(self, number: int, spent_bytes: int) -> bool:
+        return False
 
     def close(self) -> None:
         pass
@@ -140,7 +115,8 @@ class ModelStreamEncoder:
         #: The base picture being coded on its own thread, and the mesh it is mapped from: taken
         #: in (:meth:`_take_base`) before anything needs the picture or the stream's bytes, so
         #: SVT-AV1 codes it while the tracker measures the next frame.
-        self._base_job: tuple[_Background, np.ndarray] | None = None
+        self._base_job: tuple[Future, np.ndarray] | None = None
+        self._coding: ThreadPoolExecutor | None = None  # the thread that codes them, made on first use
         writer.header(StreamHeader.for_stream(info, Mode.MODEL, level_interval=level_interval,
                                               **model_header_fields(model, quantiser)))
 
@@ -173,8 +149,10 @@ class ModelStreamEncoder:
         """Close the picture strategy, once a base picture still being coded is done (an encode
         stopped by an error or a signal must not free SVT-AV1 under it)."""
         if self._base_job is not None:
-            self._base_job[0].join()
+            wait([self._base_job[0]])
             self._base_job = None
+        if self._coding is not None:
+            self._coding.shutdown()
         self.pictures.close()
 
     def keyframe(self, number: int, frame: Frame, fit: KeyframeFit) -> KeyframeFit:
@@ -210,9 +188,8 @@ class ModelStreamEncoder:
         """Code a frame after a scene keyframe: no parameters, the decoder shows the scene (the
         latest base picture, where the strategy sends them)."""
         self._take_base()
-        base = self.pictures.base_picture(number, frame, self.writer.total_bytes)
-        if base is not None:
-            self.writer.base(base[0])
+        if self.pictures.due(number, self.writer.total_bytes):
+            self.writer.base(self.pictures.picture(number, frame)[0])
         self.writer.frame(number)
 
     def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None) -> None:
@@ -261,7 +238,9 @@ class ModelStreamEncoder:
         if self.pictures.follows_mesh:
             vertices = self.animator.vertices(pose_hat, coeffs_hat)  # as the decoder moves its mesh
             if source is not None and self.pictures.due(number, self.writer.total_bytes):
-                self._base_job = _Background(self.pictures.picture, number, source), vertices
+                if self._coding is None:
+                    self._coding = ThreadPoolExecutor(max_workers=1, thread_name_prefix="base-layer")
+                self._base_job = self._coding.submit(self.pictures.picture, number, source), vertices
                 if self.writer.closes_group(number):  # its BASE packet goes before this FRAME packet
                     self._take_base()
         self.writer.frame(number, data)
