@@ -27,20 +27,13 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from codec.files.y4m import Y4MReader  # noqa: E402
+
 SHARED = REPO.parent / "shared" / "data"
 CLIPS = ("suzie_qcif_150f", "akiyo_cif_300f")
 BIN = Path(sys.executable).parent
-
-
-def y4m_frames_and_fps(path: Path) -> tuple[int, float]:
-    """Frame count and frame rate of a Y4M file (8-bit 4:2:0), read from its header and size."""
-    with open(path, "rb") as f:
-        header = f.readline().split()
-    fields = {t[:1]: t[1:] for t in header[1:]}
-    w, h = int(fields[b"W"]), int(fields[b"H"])
-    num, den = (int(v) for v in fields[b"F"].split(b":"))
-    frame_bytes = len(b"FRAME\n") + w * h * 3 // 2
-    return (path.stat().st_size - len(b" ".join(header)) - 1) // frame_bytes, num / den
 
 
 def best_wall(command: list[str], repeat: int) -> float:
@@ -54,7 +47,8 @@ def best_wall(command: list[str], repeat: int) -> float:
 
 
 def bench(clip: Path, repeat: int, fc_options: list[str], tmp: Path) -> dict:
-    frames, fps = y4m_frames_and_fps(clip)
+    with Y4MReader(clip) as reader:
+        frames, fps = reader.estimated_frames(), float(reader.info.fps)
     stream, decoded = tmp / "fc.fcb", tmp / "fc.y4m"
     av1, av1_decoded = tmp / "peer.obu", tmp / "peer.y4m"
     ffmpeg = ["ffmpeg", "-loglevel", "error", "-y"]
