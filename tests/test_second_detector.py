@@ -38,3 +38,18 @@ def test_the_layout_check_keeps_faces_and_refuses_what_is_not_one():
 def test_noise_gives_no_face():
     rng = np.random.default_rng(3)
     assert find_faces(rng.integers(0, 256, (144, 176), dtype=np.uint8)) == []
+
+
+def test_the_shipped_detector_is_dlibs_frontal_face_detector(tmp_path):
+    import dlib
+
+    from codec.demo import sample_clip
+    from codec.files.y4m import Y4MReader
+
+    dlib.get_frontal_face_detector().save(str(tmp_path / "built_in.svm"))
+    assert (tmp_path / "built_in.svm").read_bytes() == fd.DETECTOR_PATH.read_bytes()
+    with Y4MReader(sample_clip()) as reader:
+        y = np.ascontiguousarray(next(iter(reader)).y)
+    found = [(r.left(), r.top(), r.right(), r.bottom()) for r in fd._detector()(y, 1)]
+    built_in = dlib.get_frontal_face_detector()(y, 1)
+    assert found and found == [(r.left(), r.top(), r.right(), r.bottom()) for r in built_in]

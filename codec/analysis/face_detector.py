@@ -3,7 +3,10 @@
 The detector is dlib's frontal face detector (histograms of oriented gradients and a linear
 SVM, [1]_) and the landmarks its 5-point shape predictor (an ensemble of regression trees, [2]_;
 model file ``shape_predictor_5_face_landmarks.dat`` beside this module, CC0, see
-``NOTICE.dlib-models.txt``).  The five dlib points are two corners of each eye and the base of
+``NOTICE.dlib-models.txt``).  The detector ships beside it as ``frontal_face_detector.svm``,
+what dlib's ``get_frontal_face_detector().save()`` writes: loading that file takes a millisecond,
+building the detector from the copy compiled into dlib a third of a second, a tenth of a QCIF
+call's encode.  The five dlib points are two corners of each eye and the base of
 the nose (the point under the nose tip where the septum meets the lip); an eye centre is the
 midpoint of its two corners.
 
@@ -42,6 +45,8 @@ __all__ = ["DetectedFace", "find_faces", "landmarks_in_box", "plausible_layout"]
 
 #: The 5-point model file, shipped in the package beside this module.
 PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
+#: dlib's frontal face detector, serialised (module docstring).
+DETECTOR_PATH = Path(__file__).with_name("frontal_face_detector.svm")
 #: How many times the picture may be doubled for the detector, tried in turn until a face is
 #: found.  The HOG window is 80 x 80 pixels and a face box about 2.6 iod wide, so unscaled the
 #: smallest face found has an iod of about 31 px; doubled twice, about 8 px: the smallest face
@@ -92,7 +97,9 @@ class DetectedFace:
 def _detector():
     import dlib
 
-    return dlib.get_frontal_face_detector()
+    if not DETECTOR_PATH.is_file():  # pragma: no cover - broken install
+        raise AnalysisError(f"the face detector {DETECTOR_PATH} is missing; reinstall facecodec")
+    return dlib.fhog_object_detector(str(DETECTOR_PATH))
 
 
 @cache

@@ -24,6 +24,8 @@ probability 1/2, most significant first.
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from codec.bitstream.contexts import PROBABILITIES
@@ -158,14 +160,23 @@ def bin_cost(p0: np.ndarray | int, bin_: np.ndarray | int) -> np.ndarray:
     return PROB_BITS - np.log2(p)
 
 
-def signed_cost(values: np.ndarray, probabilities) -> np.ndarray:
-    """Bits (the information content of its bins) of each signed value ``as(c)`` of ``values``."""
-    values = np.abs(np.asarray(values, dtype=np.int64))
-    z = np.frexp(np.maximum(values, 1).astype(np.float64))[1] - 1  # floor(log2 |v|)
+@cache
+def _signed_bin_costs(probabilities: tuple[int, ...]) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """A signed context's bin costs, once per context (the pose search asks for them every
+    frame): a zero; a non-zero's flag and sign; j one bins of the prefix; the prefix's final zero
+    bin after j ones."""
     prefix = np.array([probabilities[1 + min(j, 3)] for j in range(MAX_PREFIX + 1)])
     ones = np.concatenate([[0.0], np.cumsum(bin_cost(prefix, 1))])  # j one bins: ones[j]
-    nonzero = bin_cost(probabilities[0], 1) + 1.0 + ones[z] + bin_cost(prefix[z], 0) + z
-    return np.where(values == 0, bin_cost(probabilities[0], 0), nonzero)
+    return float(bin_cost(probabilities[0], 0)), float(bin_cost(probabilities[0], 1) + 1.0), ones, bin_cost(prefix, 0)
+
+
+def signed_cost(values: np.ndarray, probabilities: tuple[int, ...]) -> np.ndarray:
+    """Bits (the information content of its bins) of each signed value ``as(c)`` of ``values``:
+    the flag, the sign, the prefix's z ones and its zero, and z suffix bits."""
+    values = np.abs(np.asarray(values, dtype=np.int64))
+    z = np.frexp(np.maximum(values, 1).astype(np.float64))[1] - 1  # floor(log2 |v|)
+    zero, flag_and_sign, ones, last = _signed_bin_costs(tuple(probabilities))
+    return np.where(values == 0, zero, flag_and_sign + ones[z] + last[z] + z)
 
 
 class BinTally(ArithmeticEncoder):
