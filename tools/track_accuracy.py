@@ -3,7 +3,8 @@
 For each clip (and, with ``--variants``, its variants from :mod:`codec.bench.variants`): coverage
 (the share of the reference's face frames on which a face was tracked), the five feature points'
 NME per tracked face frame (mean point error / reference inter-ocular distance), its mean and
-worst frame, and the first tracked frame's (the initialisation); the
+worst frame, and the first tracked frame's (the initialisation); the mouth corners' mean error
+alone (``corners``, iod); the
 tracked eye and lip contours' mean distance (pixels) to the reference points of the same
 MediaPipe indices (the model vertices' ``mediapipe_index``); frames flagged lost and restarts;
 and the tracker's speed: frames per second of wall clock (start + track of every frame,
@@ -33,7 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from codec.analysis.face_tracker import FaceTracker  # noqa: E402
-from codec.bench.variants import VARIANTS, load_variant  # noqa: E402
+from codec.bench.variants import load_variant, variant_names, variant_points  # noqa: E402
 from codec.errors import AnalysisError  # noqa: E402
 from codec.face.fit import TRACKED_GROUPS  # noqa: E402
 from codec.face.model import default_model  # noqa: E402
@@ -60,11 +61,11 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
     ref = np.load(data / f"{clip}.landmarks.npz")
     lm = ref["landmarks"].astype(np.float64)[:len(video)]
     if variant is not None:
-        lm = VARIANTS[variant].points(lm, int(ref["width"]), int(ref["height"]))
+        lm = variant_points(variant, lm, int(ref["width"]), int(ref["height"]))
     # a mirror swaps the subject's sides, and the mesh indices do not say which: no contour check
-    contours_comparable = variant != "mirror"
+    contours_comparable = "mirror" not in (variant or "").split("+")
     tracker = FaceTracker(model)
-    errs, lost, cdist = [], [], {g: [] for g in TRACKED_GROUPS}
+    errs, corner_errs, lost, cdist = [], [], [], {g: [] for g in TRACKED_GROUPS}
     restarts, started, covered, extra = 0, False, 0, 0
     cpu = elapsed = 0.0
     for i, frame in enumerate(video):
@@ -97,6 +98,7 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
         covered += 1
         errs.append(nme(a.points5, k5[i]))
         iod = float(np.linalg.norm(k5[i, 0] - k5[i, 1]))
+        corner_errs.append(float(np.linalg.norm(a.points5[3:] - k5[i, 3:], axis=1).mean() / iod))
         for g in TRACKED_GROUPS if contours_comparable else ():
             mp = model.mediapipe_index[model.groups[g]]
             d = np.linalg.norm(a.contours[g] - lm[i, mp], axis=1).mean()
@@ -108,6 +110,7 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
         "clip": clip if variant is None else f"{clip}:{variant}", "frames": n,
         "face_frames": face_frames, "coverage": covered / max(face_frames, 1), "tracked_without_face": int(extra),
         "nme_mean": float(np.mean(errs)), "nme_max": float(np.max(errs)), "worst_frame": int(np.argmax(errs)),
+        "corner_nme": float(np.mean(corner_errs or [np.nan])),
         "nme_frame0": float(errs[0]), "frames_over_0.20": int((errs > 0.20).sum()),
         "lost_frames": int(sum(lost)), "restarts": restarts,
         "contour_px": {g: float(np.mean([v[0] for v in cdist[g]] or [np.nan])) for g in TRACKED_GROUPS},
@@ -122,9 +125,9 @@ def main(argv=None) -> int:
     ap.add_argument("--clips", nargs="+", default=list(CLIPS))
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--frames", type=int, default=None, help="only the first N frames")
-    ap.add_argument("--variants", nargs="*", default=[], choices=sorted(VARIANTS), metavar="NAME",
+    ap.add_argument("--variants", nargs="*", default=[], metavar="NAME",
                     help="also measure these variants of each clip (codec.bench.variants: "
-                    + ", ".join(VARIANTS) + ")")
+                    + ", ".join(variant_names()) + "; chained with +, e.g. smile+mirror)")
     ap.add_argument("--no-restart", action="store_true",
                     help="do not re-initialise after a lost frame (the encoder does)")
     args = ap.parse_args(argv)
@@ -135,13 +138,15 @@ def main(argv=None) -> int:
         print(json.dumps(results, indent=1))
         return 0
     cols = [("clip", 24), ("frames", 6), ("cover", 5), ("NME mean", 8), ("NME max", 8), ("@frame", 6), ("NME f0", 6),
+            ("corners", 7),
             (">0.20", 5), ("lost", 4), ("rst", 3), ("eyeR px", 7), ("eyeL px", 7), ("lipO px", 7),
             ("lipI px", 7), ("fps", 6), ("cpu fps", 7)]
     print(" ".join(f"{name:>{w}s}" if i else f"{name:{w}s}" for i, (name, w) in enumerate(cols)))
     for r in results:
         c = r["contour_px"]
         row = [r["clip"], r["frames"], f"{r['coverage']:.2f}", f"{r['nme_mean']:.4f}", f"{r['nme_max']:.4f}",
-               r["worst_frame"], f"{r['nme_frame0']:.3f}", r["frames_over_0.20"], r["lost_frames"], r["restarts"],
+               r["worst_frame"], f"{r['nme_frame0']:.3f}", f"{r['corner_nme']:.3f}", r["frames_over_0.20"],
+               r["lost_frames"], r["restarts"],
                f"{c['right_eye']:.2f}", f"{c['left_eye']:.2f}", f"{c['outer_lips']:.2f}", f"{c['inner_lips']:.2f}",
                f"{r['fps']:.1f}", f"{r['cpu_fps']:.1f}"]
         print(" ".join(f"{str(v):>{w}s}" if i else f"{str(v):{w}s}" for i, (v, (_, w)) in enumerate(zip(row, cols))))

@@ -11,7 +11,9 @@ automatically:
    tip a measured distance above the nose base; the mouth the darkest horizontal valley (the
    slit between the lips) in a band below the nose base, its corners the ends of that valley,
    followed column by column out from below the nose base (so a smiling, slanted or turned
-   mouth is followed to its corners).
+   mouth is followed to its corners).  An open mouth, teeth showing beside the slit (bright,
+   and no redder than the skin: the frame's Cr samples tell teeth from a lip's shine), is
+   followed out along the lips' inner edges to where they meet (:func:`_follow_lips`).
 
 Scale and position thus come from the detected features, not from the face box.  Sizes on the
 face are canonical pixels, 1/64 iod (:data:`CANON_IOD`).
@@ -40,7 +42,8 @@ import numpy as np
 from codec.analysis.face_detector import DetectedFace, find_faces
 from codec.errors import AnalysisError, FewerFacesError
 
-__all__ = ["Canonical", "FaceDetection", "eye_centres", "five_points", "initial_points", "mouth_corners"]
+__all__ = ["Canonical", "FaceDetection", "cr_at_luma", "eye_centres", "five_points", "initial_points",
+           "mouth_corners"]
 
 #: Tuned on frames 0, 10, 30, 70, 90 of the shared clips (fractions of the canonical image).
 MOUTH_LEVEL = 0.45          # mouth line: darker than this between its darkest value and skin
@@ -180,6 +183,22 @@ SLIT_GAP = 3
 #: The slit is followed from the darkest row of the midline column within this many canonical
 #: pixels of the middle's darkest row (and within the rows searched).
 SLIT_START = 4
+#: An open mouth (teeth showing) is told from a closed slit by a band of the middle's profile
+#: brighter than the skin by this share of the skin's contrast with the slit (teeth are whiter
+#: than skin; a closed mouth has lips, darker than skin, on both sides of its slit) ...
+OPEN_BRIGHT = 0.4
+#: ... at least this many canonical rows high (0.03 iod: a row or two of the frame on the smallest
+#: faces the codec fits) ...
+OPEN_ROWS = 2
+#: ... within this many canonical rows (0.3 iod, the height of an open smile) of the slit.
+OPEN_REACH = 19
+#: The lip's inner edge on the far side of the teeth is darker than the skin by this share of the
+#: skin's contrast with the slit (a lip's shadow on the teeth; the slit itself, the darkest row,
+#: may be either edge or the inside of the mouth).
+LIP_EDGE = 0.15
+#: Followed out to a corner, the lips' inner edges meet where they are this many canonical rows
+#: apart (0.03 iod: a frame row on the smallest faces).
+LIPS_MEET = 2
 #: Re-detected near tracked mouth corners, the slit is looked for within this many canonical
 #: pixels (0.2 iod) above and below their line, and followed out from their middle: that keeps
 #: the nose shadow's edge (0.42-0.52 iod above the corners) out and holds a smile's slit (its
@@ -227,10 +246,13 @@ def _refine_eyes(y: np.ndarray, eyes: np.ndarray, rounds: int = 2, window=TRACKE
     return eyes
 
 
-def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float) -> np.ndarray:
+def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float,
+                red: Canonical | None = None) -> np.ndarray:
     """Mouth corners (2, 2) in canonical coordinates: the ends of the slit between the lips,
     looked for in the rows ``slit_rows`` (canonical y from, to) and followed out from the
-    column ``middle`` (canonical x)."""
+    column ``middle`` (canonical x); with ``red``, the same canonical image of the frame's Cr
+    samples, an open mouth is told by its teeth (:func:`_opening_rows`) and followed along the
+    lips' inner edges (:func:`_follow_lips`)."""
     win, (ox, oy) = can.crop(*MOUTH_REGION)
     sm = cv2.GaussianBlur(win, (0, 0), 1.5)
     # column of the mouth's middle, kept clear of the window's sides
@@ -255,8 +277,74 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float) -
     # the slit's row in the midline column itself (the middle's mean row is that of a slanted line's middle)
     r0 = max(lo_row, r - SLIT_START)
     start = r0 + int(np.argmin(sm[r0:min(hi_row, r + SLIT_START + 1), midline]))
-    corners = [_follow_slit(sm, midline, start, step, level) for step in (-1, 1)]
+    opening = None
+    if red is not None:
+        cr = cv2.GaussianBlur(red.crop(*MOUTH_REGION)[0], (0, 0), 1.5)
+        lip_red = cr[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE].mean(axis=1) - float(np.median(cr))
+        opening = _opening_rows(profile, r, skin, lip_red)
+    if opening is not None:
+        corners = [_follow_lips(sm, midline, *opening, step, level) for step in (-1, 1)]
+    else:
+        corners = [_follow_slit(sm, midline, start, step, level) for step in (-1, 1)]
     return np.array([(ox + c, oy + rr) for c, rr in corners], dtype=np.float64)
+
+
+def _opening_rows(profile: np.ndarray, row: int, skin: float, redness: np.ndarray) -> tuple[int, int, float] | None:
+    """The rows (top, bottom) of the lips' inner edges at the mouth's middle and the level an
+    edge is darker than, if the mouth is open with teeth showing, else None.
+
+    Beside the darkest ``row`` an open mouth shows teeth, a band of the middle's profile brighter
+    than the skin by :data:`OPEN_BRIGHT` of its contrast with the slit and no redder than it
+    (``redness``: the middle's Cr less the window's median; a lip's shine is as bright but red),
+    and past them the other
+    lip's inner edge, darker than the skin by :data:`LIP_EDGE` of that contrast, all within
+    :data:`OPEN_REACH` of the row; a closed mouth has lips, darker than the skin, on both sides
+    of its slit.
+    """
+    bright = skin + OPEN_BRIGHT * (skin - profile[row])
+    edge = skin - LIP_EDGE * (skin - profile[row])
+    for direction in (-1, 1):
+        teeth = 0
+        for k in range(row + direction, row + direction * (OPEN_REACH + 1), direction):
+            if not 0 <= k < len(profile):
+                break
+            if profile[k] > bright and redness[k] <= 0:
+                teeth += 1
+            elif teeth >= OPEN_ROWS and profile[k] < edge:
+                while 0 <= k + direction < len(profile) and profile[k + direction] < profile[k]:
+                    k += direction  # to the bottom of the other lip's edge
+                return min(row, k), max(row, k), edge
+            elif teeth < OPEN_ROWS:
+                teeth = 0
+    return None
+
+
+def _follow_lips(sm: np.ndarray, column: int, top: int, bottom: int, edge: float, step: int,
+                 level: float) -> tuple[float, float]:
+    """The corner of an open mouth, followed from the lips' inner edges at rows ``top`` and
+    ``bottom`` of ``column``, one column at a time in the direction ``step``.
+
+    Each edge is followed as the slit is (the darkest row within :data:`SLIT_SLOPE` of the last
+    column's), the upper above the lower; where they come within :data:`LIPS_MEET` rows the lips
+    meet, and from there the slit, darker than ``level``, is followed to its end
+    (:func:`_follow_slit`).  Edges that stay apart end where both are no darker than ``edge`` for
+    :data:`SLIT_GAP` columns.
+    """
+    end: tuple[float, float] = (column, (top + bottom) / 2)
+    gap, c = 0, column
+    while 0 <= c + step < sm.shape[1] and gap < SLIT_GAP:
+        c += step
+        lo = max(0, top - SLIT_SLOPE)
+        top = lo + int(np.argmin(sm[lo:min(bottom, top + SLIT_SLOPE + 1), c]))
+        hi = min(sm.shape[0], bottom + SLIT_SLOPE + 1)
+        bottom = max(top, bottom - SLIT_SLOPE) + int(np.argmin(sm[max(top, bottom - SLIT_SLOPE):hi, c]))
+        if bottom - top <= LIPS_MEET:
+            return _follow_slit(sm, c, (top + bottom) // 2, step, level)
+        if min(sm[top, c], sm[bottom, c]) < edge:
+            end, gap = (c, (top + bottom) / 2), 0
+        else:
+            gap += 1
+    return end
 
 
 def _follow_slit(sm: np.ndarray, column: int, row: int, step: int, level: float) -> tuple[int, int]:
@@ -289,19 +377,31 @@ def eye_centres(y: np.ndarray, eyes: np.ndarray) -> np.ndarray | None:
     return _refine_eyes(y, np.asarray(eyes, np.float64), rounds=1) + EYE_DROP * np.array([-d[1], d[0]])
 
 
-def mouth_corners(y: np.ndarray, eyes: np.ndarray, near: np.ndarray) -> np.ndarray | None:
+def mouth_corners(y: np.ndarray, eyes: np.ndarray, near: np.ndarray, cr: np.ndarray | None = None) -> np.ndarray | None:
     """Mouth corners (2, 2), frame pixels, re-found below the given eye centres near the given
     corners ``near`` (or None): the slit is looked for within :data:`TRACKED_SLIT_BAND` of their
-    line and followed out from their middle."""
+    line and followed out from their middle.  ``cr``: the frame's Cr samples at luma size
+    (:func:`cr_at_luma`), which tell an open mouth's teeth from a lip's shine; without it every
+    mouth is taken for closed."""
     if not np.hypot(*(eyes[1] - eyes[0])) > 4:
         return None
     can = Canonical.from_eyes(y, eyes, MOUTH_REGION)
+    red = None if cr is None else Canonical.from_eyes(cr, eyes, MOUTH_REGION)
     middle = can.to_canonical(np.asarray(near, np.float64)).mean(0)
     band = (middle[1] - TRACKED_SLIT_BAND, middle[1] + TRACKED_SLIT_BAND)
-    return can.to_frame(_find_mouth(can, band, middle[0]))
+    return can.to_frame(_find_mouth(can, band, middle[0], red))
 
 
-def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
+def cr_at_luma(frame, shape: tuple[int, int]) -> np.ndarray | None:
+    """The Cr (V) plane of ``frame`` resampled to the luma plane's ``shape`` (rows, columns), for
+    :func:`mouth_corners` and :func:`initial_points`; None for a bare luma plane."""
+    v = getattr(frame, "v", None)
+    if v is None:
+        return None
+    return cv2.resize(np.asarray(v), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+
+
+def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None) -> FaceDetection:
     """Find a face and its five feature points in a luma plane.
 
     ``face`` picks the face: 0 the largest, 1 the next largest, and so on.  The eye centres come
@@ -309,7 +409,7 @@ def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
     :data:`NOSE_TIP_ABOVE_BASE` above the detector's nose base, and the mouth corners are the
     ends of the slit between the lips, searched for in the band :data:`MOUTH_BELOW_NOSE_BASE`
     below it, all in the canonical image of the eyes, so every size is a fraction of the face's
-    own iod.
+    own iod.  ``cr`` as :func:`mouth_corners` takes it.
 
     Raises AnalysisError when no face (or fewer than ``face + 1`` faces) is found.
     """
@@ -321,7 +421,7 @@ def initial_points(y: np.ndarray, face: int = 0) -> FaceDetection:
         raise AnalysisError("no face found")
     if len(faces) <= face:
         raise FewerFacesError(f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
-    points, agree = _fit(y, faces[face])
+    points, agree = _fit(y, faces[face], cr)
     return FaceDetection(points5=points, face_box=faces[face].box, faces=len(faces), eyes_agree=agree)
 
 
@@ -330,7 +430,7 @@ def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
     return _fit(y, found)[0]
 
 
-def _fit(y: np.ndarray, found: DetectedFace) -> tuple[np.ndarray, bool]:
+def _fit(y: np.ndarray, found: DetectedFace, cr: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """:func:`five_points`, and whether both eyes' measures agree (``FaceDetection.eyes_agree``)."""
     # the detector's corners are whole pixels and the dark region's centre leans to the lashes:
     # they err in different ways, so the eye centre is their mean, where they agree (a dark
@@ -341,7 +441,7 @@ def _fit(y: np.ndarray, found: DetectedFace) -> tuple[np.ndarray, bool]:
     can = Canonical.from_eyes(y, eyes)
     base = can.to_canonical(found.nose_base)[0]
     mouth = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]),
-                         MOUTH_SHIFT_PER_BASE * base[0])
+                        MOUTH_SHIFT_PER_BASE * base[0], None if cr is None else Canonical.from_eyes(cr, eyes))
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes

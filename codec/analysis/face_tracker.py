@@ -48,7 +48,7 @@ import cv2
 import numpy as np
 
 from codec.analysis import affine
-from codec.analysis.face_init import initial_points
+from codec.analysis.face_init import cr_at_luma, initial_points
 from codec.analysis.face_layout import CONTOUR_DRIVERS, EYE_OF_CONTOUR, FaceLayout
 from codec.analysis.face_region import face_box, ncc, region_template, warped_region
 from codec.analysis.feature_points import anchor_bias, detector_bias, follow_feature_points, point_flow
@@ -152,9 +152,10 @@ class FaceTracker:
         Raises AnalysisError when no face is found (or the init points are unusable).
         """
         y = self._luma(frame)
+        cr = cr_at_luma(frame, y.shape)
         if self.init is not None:
-            return self._keyframe_on(y, self.init["points5"].copy(), self.init["contours"], doubt=False)
-        return self._keyframe_on(y, self._detect(y, "in frame 0"), {}, doubt=True)
+            return self._keyframe_on(y, cr, self.init["points5"].copy(), self.init["contours"], doubt=False)
+        return self._keyframe_on(y, cr, self._detect(y, cr, "in frame 0"), {}, doubt=True)
 
     def restart(self, frame: Frame) -> KeyframeFit:
         """Re-initialise on ``frame`` (automatic detection); it becomes the new keyframe.
@@ -163,7 +164,8 @@ class FaceTracker:
         a later frame).
         """
         y = self._luma(frame)
-        return self._keyframe_on(y, self._detect(y, "while restarting"), {}, doubt=True)
+        cr = cr_at_luma(frame, y.shape)
+        return self._keyframe_on(y, cr, self._detect(y, cr, "while restarting"), {}, doubt=True)
 
     def detector_disagrees(self, frame: Frame) -> bool:
         """Whether the face detector, run on ``frame``, puts the last tracked points elsewhere
@@ -184,11 +186,12 @@ class FaceTracker:
         moved = self._last.points5[:2].mean(0) - self._key.points[:2].mean(0)
         return float(np.hypot(*moved) / self._key.iod)
 
-    def _detect(self, y: np.ndarray, when: str) -> np.ndarray:
-        """The five points of the face found in ``y`` (:func:`initial_points`); a fit whose eyes'
-        measures disagree is refused as doubtful (:meth:`_doubt`)."""
+    def _detect(self, y: np.ndarray, cr: np.ndarray | None, when: str) -> np.ndarray:
+        """The five points of the face found in ``y`` (:func:`initial_points`, with the frame's
+        Cr samples ``cr``); a fit whose eyes' measures disagree is refused as doubtful
+        (:meth:`_doubt`)."""
         try:
-            found = initial_points(y, self.face)
+            found = initial_points(y, self.face, cr)
         except AnalysisError as exc:
             raise type(exc)(f"{exc} {when}") from None
         if not found.eyes_agree:
@@ -209,18 +212,21 @@ class FaceTracker:
             raise AnalysisError(f"expected a frame with a uint8 luma plane, got {y.dtype} {y.shape}")
         return np.ascontiguousarray(y)
 
-    def _keyframe_on(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> KeyframeFit:
-        """Make the frame luma ``y`` with points ``pts`` (and contours ``given``, frame pixels)
-        the keyframe, analysed at the face's working scale; the fit in frame pixels.  ``doubt``:
-        a doubtful fit may be refused (not for the user's own points)."""
+    def _keyframe_on(self, y: np.ndarray, cr: np.ndarray | None, pts: np.ndarray, given: dict,
+                     doubt: bool) -> KeyframeFit:
+        """Make the frame luma ``y`` (Cr samples ``cr`` at its size, or None) with points ``pts``
+        (and contours ``given``, frame pixels) the keyframe, analysed at the face's working
+        scale; the fit in frame pixels.  ``doubt``: a doubtful fit may be refused (not for the
+        user's own points)."""
         scale = WorkingScale.for_face(pts, y.shape)
-        fit = self._set_keyframe(scale.plane(y), scale.to_working(pts),
+        fit = self._set_keyframe(scale.plane(y), None if cr is None else scale.plane(cr), scale.to_working(pts),
                                  {g: scale.to_working(c) for g, c in given.items()}, doubt)
         self._scale, self._frame_shape = scale, y.shape
         return scale.fit_to_frame(fit)
 
-    def _set_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> KeyframeFit:
-        self._key = self._analyse_keyframe(y, pts, given, doubt)
+    def _set_keyframe(self, y: np.ndarray, cr: np.ndarray | None, pts: np.ndarray, given: dict,
+                      doubt: bool) -> KeyframeFit:
+        self._key = self._analyse_keyframe(y, cr, pts, given, doubt)
         self._motion = Motion.at_keyframe(self._key)
         self._last = None
         self._lost = False
@@ -230,7 +236,8 @@ class FaceTracker:
         self._doubts = 0
         return self._key.fit
 
-    def _analyse_keyframe(self, y: np.ndarray, pts: np.ndarray, given: dict, doubt: bool) -> Keyframe:
+    def _analyse_keyframe(self, y: np.ndarray, cr: np.ndarray | None, pts: np.ndarray, given: dict,
+                          doubt: bool) -> Keyframe:
         """Snakes, model fit, anchors and their depth on the keyframe ``y`` with points ``pts``;
         with ``doubt``, a fit whose outer lips find weak edges may be refused (:meth:`_doubt`)."""
         h, w = y.shape
@@ -268,7 +275,7 @@ class FaceTracker:
         return Keyframe(y=y.copy(), points=pts.copy(), contours={g: c.copy() for g, c in contours.items()},
                         shapes={g: c.copy() for g, c in shapes.items()}, iod=iod, box=box,
                         template=region_template(y, box), anchors=anchors,
-                        depth=anchor_depth(model, fit, anchors, iod), detector_bias=detector_bias(y, pts),
+                        depth=anchor_depth(model, fit, anchors, iod), detector_bias=detector_bias(y, pts, cr),
                         anchor_bias=anchor_bias(y, pts),
                         fit=fit, layout=layout, snakes=snakes, estimator=PoseEstimator(pts, model),
                         face_flow=anchor_flow(iod), point_flow=point_flow(iod))
@@ -282,16 +289,19 @@ class FaceTracker:
         if frame_y.shape != self._frame_shape:
             raise AnalysisError(f"frame size {frame_y.shape[::-1]} differs from the keyframe's "
                                 f"{self._frame_shape[::-1]}")
-        res, scale = self._track(frame_y), self._scale
+        cr = cr_at_luma(frame, frame_y.shape)
+        res, scale = self._track(frame_y, cr), self._scale
         if scale.identity:
             return res
         return FrameAnalysis(points5=scale.to_frame(res.points5), pose=scale.pose_to_frame(res.pose),
                              contours={g: scale.to_frame(c) for g, c in res.contours.items()}, lost=res.lost,
                              reason=res.reason, quality=res.quality)
 
-    def _track(self, frame_y: np.ndarray) -> FrameAnalysis:
-        """:meth:`track` on the working picture of ``frame_y``; working pixels."""
+    def _track(self, frame_y: np.ndarray, frame_cr: np.ndarray | None) -> FrameAnalysis:
+        """:meth:`track` on the working picture of ``frame_y`` (and of its Cr samples); working
+        pixels."""
         y = self._scale.plane(frame_y)
+        cr = None if frame_cr is None else self._scale.plane(frame_cr)
         key, motion = self._key, self._motion
         if self._lost:
             return self._lost_result("lost earlier; waiting for restart")
@@ -322,7 +332,7 @@ class FaceTracker:
         self._mismatch = mismatch       # one frame unlike the previous (a fast turn, blur) is no loss
         in_3d = rigid.motion3d is not None
         tracked = follow_feature_points(key, motion, y, predict_points(key, rigid.motion3d) if in_3d else pred,
-                                        m, in_3d)
+                                        m, in_3d, cr)
         pts = tracked.points
         # shape: in the face's own frame the points keep roughly their keyframe layout
         layout = np.linalg.norm(affine.apply(cv2.invertAffineTransform(m), pts) - key.points, axis=1).max()

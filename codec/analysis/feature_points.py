@@ -78,12 +78,12 @@ def point_flow(iod: float) -> dict:
     return flow_settings(iod, FLOW_WINDOW, FLOW_LEVELS, FLOW_ITERATIONS, FLOW_EPSILON)
 
 
-def detector_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
-    """What the re-detections find on the keyframe ``y`` less its points (5, 2); zero for the nose
-    tip and where a detector finds nothing."""
+def detector_bias(y: np.ndarray, points5: np.ndarray, cr: np.ndarray | None = None) -> np.ndarray:
+    """What the re-detections find on the keyframe ``y`` (with its Cr samples ``cr``) less its
+    points (5, 2); zero for the nose tip and where a detector finds nothing."""
     bias = np.zeros((5, 2))
     eyes = eye_centres(y, points5[EYES])
-    corners = mouth_corners(y, points5[EYES], points5[MOUTH_CORNERS])
+    corners = mouth_corners(y, points5[EYES], points5[MOUTH_CORNERS], cr)
     if eyes is not None:
         bias[EYES] = eyes - points5[EYES]
     if corners is not None:
@@ -97,8 +97,9 @@ def anchor_bias(y: np.ndarray, points5: np.ndarray) -> np.ndarray:
 
 
 def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np.ndarray, m: np.ndarray,
-                          predicted_in_3d: bool) -> TrackedPoints:
-    """The five points in ``y`` (see the module docstring).
+                          predicted_in_3d: bool, cr: np.ndarray | None = None) -> TrackedPoints:
+    """The five points in ``y`` (see the module docstring); ``cr``, the frame's Cr samples at
+    ``y``'s size, lets the mouth's re-detection tell an open mouth (:func:`mouth_corners`).
 
     ``pred`` is the rigid prediction of the points (from the 3-D motion when
     ``predicted_in_3d``, else from the similarity ``m``, keyframe -> frame).
@@ -118,7 +119,7 @@ def follow_feature_points(key: Keyframe, motion: Motion, y: np.ndarray, pred: np
                                        -radius[i], radius[i])
     _average_in(out, pred, EYES, _less(eye_centres(y, out[EYES]), key.detector_bias[EYES]), key.iod, EYE_GATE,
                 EYE_WEIGHT)
-    corners = mouth_corners(y, out[EYES], out[MOUTH_CORNERS])
+    corners = mouth_corners(y, out[EYES], out[MOUTH_CORNERS], cr)
     _average_in(out, pred, MOUTH_CORNERS, _less(corners, key.detector_bias[MOUTH_CORNERS]), key.iod, CORNER_GATE,
                 CORNER_WEIGHT)
     pose_points = out.copy()        # the eyes before the 5-point model's (see TrackedPoints)
