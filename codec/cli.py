@@ -125,22 +125,23 @@ def _int_in(lo: int, hi: int | None) -> Callable[[str], int]:
     return parse
 
 
-def _float_in(hi: float, unit: str = "") -> Callable[[str], float]:
-    """argparse type of a number in (0, hi]."""
+def _float_in(hi: float, unit: str = "", zero: bool = False) -> Callable[[str], float]:
+    """argparse type of a number in (0, hi], or [0, hi] with ``zero``."""
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-        if not 0 < value <= hi:
-            raise argparse.ArgumentTypeError(f"{text} is outside 0-{hi:g}{unit} (exclusive of 0)")
+        if not (0 <= value if zero else 0 < value) or not value <= hi:
+            exclusive = "" if zero else " (exclusive of 0)"
+            raise argparse.ArgumentTypeError(f"{text} is outside 0-{hi:g}{unit}{exclusive}")
         return value
 
     return parse
 
 
 _positive_float = _float_in(MAX_RATE_KBPS)
-_seconds = _float_in(3600, " s")
+_seconds_or_zero = _float_in(3600, " s", zero=True)
 _quality = _int_in(1, 100)
 _percent = _int_in(0, 100)
 _positive = _int_in(1, None)
@@ -193,10 +194,12 @@ def encode_parser() -> argparse.ArgumentParser:
         f"{DEFAULT_RATE_BITS_PER_PIXEL * 176 * 144 * 30 / 1000:.0f} kbit/s for QCIF at 30 fps, in proportion to "
         "pixels and frame rate); the closing summary prints the rate reached",
     )
-    p.add_argument("--recovery-period", type=_seconds, metavar="S",
+    p.add_argument("--recovery-period", type=_seconds_or_zero, metavar="S",
                    help="appearance mode: a recovery point in the base layer every S seconds, so that a lost packet "
-                   f"costs at most about S seconds of base pictures (e.g. {RECOVERY_PERIOD_S:g} on a lossy link; "
-                   "each costs some quality, most at CIF sizes: docs/failure.md); default none")
+                   "costs at most about S seconds of base pictures; 0: none.  Default: every "
+                   f"{RECOVERY_PERIOD_S:g} s where the base layer codes half-size pictures (rates under about 5 "
+                   "kbit/s at 30 fps, QCIF's default among them), where they cost nothing measurable, and none at "
+                   "full size, where each costs up to 4 dB of face PSNR at CIF (docs/failure.md)")
     p.add_argument(
         "--quality",
         type=_percent,

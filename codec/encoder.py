@@ -86,10 +86,12 @@ def _coder(config: EncoderConfig, writer: FcbWriter, info: StreamInfo, on_levels
     from codec.face.model import default_model
 
     if config.mode == "appearance":
-        from codec.encoding.appearance import AppearanceLayer
+        from codec.encoding.appearance import AppearanceLayer, plan_rate
 
-        pictures = AppearanceLayer(info.width, info.height, float(info.fps), config.target_bit_rate(info),
-                                   recovery_s=config.recovery_period)
+        target = config.target_bit_rate(info)
+        plan = plan_rate(target, info.width, info.height, float(info.fps))
+        pictures = AppearanceLayer(info.width, info.height, float(info.fps), target, plan,
+                                   recovery_s=config.recovery_seconds(plan.half))
     else:
         pictures = KeyframePictures(config.keyframe_quality)
     coder = ModelStreamEncoder(writer, info, default_model(), config.quantiser, intra_period=config.intra_period,
@@ -142,7 +144,7 @@ def encode(
             raise Y4MError(f"{name}: the input has no complete frame")
         outputs = stack.enter_context(OutputFiles())
         writer = FcbWriter(outputs.open(out), config.packet_frames(float(info.fps)))
-        trace_writer = TraceWriter(outputs.open(trace, encoding="utf-8")) if trace is not None else None
+        trace_writer = TraceWriter(outputs.open(trace, encoding="utf-8"), config.face) if trace is not None else None
         overlay_writer = Y4MWriter(outputs.open(overlay), info) if overlay is not None else None
         bar = stack.enter_context(progress_bar(total, "fc-encode", quiet))
         coder = _coder(config, writer, info, trace_writer.levels if trace_writer else None, stack)

@@ -225,6 +225,7 @@ def test_keyframe_of_an_appearance_stream_is_a_standalone_av1_key_frame(suzie_ap
     (["--mode", "model", "--rate", "3"], "rate is an option of appearance mode, not of model mode"),
     (["--rate", "0"], "outside 0-100000"),
     (["--rate", "fast"], "is not a number"),
+    (["--recovery-period", "-1"], "outside 0-3600 s"),
 ])
 def test_fc_encode_refuses_a_rate_it_cannot_honour(tmp_path, small_clip, capsys, argv, message):
     from cli_checks import check_one_line
@@ -251,3 +252,53 @@ def test_fc_encode_summary_names_the_target_and_warns_when_it_cannot_be_met(tmp_
         assert encode_main([str(small_clip), str(tmp_path / "o.fcb"), "--rate", "0.1"]) == 0
     err = capsys.readouterr().err
     assert "(target 0.1)" in err and "warning:" in err and "--mode model goes lower" in err
+
+
+def recovery_points_of(stream) -> list[int]:
+    with FcbReader(stream) as reader:
+        bases = [e.base for e in walk_packets(reader) if isinstance(e, BasePacket)]
+    return [b.frame_number for b in bases if b.sequence & 0x80]
+
+
+@pytest.mark.parametrize("rate, recovery_period, expected", [
+    (None, None, "every 0.25 s"),   # the default rate at QCIF: half-size pictures
+    (8, None, "none"),              # full-size pictures
+    (None, 0, "none"),              # asked for none
+    (8, 0.5, "every 0.5 s"),
+])
+def test_recovery_points_by_default_on_half_size_pictures_only(rate, recovery_period, expected, tmp_path):
+    """Recovery points every RECOVERY_PERIOD_S where the base layer codes half-size pictures, where
+    they cost nothing measurable, and none at full size, where each costs a refinement of the
+    keyframe (docs/failure.md); ``recovery_period`` 0 turns them off, a number sets them."""
+    info, frames = frames_of("suzie_qcif_120f", 45)
+    out = tmp_path / "s.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        encode(frames, out, info=info, rate=rate, recovery_period=recovery_period)
+    points = recovery_points_of(out)
+    if expected == "none":
+        assert points == []
+    else:
+        period = 30 * float(expected.split()[1])  # frames; base pictures come every few frames
+        gaps = np.diff(points)
+        assert len(points) >= 2 and points[0] <= 30, points  # the first waits for the keyframe's loan
+        assert (gaps >= period - 1).all() and (gaps <= 2 * period + 4).all(), points
+
+
+def test_fc_encode_takes_a_recovery_period_of_zero_for_none(tmp_path, small_clip):
+    from codec.cli import encode_main
+
+    out = tmp_path / "out.fcb"
+    assert encode_main([str(small_clip), str(out), "-q", "--recovery-period", "0"]) == 0
+    assert recovery_points_of(out) == []
+
+
+def test_recovery_seconds_follow_the_picture_size():
+    from codec.encoding.config import RECOVERY_PERIOD_S, ConfigError, EncoderConfig
+
+    assert EncoderConfig().recovery_seconds(half_size=True) == RECOVERY_PERIOD_S
+    assert EncoderConfig().recovery_seconds(half_size=False) is None
+    assert EncoderConfig(recovery_period=0).recovery_seconds(half_size=True) is None
+    assert EncoderConfig(recovery_period=2).recovery_seconds(half_size=False) == 2
+    with pytest.raises(ConfigError, match="negative"):
+        EncoderConfig(recovery_period=-1)

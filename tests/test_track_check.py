@@ -73,7 +73,9 @@ def test_encoder_codes_the_face_asked_for(tmp_path):
     for face, ref in ((0, ref_s), (1, ref_a + [176, 0])):
         trace = tmp_path / f"{face}.jsonl"
         encode(clip, tmp_path / f"{face}.fcb", info=info, trace=trace, face=face)
-        pts = np.array(json.loads(trace.read_text().splitlines()[0])["points5"])
+        row = json.loads(trace.read_text().splitlines()[0])
+        assert row["face"] == face
+        pts = np.array(row["points5"])
         iod = np.linalg.norm(ref[0, 0] - ref[0, 1])
         assert np.linalg.norm(pts - ref[0], axis=1).mean() / iod < 0.10
 

@@ -6,9 +6,9 @@ face-region Y PSNR against the original clip.
     python tools/loss_sim.py --intra-periods 10 20 --damage corrupt
 
 Streams: ``codec.encode(clip, mode=MODE, intra_period=P)`` of each shared clip (the tracker's
-real encode; ``--mode``, default model; in appearance mode at its default rate: a lost BASE
-packet breaks the base layer until the next keyframe, spec §4.4), or with ``--stream FILE.fcb
---reference CLIP.y4m`` a given stream.
+real encode; ``--mode``, default appearance, at its default rate: a lost BASE packet breaks
+the base layer until the next keyframe or recovery point, spec §4.4; ``--recovery-periods``),
+or with ``--stream FILE.fcb --reference CLIP.y4m`` a given stream.
 
 Damage (seeded, per packet, independently with probability N %): ``drop`` removes the packet;
 ``corrupt`` flips one random bit anywhere in the packet's bytes (type, length, payload or CRC) —
@@ -130,10 +130,15 @@ def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, li
     return float(np.mean(per)), per
 
 
-def encode_stream(clip: Path, mode: str, intra_period: int, recovery: float, out: Path) -> dict:
+def _recovery(text: str) -> float | str:
+    return text if text == "default" else float(text)
+
+
+def encode_stream(clip: Path, mode: str, intra_period: int, recovery: float | str, out: Path) -> dict:
     import codec
 
-    options = {"recovery_period": recovery or None} if mode == "appearance" else {}
+    # "default": the encoder's own choice (codec.encoding.config.RECOVERY_PERIOD_S); 0: none
+    options = {"recovery_period": None if recovery == "default" else recovery} if mode == "appearance" else {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         summary = codec.encode(clip, out, mode=mode, intra_period=intra_period, **options)
@@ -151,10 +156,10 @@ def run(args) -> dict:
             clip = SHARED / f"{name}.y4m"
             for period in args.intra_periods:
                 for recovery in args.recovery_periods if args.mode == "appearance" else [0]:
-                    out = tmp / f"{name}_p{period}_r{recovery:g}.fcb"
+                    out = tmp / f"{name}_p{period}_r{recovery}.fcb"
                     t = time.perf_counter()
                     info = encode_stream(clip, args.mode, period, recovery, out)
-                    print(f"encoded {name} intra period {period} recovery {recovery:g} s: {info} in "
+                    print(f"encoded {name} intra period {period} recovery {recovery} s: {info} in "
                           f"{time.perf_counter() - t:.1f} s", file=sys.stderr)
                     jobs.append((name, clip, out, (period, recovery)))
     for name, clip, stream, (period, recovery) in jobs:
@@ -233,8 +238,10 @@ def main(argv=None) -> int:
                          f"mean burst {MEAN_BURST}")
     ap.add_argument("--mode", choices=("model", "appearance"), default="appearance",
                     help="the encodes' mode (default %(default)s)")
-    ap.add_argument("--recovery-periods", nargs="+", type=float, default=[0, RECOVERY_PERIOD_S],
-                    help="appearance mode: seconds between recovery points, 0 for none (default %(default)s)")
+    ap.add_argument("--recovery-periods", nargs="+", type=_recovery, default=[0, "default"],
+                    help="appearance mode: seconds between recovery points, 0 for none, 'default' for the "
+                         f"encoder's choice ({RECOVERY_PERIOD_S:g} s at half size, none at full size; default "
+                         "%(default)s)")
     ap.add_argument("--json", action="store_true", help="print the results (every run and the summary) as JSON")
     args = ap.parse_args(argv)
     if args.stream and not args.reference:

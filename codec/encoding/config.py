@@ -52,11 +52,14 @@ PACKET_MS = 200
 #: frame anyway, so this adds no delay; the fastest shared head strays from the straight line by
 #: less than a quantiser step over 100 ms (docs/experiments.md).
 LEVEL_MS = 100
-#: Time between the base layer's recovery points that ``--recovery-period`` suggests for a lossy
-#: link, seconds (spec §4.4): after a lost BASE packet the base layer begins again at the next
-#: one.  Off by default: each costs the base layer's rate control a keyframe it never sends, free
-#: at QCIF rates and up to 4 dB of face PSNR at CIF (docs/failure.md).
-RECOVERY_PERIOD_S = 0.5
+#: Time between the base layer's recovery points (spec §4.4) where the base layer codes
+#: half-size pictures, as at the default rate of QCIF and every rate under 5 kbit/s at 30 fps:
+#: after a lost BASE packet the base layer begins again at the next one.  There they cost
+#: nothing measurable (face PSNR -0.18 to +0.16 dB on suzie and foreman) and cut what 10 % of
+#: packets lost costs from 3.0 to 0.7 dB on suzie; at full size each costs a refinement of the
+#: keyframe, 0.9-4 dB of face PSNR, so full-size pictures have none unless asked for
+#: (docs/failure.md).
+RECOVERY_PERIOD_S = 0.25
 #: Encoder-side hysteresis of the parameter quantiser, in steps
 #: (:func:`codec.encoding.param_coding.hold_levels`).
 DEFAULT_HYSTERESIS = 0.5
@@ -92,8 +95,9 @@ class EncoderConfig:
 
     ``rate``: appearance mode's target in kbit/s, keyframes included (None: in proportion to
     the stream's pixels, :data:`DEFAULT_RATE_BITS_PER_PIXEL`).  ``recovery_period``: seconds
-    between the base layer's recovery points (None: none, a lost base picture then costs the
-    base layer until the next keyframe).  ``frames_per_packet`` and
+    between the base layer's recovery points (0: none, a lost base picture then costs the base
+    layer until the next keyframe; None: :data:`RECOVERY_PERIOD_S` for half-size base pictures
+    and none for full-size ones, :meth:`recovery_seconds`).  ``frames_per_packet`` and
     ``level_interval``: None for :data:`PACKET_MS` and :data:`LEVEL_MS` of frames.
     ``search_rounds``: the pose search by synthesis, at most that many quantiser-step moves a
     frame (None: code the tracked pose as measured).  ``init``: hand-given initial points
@@ -122,8 +126,8 @@ class EncoderConfig:
         if self.rate is not None and not self.rate > 0:
             raise ConfigError(f"target rate {self.rate:g} kbit/s must be positive")
         _check_range("target rate (kbit/s)", self.rate, 0, MAX_RATE_KBPS)
-        if self.recovery_period is not None and not self.recovery_period > 0:
-            raise ConfigError(f"recovery period {self.recovery_period:g} s must be positive (None: no recovery points)")
+        if self.recovery_period is not None and not self.recovery_period >= 0:
+            raise ConfigError(f"recovery period {self.recovery_period:g} s is negative (0: no recovery points)")
         _check_range("keyframe quality", self.keyframe_quality, 1, 100)
         _check_range("quality", self.quality, 0, 100)
         _check_range("intra period", self.intra_period, 1)
@@ -159,6 +163,13 @@ class EncoderConfig:
         if self.mode == "appearance":
             return 1
         return self.level_interval or max(1, int(fps * LEVEL_MS / 1000 + 0.5))
+
+    def recovery_seconds(self, half_size: bool) -> float | None:
+        """Seconds between recovery points for a base layer of half-size pictures or not (None:
+        none), from ``recovery_period``."""
+        if self.recovery_period is None:
+            return RECOVERY_PERIOD_S if half_size else None
+        return self.recovery_period or None
 
     def target_bit_rate(self, info: StreamInfo) -> float:
         """Appearance mode's target, in bits per second: ``rate`` or the default for ``info``."""

@@ -1,7 +1,8 @@
 """``fc-encode --trace``: one JSON line per frame, what the encoder did with it and what it measured.
 
 A row holds ``frame``, ``keyframe``, ``mode`` ("face": coded with the face model; "scene": no
-face, the picture as it is), ``face_box`` (the tracked face region [x0, y0, x1, y1], whole pixels,
+face, the picture as it is), ``face`` (which detected face is coded, ``fc-encode --face``: 0 the
+largest; null in a scene row), ``face_box`` (the tracked face region [x0, y0, x1, y1], whole pixels,
 end-exclusive, as fc-report's ``--box``), ``points5`` (the five feature points), ``pose`` (θx,
 θy, θz, Tx, Ty as tracked), ``pose_coded`` and ``contour_coeffs_coded`` (as the decoder will
 have them), ``lost`` and ``contours``.  ``face_box`` and ``points5`` are null where the tracker
@@ -26,8 +27,8 @@ class TraceWriter:
     parameters are known (:meth:`levels`, the coder's ``on_levels``), since in model mode the
     frames between two that carry levels are given theirs later."""
 
-    def __init__(self, stream: TextIO):
-        self._stream = stream
+    def __init__(self, stream: TextIO, face: int = 0):
+        self._stream, self._face = stream, face
         self._held: dict[int, tuple] = {}
 
     def face(self, number: int, analysis, keyframe: bool, frame_shape: tuple[int, int]) -> None:
@@ -43,6 +44,7 @@ class TraceWriter:
             "frame": number,
             "keyframe": keyframe,
             "mode": "face",
+            "face": self._face,
             "face_box": list(face_box(analysis.points5, iod, shape)) if tracked else None,
             "points5": np.round(analysis.points5, 3).tolist() if tracked else None,
             "pose": np.round(analysis.pose, 5).tolist(),
@@ -54,8 +56,9 @@ class TraceWriter:
 
     def scene(self, number: int, keyframe: bool) -> None:
         """The row of a frame coded as the scene: no face, nothing tracked."""
-        self._write({"frame": number, "keyframe": keyframe, "mode": "scene", "face_box": None, "points5": None,
-                     "pose": None, "pose_coded": None, "contour_coeffs_coded": None, "lost": True, "contours": None})
+        self._write({"frame": number, "keyframe": keyframe, "mode": "scene", "face": None, "face_box": None,
+                     "points5": None, "pose": None, "pose_coded": None, "contour_coeffs_coded": None, "lost": True,
+                     "contours": None})
 
     def _write(self, row: dict) -> None:
         self._stream.write(json.dumps(row) + "\n")
