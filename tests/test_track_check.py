@@ -131,3 +131,24 @@ def test_cli_face_beyond_the_faces_found_codes_the_scene(tmp_path):
     rows = [json.loads(line) for line in trace.read_text().splitlines()]
     assert len(rows) == 120 and {r["mode"] for r in rows} == {"scene"}
     assert all(r["points5"] is None for r in rows)
+
+
+def test_a_restart_among_two_people_keeps_to_the_one_followed():
+    """suzie beside her mirror image: two faces of one size, whose order by size flips from
+    frame to frame (frame 42).  Restarted every other frame, the tracker stays on the person it
+    started on (ranked by size, 23 of 52 restarts measured on the other one)."""
+    left, _ = shared_variant("suzie_qcif_120f", None, 60)
+    right, _ = shared_variant("suzie_qcif_120f", "mirror", 60)
+    clip = side_by_side(left, right)
+    tracker = FaceTracker()
+    tracker.start(clip[0])
+    side = tracker.track(clip[0]).points5[:2].mean(0)[0] > 176
+    restarted = 0
+    for frame in clip[1::2]:
+        try:
+            tracker.restart(frame)
+        except AnalysisError:  # a doubtful fit: the encoder tries the next frame
+            continue
+        restarted += 1
+        assert (tracker.track(frame).points5[:2].mean(0)[0] > 176) == side
+    assert restarted >= 20

@@ -199,6 +199,10 @@ LIP_EDGE = 0.15
 #: Followed out to a corner, the lips' inner edges meet where they are this many canonical rows
 #: apart (0.03 iod: a frame row on the smallest faces).
 LIPS_MEET = 2
+#: A face found again after a loss is the same person when its eyes' midpoint lies within this
+#: many of its iod of where the tracked one was (faces side by side are 2 iod apart or more;
+#: a head moves well under one iod in the frames a restart takes).
+SAME_FACE_IODS = 1.0
 #: Re-detected near tracked mouth corners, the slit is looked for within this many canonical
 #: pixels (0.2 iod) above and below their line, and followed out from their middle: that keeps
 #: the nose shadow's edge (0.42-0.52 iod above the corners) out and holds a smile's slit (its
@@ -401,7 +405,8 @@ def cr_at_luma(frame, shape: tuple[int, int]) -> np.ndarray | None:
     return cv2.resize(np.asarray(v), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
 
 
-def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None) -> FaceDetection:
+def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None,
+                   near: np.ndarray | None = None) -> FaceDetection:
     """Find a face and its five feature points in a luma plane.
 
     ``face`` picks the face: 0 the largest, 1 the next largest, and so on.  The eye centres come
@@ -409,20 +414,34 @@ def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None) -
     :data:`NOSE_TIP_ABOVE_BASE` above the detector's nose base, and the mouth corners are the
     ends of the slit between the lips, searched for in the band :data:`MOUTH_BELOW_NOSE_BASE`
     below it, all in the canonical image of the eyes, so every size is a fraction of the face's
-    own iod.  ``cr`` as :func:`mouth_corners` takes it.
+    own iod.  ``cr`` as :func:`mouth_corners` takes it.  ``near``: the eyes' midpoint of a face
+    tracked before, frame pixels; the face found within :data:`SAME_FACE_IODS` of it is taken
+    instead of the ``face``-th largest, so that among several people of about one size a restart
+    keeps to the person it followed.
 
     Raises AnalysisError when no face (or fewer than ``face + 1`` faces) is found.
     """
     y = _check_plane(y)
     if face < 0:
         raise ValueError(f"face index {face} is negative")
-    faces = find_faces(y, face + 1)
+    faces = find_faces(y, face + 1 if near is None else max(face + 1, 2))
     if not faces:
         raise AnalysisError("no face found")
-    if len(faces) <= face:
-        raise FewerFacesError(f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
-    points, agree = _fit(y, faces[face], cr)
-    return FaceDetection(points5=points, face_box=faces[face].box, faces=len(faces), eyes_agree=agree)
+    chosen = None if near is None else _nearest(faces, near)
+    if chosen is None:
+        if len(faces) <= face:
+            raise FewerFacesError(f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
+        chosen = faces[face]
+    points, agree = _fit(y, chosen, cr)
+    return FaceDetection(points5=points, face_box=chosen.box, faces=len(faces), eyes_agree=agree)
+
+
+def _nearest(faces: list[DetectedFace], near: np.ndarray) -> DetectedFace | None:
+    """The face whose eyes' midpoint lies nearest ``near``, within :data:`SAME_FACE_IODS` of its
+    iod, or None."""
+    distance = [float(np.linalg.norm(f.eyes.mean(0) - near)) / max(f.iod, 1e-6) for f in faces]
+    best = int(np.argmin(distance))
+    return faces[best] if distance[best] <= SAME_FACE_IODS else None
 
 
 def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:

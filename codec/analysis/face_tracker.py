@@ -144,6 +144,8 @@ class FaceTracker:
         self._scale = WorkingScale()                 # frame <-> the picture a small face is analysed on
         self._frame_shape: tuple[int, int] | None = None
         self._doubts = 0                             # doubtful fits refused since the last keyframe
+        self._crowd = False                          # a detection has found more than one face
+        self._where: np.ndarray | None = None        # the tracked eyes' midpoint, frame pixels
 
     # ------------------------------------------------------------------ keyframe
     def start(self, frame: Frame) -> KeyframeFit:
@@ -165,7 +167,8 @@ class FaceTracker:
         """
         y = self._luma(frame)
         cr = cr_at_luma(frame, y.shape)
-        return self._keyframe_on(y, cr, self._detect(y, cr, "while restarting"), {}, doubt=True)
+        near = self._where if self._crowd else None
+        return self._keyframe_on(y, cr, self._detect(y, cr, "while restarting", near), {}, doubt=True)
 
     def detector_disagrees(self, frame: Frame) -> bool:
         """Whether the face detector, run on ``frame``, puts the last tracked points elsewhere
@@ -186,14 +189,15 @@ class FaceTracker:
         moved = self._last.points5[:2].mean(0) - self._key.points[:2].mean(0)
         return float(np.hypot(*moved) / self._key.iod)
 
-    def _detect(self, y: np.ndarray, cr: np.ndarray | None, when: str) -> np.ndarray:
+    def _detect(self, y: np.ndarray, cr: np.ndarray | None, when: str, near: np.ndarray | None = None) -> np.ndarray:
         """The five points of the face found in ``y`` (:func:`initial_points`, with the frame's
-        Cr samples ``cr``); a fit whose eyes' measures disagree is refused as doubtful
-        (:meth:`_doubt`)."""
+        Cr samples ``cr``, the face ``near`` the one tracked before where there are several); a
+        fit whose eyes' measures disagree is refused as doubtful (:meth:`_doubt`)."""
         try:
-            found = initial_points(y, self.face, cr)
+            found = initial_points(y, self.face, cr, near)
         except AnalysisError as exc:
             raise type(exc)(f"{exc} {when}") from None
+        self._crowd |= found.faces > 1  # once two people are seen, a frame may show one of them
         if not found.eyes_agree:
             self._doubt("an eye's detector and dark region disagree")
         return found.points5
@@ -222,6 +226,7 @@ class FaceTracker:
         fit = self._set_keyframe(scale.plane(y), None if cr is None else scale.plane(cr), scale.to_working(pts),
                                  {g: scale.to_working(c) for g, c in given.items()}, doubt)
         self._scale, self._frame_shape = scale, y.shape
+        self._where = pts[:2].mean(0)
         return scale.fit_to_frame(fit)
 
     def _set_keyframe(self, y: np.ndarray, cr: np.ndarray | None, pts: np.ndarray, given: dict,
@@ -291,11 +296,13 @@ class FaceTracker:
                                 f"{self._frame_shape[::-1]}")
         cr = cr_at_luma(frame, frame_y.shape)
         res, scale = self._track(frame_y, cr), self._scale
-        if scale.identity:
-            return res
-        return FrameAnalysis(points5=scale.to_frame(res.points5), pose=scale.pose_to_frame(res.pose),
-                             contours={g: scale.to_frame(c) for g, c in res.contours.items()}, lost=res.lost,
-                             reason=res.reason, quality=res.quality)
+        if not scale.identity:
+            res = FrameAnalysis(points5=scale.to_frame(res.points5), pose=scale.pose_to_frame(res.pose),
+                                contours={g: scale.to_frame(c) for g, c in res.contours.items()}, lost=res.lost,
+                                reason=res.reason, quality=res.quality)
+        if not res.lost:
+            self._where = res.points5[:2].mean(0)
+        return res
 
     def _track(self, frame_y: np.ndarray, frame_cr: np.ndarray | None) -> FrameAnalysis:
         """:meth:`track` on the working picture of ``frame_y`` (and of its Cr samples); working
