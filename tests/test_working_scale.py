@@ -1,6 +1,6 @@
 """The working scale of the tracker (codec.analysis.working_scale): small faces analysed on an
-enlarged picture, every output mapped back to frame pixels; faces of the shared clips' size
-analysed as they are."""
+enlarged picture and large ones on a reduced one, every output mapped back to frame pixels;
+faces of the shared clips' size analysed as they are."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import run_tracker, shared_variant
 
-from codec.analysis.working_scale import MIN_WORKING_IOD, WorkingScale
+from codec.analysis.working_scale import MAX_WORKING_IOD, MIN_WORKING_IOD, WorkingScale
 from codec.face.fit import KeyframeFit, keyframe_points
 from codec.face.model import default_model
 
@@ -38,6 +38,23 @@ def test_a_small_face_is_enlarged_to_the_working_size_and_points_map_both_ways()
     w = scale.plane(y).astype(float)
     peak = np.array(np.unravel_index(np.argmax(w), w.shape))[::-1]
     assert np.linalg.norm(peak - scale.to_working(np.array([80.0, 60.0]))) <= 1.0
+
+
+def test_a_large_face_is_reduced_by_a_whole_divisor_without_moving_its_points():
+    pts = _points(2.2 * MAX_WORKING_IOD, centre=(320.0, 200.0))
+    scale = WorkingScale.for_face(pts, (480, 640))
+    assert scale.factor == 1 / 3 and scale.reduces          # 114 px -> 38 px, not above 52
+    working = scale.to_working(pts)
+    assert np.hypot(*(working[1] - working[0])) <= MAX_WORKING_IOD
+    assert np.allclose(scale.to_frame(working), pts)
+    # a bright square on the face lands where its centre maps, low-passed but not moved
+    y = np.zeros((480, 640), np.uint8)
+    y[195:206, 295:306] = 255
+    w = scale.plane(y).astype(float)
+    ys, xs = np.mgrid[:w.shape[0], :w.shape[1]]
+    centroid = np.array([(w * xs).sum(), (w * ys).sum()]) / w.sum()
+    assert np.linalg.norm(centroid - scale.to_working(np.array([300.0, 200.0]))) <= 0.25
+    assert WorkingScale.for_face(_points(MAX_WORKING_IOD), (480, 640)).identity
 
 
 def test_a_fit_made_on_the_working_picture_lies_on_the_same_face_in_the_frame():
@@ -77,3 +94,12 @@ def test_half_size_faces_are_tracked_on_the_enlarged_picture_in_frame_pixels():
     assert np.linalg.norm(nose - ref[0, 2]) < 0.3 * np.linalg.norm(ref[0, 0] - ref[0, 1])
     _, _, errs, restarts = _track("foreman_qcif_100f", "half")
     assert errs.max() < 0.20 and restarts == 0
+
+
+@pytest.mark.slow
+def test_large_faces_are_tracked_on_the_reduced_picture_in_frame_pixels():
+    """suzie brought to 640 px wide (iod 80-112 px) is analysed at half size.  Measured: NME
+    0.055 over its 120 frames, 0.059 analysed as it is, at 62 tracked frames a CPU second against
+    35 (tools/track_accuracy.py --variants vga)."""
+    _, _, errs, restarts = _track("suzie_qcif_120f", "vga")
+    assert errs.mean() < 0.065 and errs.max() < 0.15 and restarts == 0

@@ -177,8 +177,16 @@ class FaceTracker:
         head turn that the track follows does not cost a keyframe."""
         if self._last is None:
             return True
-        d = detector_disagreement(self._luma(frame), self._scale.to_frame(self._last.points5))
+        d = detector_disagreement(*self._detector_view(self._luma(frame), self._last.points5))
         return d is None or d > MAX_DISAGREEMENT
+
+    def _detector_view(self, frame_y: np.ndarray, points: np.ndarray, y: np.ndarray | None = None):
+        """The picture and the tracked points (working pixels) in it that the detector's checks
+        compare: the working picture where it is reduced (a large face; ``y`` if already made),
+        else the frame (an enlarged picture adds nothing for the detector)."""
+        if self._scale.reduces:
+            return (self._scale.plane(frame_y) if y is None else y), points
+        return frame_y, self._scale.to_frame(points)
 
     def drift(self) -> float:
         """How far the last tracked face lies from its keyframe place: the distance between
@@ -363,7 +371,7 @@ class FaceTracker:
             self._last = None
             return self._declare_lost(f"implausible pose {np.round(res.pose[:3], 2).tolist()} rad")
         self._last = res  # a frame the track check then refuses is lost where it was measured
-        wrong = self._check.observe(frame_y, self._scale.to_frame(pts))
+        wrong = self._check.observe(*self._detector_view(frame_y, pts, y))
         if wrong is not None:
             return self._declare_lost(wrong)
         return res

@@ -16,6 +16,12 @@ Enlarging adds no detail, but every pixel-sized setting then spans on the face w
 on the faces it was set on; and the enlarged analysis costs what the face's size makes it, not
 the frame's.  The initialisation and the detector's checks still run on the frame itself.
 
+A face larger than :data:`MAX_WORKING_IOD` is analysed on the same region reduced by the
+smallest whole divisor that brings its iod to at most MAX_WORKING_IOD (low-passed first, so
+the reduction does not alias): its windows and fields, which grow with the iod, would
+otherwise cost the square of the face's size (at 640x480 the flow took 1.3 ms a call), for
+detail finer than the settings were made for.  The detector's checks run on that picture too.
+
 Coordinates: pixel centres at integers (OpenCV's convention).  A frame point ``p`` lies at
 ``factor * (p - corner)`` in the working picture, ``corner`` being the region's top-left frame
 pixel.
@@ -30,7 +36,7 @@ import numpy as np
 
 from codec.face.fit import KeyframeFit
 
-__all__ = ["MARGIN", "MIN_WORKING_IOD", "WorkingScale"]
+__all__ = ["MARGIN", "MAX_WORKING_IOD", "MIN_WORKING_IOD", "WorkingScale"]
 
 #: The smallest iod the tracker analyses a face at, pixels: about the smallest of the shared
 #: clips' faces (foreman's, 26.6 px in the reference, 25-26 px as detected), on which its
@@ -38,6 +44,9 @@ __all__ = ["MARGIN", "MIN_WORKING_IOD", "WorkingScale"]
 #: brings it to this, so a face at half the shared clips' size is analysed at their size (a
 #: larger working size cost 20-60 % of the tracker's speed for little gain).
 MIN_WORKING_IOD = 26.0
+#: The largest iod the tracker analyses a face at, pixels: twice the smallest, so a face within
+#: a factor of two of the shared clips' (26.6-35.5 px) is analysed as it is.
+MAX_WORKING_IOD = 2 * MIN_WORKING_IOD
 #: The enlarged region: the five points' bounding box grown by this many iod on every side.
 #: The face box reaches 0.45 iod beyond the points (:data:`codec.analysis.face_region.BOX_MARGIN`)
 #: and the encoder re-fits a face that has drifted 1.5 iod from its keyframe place
@@ -49,7 +58,8 @@ MARGIN = 2.0
 @dataclass(frozen=True)
 class WorkingScale:
     """Frame <-> working picture: the region at ``corner`` (x, y) of size ``size`` (w, h), frame
-    pixels, enlarged ``factor`` times.  ``factor`` 1 (the default): the frame as it is."""
+    pixels, scaled by ``factor`` (above 1 enlarged, below reduced).  ``factor`` 1 (the default):
+    the frame as it is."""
 
     factor: float = 1.0
     corner: tuple[int, int] = (0, 0)
@@ -59,14 +69,23 @@ class WorkingScale:
     def for_face(cls, points5: np.ndarray, shape: tuple[int, int]) -> "WorkingScale":
         """The working scale for a face with these five points in a frame of ``shape`` (H, W)."""
         iod = float(np.hypot(*(points5[1] - points5[0])))
-        if iod >= MIN_WORKING_IOD:
+        if MIN_WORKING_IOD <= iod <= MAX_WORKING_IOD:
             return cls()
+        if iod > MAX_WORKING_IOD:
+            factor = 1.0 / np.ceil(iod / MAX_WORKING_IOD)
+        else:
+            factor = float(np.ceil(MIN_WORKING_IOD / max(iod, 1e-6)))
         h, w = shape
         lo = np.floor(points5.min(0) - MARGIN * iod).astype(int)
         hi = np.ceil(points5.max(0) + MARGIN * iod).astype(int) + 1
         x0, y0 = max(0, lo[0]), max(0, lo[1])
         x1, y1 = min(w, hi[0]), min(h, hi[1])
-        return cls(float(np.ceil(MIN_WORKING_IOD / max(iod, 1e-6))), (int(x0), int(y0)), (int(x1 - x0), int(y1 - y0)))
+        return cls(factor, (int(x0), int(y0)), (int(x1 - x0), int(y1 - y0)))
+
+    @property
+    def reduces(self) -> bool:
+        """Whether a large face is analysed on a reduced picture (the detector's checks too)."""
+        return self.factor < 1
 
     @property
     def identity(self) -> bool:
@@ -78,8 +97,12 @@ class WorkingScale:
         if self.identity:
             return y
         f, (x0, y0), (w, h) = self.factor, self.corner, self.size
-        matrix = np.array([[f, 0.0, -f * x0], [0.0, f, -f * y0]])
         out = (int(np.ceil(f * w)), int(np.ceil(f * h)))
+        if f < 1:  # low-pass the region before it is sampled: sigma half the divisor
+            region = cv2.GaussianBlur(y[y0:y0 + h, x0:x0 + w], (0, 0), 0.5 / f)
+            matrix = np.array([[f, 0.0, 0.0], [0.0, f, 0.0]])
+            return cv2.warpAffine(region, matrix, out, flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+        matrix = np.array([[f, 0.0, -f * x0], [0.0, f, -f * y0]])
         return cv2.warpAffine(y, matrix, out, flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
 
     def to_working(self, points: np.ndarray) -> np.ndarray:

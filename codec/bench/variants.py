@@ -1,7 +1,8 @@
 """Variants of the shared clips, made on the fly, with their reference landmarks moved alike.
 
 A tracker tuned on three clips must be measured on faces it was not tuned on.  These variants
-make new framings of the shared clips: smaller faces (scaled by 1/2 and 1/3), a mirrored face,
+make new framings of the shared clips: smaller faces (scaled by 1/2 and 1/3) and larger ones
+(2 and 640/176, QCIF brought to VGA width), a mirrored face,
 a face off-centre (the frame shifted, its edge replicated), brighter and darker pictures, an
 open smile with teeth showing painted on the reference mouth (:func:`open_mouth`), and two clips
 side by side (two faces).  Each transform applies to the frames (:class:`Frame`) and
@@ -136,6 +137,9 @@ def _then(first: Variant, second: Variant) -> Variant:
 #: clips frame it in the middle); gains: a camera's exposure step (+-1/3 stop-ish).
 VARIANTS: dict[str, Variant] = {
     "half": _scaled(1 / 2),
+    # larger faces: twice the size, and QCIF brought to 640 px wide (faces of 80-130 px iod)
+    "double": _scaled(2),
+    "vga": _scaled(640 / 176),
     "third": _scaled(1 / 3),
     "mirror": Variant("mirror", _mirror_frame, _mirror_points),
     "right": _shifted(0.25, 0.0),
