@@ -198,7 +198,7 @@ def encode_parser() -> argparse.ArgumentParser:
                    help="appearance mode: a recovery point in the base layer every S seconds, so that a lost packet "
                    "costs at most about S seconds of base pictures; 0: none.  Default: every "
                    f"{RECOVERY_PERIOD_S:g} s where the base layer codes half-size pictures (rates under about 5 "
-                   "kbit/s at 30 fps, QCIF's default among them), where they cost nothing measurable, and none at "
+                   "kbit/s at 30 fps, QCIF's default among them), where they cost about 0.1 dB, and none at "
                    "full size, where each costs up to 4 dB of face PSNR at CIF (docs/failure.md)")
     p.add_argument(
         "--quality",

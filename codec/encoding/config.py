@@ -55,8 +55,9 @@ LEVEL_MS = 100
 #: Time between the base layer's recovery points (spec §4.4) where the base layer codes
 #: half-size pictures, as at the default rate of QCIF and every rate under 5 kbit/s at 30 fps:
 #: after a lost BASE packet the base layer begins again at the next one.  There they cost
-#: nothing measurable (face PSNR -0.18 to +0.16 dB on suzie and foreman) and cut what 10 % of
-#: packets lost costs from 3.0 to 0.7 dB on suzie; at full size each costs a refinement of the
+#: little (at one ``--rate``, face PSNR -0.18 to +0.16 dB on suzie and foreman with the stream
+#: 3-8 % nearer or over its target; -0.1 to +0.3 dB at equal rate) and cut what 10 % of packets
+#: lost costs from 3.0 to 0.7 dB on suzie; at full size each costs a refinement of the
 #: keyframe, 0.9-4 dB of face PSNR, so full-size pictures have none unless asked for
 #: (docs/failure.md).
 RECOVERY_PERIOD_S = 0.25
