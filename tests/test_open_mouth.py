@@ -77,3 +77,12 @@ def test_a_smile_is_tracked_to_its_corners():
 
 def test_a_plane_without_colour_has_no_cr():
     assert cr_at_luma(np.zeros((8, 8), np.uint8), (8, 8)) is None
+
+
+def test_a_grey_picture_has_no_colour_to_tell_teeth_by():
+    """Mono input (converted to 4:2:0 with Cr flat): every mouth is taken for closed, as without
+    Cr, rather than a lip's shine for teeth."""
+    frames, _ = shared_variant("akiyo_cif_60f", "smile", 1)
+    frame = frames[0]
+    flat = np.full(frame.y.shape, 128, np.uint8)
+    assert np.allclose(initial_points(frame.y, cr=flat).points5, initial_points(frame.y).points5)

@@ -192,6 +192,10 @@ OPEN_BRIGHT = 0.4
 OPEN_ROWS = 2
 #: ... within this many canonical rows (0.3 iod, the height of an open smile) of the slit.
 OPEN_REACH = 19
+#: Least range of Cr in the mouth's window for its colour to tell teeth from a lip's shine: a
+#: grey picture (mono input, converted) has none, and there every mouth is taken for closed.
+#: The shared clips' mouth windows span 13-44 levels.
+MIN_CR_RANGE = 4
 #: The lip's inner edge on the far side of the teeth is darker than the skin by this share of the
 #: skin's contrast with the slit (a lip's shadow on the teeth; the slit itself, the darkest row,
 #: may be either edge or the inside of the mouth).
@@ -282,8 +286,8 @@ def _find_mouth(can: Canonical, slit_rows: tuple[float, float], middle: float,
     r0 = max(lo_row, r - SLIT_START)
     start = r0 + int(np.argmin(sm[r0:min(hi_row, r + SLIT_START + 1), midline]))
     opening = None
-    if red is not None:
-        cr = cv2.GaussianBlur(red.crop(*MOUTH_REGION)[0], (0, 0), 1.5)
+    cr = None if red is None else cv2.GaussianBlur(red.crop(*MOUTH_REGION)[0], (0, 0), 1.5)
+    if cr is not None and np.ptp(cr) >= MIN_CR_RANGE:  # grey input has no colour to tell teeth by
         lip_red = cr[:, midline - MOUTH_MIDDLE:midline + MOUTH_MIDDLE].mean(axis=1) - float(np.median(cr))
         opening = _opening_rows(profile, r, skin, lip_red)
     if opening is not None:
