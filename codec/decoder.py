@@ -12,9 +12,12 @@ the last picture it has until the next keyframe.
 
 A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
-after its keyframe.  A stream whose signature, header or first keyframe is missing or damaged
-cannot be decoded and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts
-decoding there (re-sync).  A duplicated FRAME packet (a retransmission) is dropped.
+after its keyframe.  The frames after it whose levels are predicted from the lost ones are held
+until the next intra frame (spec §6 step 5): each repeats the last picture or shows its own base
+picture as it is, so none is drawn from wrong levels or worse than a freeze of the last good one.
+A stream whose signature, header or first keyframe is missing or damaged cannot be decoded
+and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts decoding there
+(re-sync).  A duplicated FRAME packet (a retransmission) is dropped.
 
 Memory stays bounded whatever the stream claims: gaps are concealed one frame at a time, the
 concealed frames are kept as ranges (:class:`ConcealedFrames`), and a stream that claims more
@@ -133,6 +136,12 @@ class Decoder:
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
         self._base_last: tuple[int, int] | None = None  # its (sequence, frame_number); None at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
+        #: frames were concealed since the last intra levels: the levels now decoded are predicted
+        #: from ones the decoder lacks, and frames are held until intra levels come (§6 step 5) ...
+        self._drifting = False
+        #: ... and a base picture shown as it is while they were, newer than the face model's
+        #: texture: frames are held on it until the next base picture textures the mesh again
+        self._texture_behind = False
         self._max_pending = pending_limit(self.header.group_frames, self.header.width, self.header.height)
 
     def _warn(self, message: str) -> None:
@@ -152,6 +161,7 @@ class Decoder:
             self._warn(f"{span} {why}; concealed by repeating the previous frame")
         for number in frames:  # one at a time, as the frames are taken
             self.concealed.add(number)
+            self._drifting = self._animator is not None
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
@@ -164,7 +174,7 @@ class Decoder:
         # decoded whole: from here on the keyframe replaces the last one
         self._base, self._keyframe, self._keyframe_packet = base, picture, keyframe
         self._base_sequence, self._base_last, self._pending = 0, None, {}
-        self._animator = None
+        self._animator, self._drifting, self._texture_behind = None, False, False
         if fit is not None:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
@@ -236,15 +246,28 @@ class Decoder:
                        else f"{self._unnamed(exc)} in frame {span[0]}")
             yield from self._conceal(span, "undecodable")
             return
+        held = []
         for number, levels in zip(event.numbers, group):
+            self._drifting = self._drifting and not levels.intra
             vertices = self._animator.vertices(*self._quantiser.dequantise(levels.pose, levels.coeffs))
             base = self._take_base(number)
-            if base is not None:
+            if self._drifting or (self._texture_behind and base is None):
+                # levels predicted from lost ones, or a texture older than the picture shown: held
+                held.append(number)
+                self.concealed.add(number)
+                if base is not None:  # its own frame's picture, as it is (no mesh to texture with)
+                    self._picture, self._texture_behind = base, True
+                self._picture = self._picture or self._keyframe
+            elif base is not None:
                 self._animator.retexture(base, vertices)
-                self._picture = base
+                self._picture, self._texture_behind = base, False
             else:
                 self._picture = self._animator.draw(vertices)
             yield self._deliver(self._picture)
+        if held:
+            span = f"frame {held[0]}" if len(held) == 1 else f"frames {held[0]}-{held[-1]}"
+            self._warn(f"{span} predicted from lost parameters; held (base pictures shown as they are) until "
+                       "the next intra frame and base picture")
 
     def _stop(self, claim: Overclaim) -> None:
         """Warn that decoding stops at a packet that claims too many missing frames (§6 step 11)."""

@@ -12,7 +12,7 @@ from codec.bench.face_box import face_box_from_landmarks
 from codec.bitstream.packets import Keyframe
 from codec.bitstream.picture import PictureDecoder, upsample2
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.walk import BasePacket, KeyframePacket, walk_packets
+from codec.bitstream.walk import BasePacket, FramePacket, KeyframePacket, walk_packets
 from codec.decoder import Decoder
 from codec.encoder import encode
 from codec.encoding.appearance import KEYFRAME_LOAN_S, MIN_PICTURE_BITS, AppearanceLayer, plan_rate
@@ -151,6 +151,35 @@ def test_a_lost_base_packet_breaks_the_sequence_until_the_next_recovery_point(su
     back = bases[recovery].base.frame_number
     assert any(not np.array_equal(a.y, b.y) for a, b in zip(decoded[first_lost:back], clean[first_lost:back]))
     for a, b in zip(decoded[back:], clean[back:]):
+        np.testing.assert_array_equal(a.y, b.y)
+
+
+def test_frames_after_a_lost_frame_packet_are_held_not_drawn_from_wrong_levels(suzie_appearance, tmp_path):
+    """With a FRAME packet lost, its frames repeat the last picture, and the frames after it up
+    to the next intra frame (their levels predicted from the lost ones) are held: each is the
+    picture before it or its own base picture as the undamaged stream shows it (spec §6 step 5),
+    never a render; from the next base picture after that the output is the undamaged one's."""
+    frames, out, _ = suzie_appearance
+    data = out.read_bytes()
+    with FcbReader(out) as reader:
+        packets = [e.packet for e in walk_packets(reader) if isinstance(e, FramePacket)]
+    lost = packets[2]
+    damaged = tmp_path / "lost.fcb"
+    damaged.write_bytes(data[: lost.offset] + data[lost.offset + lost.size:])
+    clean = list(Decoder(out))
+    with pytest.warns(DecodeWarning, match="predicted from lost parameters"):
+        decoder = Decoder(damaged)
+        decoded = list(decoder)
+    held = list(decoder.concealed)
+    assert len(decoded) == len(frames) and len(held) > 0
+    for number in held:
+        same_as_before = np.array_equal(decoded[number].y, decoded[number - 1].y)
+        own_base = np.array_equal(decoded[number].y, clean[number].y)
+        assert same_as_before or own_base, number
+    after = held[-1] + 1
+    assert any(not np.array_equal(a.y, b.y) for a, b in zip(decoded[:after], clean[:after]))
+    resumed = next(n for n in range(after, len(clean)) if np.array_equal(decoded[n].y, clean[n].y))
+    for a, b in zip(decoded[resumed:], clean[resumed:]):
         np.testing.assert_array_equal(a.y, b.y)
 
 

@@ -313,7 +313,8 @@ def test_listing_refuses_a_fit_the_decoder_refuses():
 def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
     """Frame 2's params are 16 bytes of ones (every bin decodes as 1: a magnitude prefix of more
     than 24 one bins):
-    the decoder conceals that frame, and the listing shows it as undecodable and goes on, exit 0
+    the decoder conceals that frame and holds the two after it, whose levels are predicted from
+    its lost ones (spec §6 step 5), and the listing shows it as undecodable and goes on, exit 0
     (it once stopped with exit 2)."""
     from codec.cli import inspect_main
 
@@ -331,7 +332,8 @@ def test_listing_shows_parameters_the_decoder_conceals(tmp_path, capsys):
     with pytest.warns(DecodeWarning, match="malformed frame parameters in frame 2"):
         decoder = Decoder(io.BytesIO(data))
         frames = list(decoder)
-    assert len(frames) == 5 and list(decoder.concealed) == [2]
+    assert len(frames) == 5 and list(decoder.concealed) == [2, 3, 4]
+    assert all(frames[i] is frames[1] for i in (2, 3, 4))  # held: the last good picture
     path = tmp_path / "bad_params.fcb"
     path.write_bytes(data)
     assert inspect_main([str(path)]) == 0

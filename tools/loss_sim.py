@@ -121,6 +121,26 @@ def decode_all(data: bytes) -> tuple[list, list[int], int]:
     return frames, list(decoder.concealed), sum(issubclass(w.category, DecodeWarning) for w in caught)
 
 
+#: A damaged frame counts as worse than holding when its face PSNR is this far below the last
+#: good frame's, held (spec §6: concealment should never show worse than a freeze).
+WORSE_THAN_HELD_DB = 1.0
+
+
+def worse_than_held(reference: list[np.ndarray], frames: list, clean: list, box) -> int:
+    """How many frames of a damaged decode, where it differs from the ``clean`` decode, are more
+    than WORSE_THAN_HELD_DB below (face PSNR) the last frame it decoded as the clean one did."""
+    x0, y0, x1, y1 = box
+    frames = frames[: len(reference)] + [frames[-1]] * (len(reference) - len(frames)) if frames else []
+    count, good = 0, None
+    for ref, shown, right in zip(reference, frames, clean):
+        if np.array_equal(shown.y, right.y):
+            good = shown
+        elif good is not None:
+            face = ref[y0:y1, x0:x1]
+            count += int(psnr(face, shown.y[y0:y1, x0:x1]) < psnr(face, good.y[y0:y1, x0:x1]) - WORSE_THAN_HELD_DB)
+    return count
+
+
 def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, list[float]]:
     x0, y0, x1, y1 = box
     if not frames:
@@ -178,14 +198,14 @@ def run(args) -> dict:
                 try:
                     frames, concealed, warned = decode_all(damaged)
                     value, _ = face_psnr(reference, frames, box)
-                    error = None
+                    worse, error = worse_than_held(reference, frames, clean, box), None
                 except CodecError as exc:
-                    frames, concealed, warned, value, error = [], [], 0, float("nan"), str(exc)
+                    frames, concealed, warned, value, worse, error = [], [], 0, float("nan"), 0, str(exc)
                 results.append({
                     "clip": name, "intra_period": period, "recovery_s": recovery, "damage": args.damage,
                     "channel": args.channel, "rate_pct": rate, "seed": s,
                     "packets": n_packets, "packets_hit": hit, "frames_decoded": len(frames),
-                    "frames_concealed": len(concealed),
+                    "frames_concealed": len(concealed), "worse_than_held": worse,
                     "warnings": warned, "face_psnr_y": round(value, 3), "loss_free_face_psnr_y": round(base, 3),
                     "delta_db": round(value - base, 3), "error": error,
                 })
@@ -207,6 +227,7 @@ def summarise(results: list[dict]) -> list[dict]:
                     "face_psnr_y_mean": round(float(np.nanmean([r["face_psnr_y"] for r in rs])), 3),
                     "delta_db_mean": round(float(np.nanmean(d)), 3), "delta_db_worst": round(float(np.nanmin(d)), 3),
                     "concealed_mean": round(float(np.mean([r["frames_concealed"] for r in rs])), 1),
+                    "worse_than_held": int(sum(r["worse_than_held"] for r in rs)),
                     "errors": sum(r["error"] is not None for r in rs)})
     return out
 
