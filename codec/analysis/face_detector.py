@@ -41,7 +41,7 @@ import numpy as np
 
 from codec.errors import AnalysisError
 
-__all__ = ["DetectedFace", "find_faces", "landmarks_in_box", "plausible_layout"]
+__all__ = ["SAME_FACE_IODS", "DetectedFace", "find_faces", "landmarks_in_box", "nearest_face", "plausible_layout"]
 
 #: The 5-point model file, shipped in the package beside this module.
 PREDICTOR_PATH = Path(__file__).with_name("shape_predictor_5_face_landmarks.dat")
@@ -65,6 +65,10 @@ MIN_CASCADE_BOX = 24
 #: 0.5-1.2 iod (about 0.8 on a frontal face; a tilt or turn shortens it) and the eye line is
 #: within 45 degrees of level.
 NOSE_DROP_RANGE = (0.5, 1.2)
+#: A detected face is the same person as one seen before when its eyes' midpoint lies within this
+#: many of its iod of the other's (faces side by side are 2 iod apart or more; a head moves well
+#: under one iod between a track check, or a restart, and the frame before it).
+SAME_FACE_IODS = 1.0
 #: dlib's 5-point indices: the subject's left eye's two corners, the right eye's, the nose base.
 _EYE_A, _EYE_B, _NOSE_BASE = (0, 1), (2, 3), 4
 
@@ -116,6 +120,16 @@ def _cascade():
     import cv2
 
     return cv2.CascadeClassifier(cv2.data.haarcascades + CASCADE_FILE)
+
+
+def nearest_face(faces: list[DetectedFace], point: np.ndarray) -> DetectedFace | None:
+    """The face whose eyes' midpoint lies nearest ``point`` (frame pixels), if within
+    :data:`SAME_FACE_IODS` of its iod; None otherwise, or for no faces."""
+    if not faces:
+        return None
+    distance = [float(np.linalg.norm(f.eyes.mean(0) - point)) / max(f.iod, 1e-6) for f in faces]
+    best = int(np.argmin(distance))
+    return faces[best] if distance[best] <= SAME_FACE_IODS else None
 
 
 def plausible_layout(face: DetectedFace) -> bool:

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from codec.analysis.face_detector import DetectedFace, find_faces
+from codec.analysis.face_detector import DetectedFace, find_faces, nearest_face
 from codec.errors import AnalysisError, FewerFacesError
 
 __all__ = ["Canonical", "FaceDetection", "cr_at_luma", "eye_centres", "five_points", "initial_points",
@@ -203,10 +203,6 @@ LIP_EDGE = 0.15
 #: Followed out to a corner, the lips' inner edges meet where they are this many canonical rows
 #: apart (0.03 iod: a frame row on the smallest faces).
 LIPS_MEET = 2
-#: A face found again after a loss is the same person when its eyes' midpoint lies within this
-#: many of its iod of where the tracked one was (faces side by side are 2 iod apart or more;
-#: a head moves well under one iod in the frames a restart takes).
-SAME_FACE_IODS = 1.0
 #: Re-detected near tracked mouth corners, the slit is looked for within this many canonical
 #: pixels (0.2 iod) above and below their line, and followed out from their middle: that keeps
 #: the nose shadow's edge (0.42-0.52 iod above the corners) out and holds a smile's slit (its
@@ -419,9 +415,10 @@ def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None,
     ends of the slit between the lips, searched for in the band :data:`MOUTH_BELOW_NOSE_BASE`
     below it, all in the canonical image of the eyes, so every size is a fraction of the face's
     own iod.  ``cr`` as :func:`mouth_corners` takes it.  ``near``: the eyes' midpoint of a face
-    tracked before, frame pixels; the face found within :data:`SAME_FACE_IODS` of it is taken
-    instead of the ``face``-th largest, so that among several people of about one size a restart
-    keeps to the person it followed.
+    tracked before, frame pixels; the face found there
+    (:func:`~codec.analysis.face_detector.nearest_face`) is taken instead of the ``face``-th
+    largest, so that among several people of about one size a restart keeps to the person it
+    followed.
 
     Raises AnalysisError when no face (or fewer than ``face + 1`` faces) is found.
     """
@@ -431,21 +428,13 @@ def initial_points(y: np.ndarray, face: int = 0, cr: np.ndarray | None = None,
     faces = find_faces(y, face + 1 if near is None else max(face + 1, 2))
     if not faces:
         raise AnalysisError("no face found")
-    chosen = None if near is None else _nearest(faces, near)
+    chosen = None if near is None else nearest_face(faces, near)
     if chosen is None:
         if len(faces) <= face:
             raise FewerFacesError(f"face {face} asked for, but only {len(faces)} found (0 is the largest)")
         chosen = faces[face]
     points, agree = _fit(y, chosen, cr)
     return FaceDetection(points5=points, face_box=chosen.box, faces=len(faces), eyes_agree=agree)
-
-
-def _nearest(faces: list[DetectedFace], near: np.ndarray) -> DetectedFace | None:
-    """The face whose eyes' midpoint lies nearest ``near``, within :data:`SAME_FACE_IODS` of its
-    iod, or None."""
-    distance = [float(np.linalg.norm(f.eyes.mean(0) - near)) / max(f.iod, 1e-6) for f in faces]
-    best = int(np.argmin(distance))
-    return faces[best] if distance[best] <= SAME_FACE_IODS else None
 
 
 def five_points(y: np.ndarray, found: DetectedFace) -> np.ndarray:
@@ -463,8 +452,9 @@ def _fit(y: np.ndarray, found: DetectedFace, cr: np.ndarray | None = None) -> tu
     eyes = np.where(agree[:, None], EYE_DETECTOR_WEIGHT * found.eyes + (1 - EYE_DETECTOR_WEIGHT) * dark, found.eyes)
     can = Canonical.from_eyes(y, eyes)
     base = can.to_canonical(found.nose_base)[0]
+    red = None if cr is None else Canonical.from_eyes(cr, eyes)  # sampled as ``can`` is
     mouth = _find_mouth(can, (base[1] + MOUTH_BELOW_NOSE_BASE[0], base[1] + MOUTH_BELOW_NOSE_BASE[1]),
-                        MOUTH_SHIFT_PER_BASE * base[0], None if cr is None else Canonical.from_eyes(cr, eyes))
+                        MOUTH_SHIFT_PER_BASE * base[0], red)
     nose = base - [0.0, NOSE_TIP_ABOVE_BASE]
     pts = can.to_frame(np.vstack([[[-32, 0], [32, 0]], nose[None], mouth]))
     pts[:2] = eyes

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codec.analysis.face_detector import find_faces
+from codec.analysis.face_detector import find_faces, nearest_face
 from codec.analysis.face_init import five_points
 
 __all__ = ["CHECK_PERIOD", "MAX_DISAGREEMENT", "TrackCheck", "detector_disagreement"]
@@ -32,23 +32,15 @@ MAX_DISAGREEMENT = 0.18
 #: ... on this many checks in a row, made on consecutive frames once one check has failed: the
 #: detector alone errs on single frames (a head turn, a blink).
 CONFIRMATIONS = 3
-#: A detected face is compared only when its eye midpoint lies within this many of its iod of
-#: the tracked one: another face in the picture is not a second opinion on this one.
-SAME_FACE = 1.0
 
 
 def detector_disagreement(y: np.ndarray, points5: np.ndarray) -> float | None:
     """Mean distance (in the detection's iod) from the tracked ``points5`` to the detector's five
     points for the same face, or None where the detector finds no face near the tracked one."""
-    centre = points5[:2].mean(0)
-    best = None
-    for found in find_faces(y):
-        d = np.linalg.norm(found.eyes.mean(0) - centre) / max(found.iod, 1e-6)
-        if d <= SAME_FACE and (best is None or d < best[0]):
-            best = (d, found)
-    if best is None:
+    # another face in the picture is not a second opinion on this one
+    found = nearest_face(find_faces(y), points5[:2].mean(0))
+    if found is None:
         return None
-    found = best[1]
     return float(np.linalg.norm(five_points(y, found) - points5, axis=1).mean() / max(found.iod, 1e-6))
 
 
