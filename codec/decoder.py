@@ -101,6 +101,11 @@ class ConcealedFrames:
 PENDING_BYTES = 128 << 20
 
 
+def _span(frames) -> str:
+    """Frame numbers for a warning: ``frame 7`` or ``frames 7-9`` (first to last)."""
+    return f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
+
+
 def pending_limit(group_frames: int, width: int, height: int) -> int:
     """How many decoded BASE pictures a decoder holds for frames not yet shown (spec §4.4): a
     writer holds back at most one group's, and at most :data:`PENDING_BYTES` of 4:2:0 samples."""
@@ -157,11 +162,10 @@ class Decoder:
 
     def _conceal(self, frames: range, why: str) -> Iterator[Frame]:
         if len(frames):
-            span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
-            self._warn(f"{span} {why}; concealed by repeating the previous frame")
+            self._warn(f"{_span(frames)} {why}; concealed by repeating the previous frame")
+            self._drifting = self._animator is not None
         for number in frames:  # one at a time, as the frames are taken
             self.concealed.add(number)
-            self._drifting = self._animator is not None
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
@@ -241,10 +245,8 @@ class Decoder:
         try:
             group = self._params.decode(event.params, len(event.numbers), self.name)
         except BitstreamError as exc:
-            span = event.numbers
-            self._warn(f"{self._unnamed(exc)} in frames {span[0]}-{span[-1]}" if len(span) > 1
-                       else f"{self._unnamed(exc)} in frame {span[0]}")
-            yield from self._conceal(span, "undecodable")
+            self._warn(f"{self._unnamed(exc)} in {_span(event.numbers)}")
+            yield from self._conceal(event.numbers, "undecodable")
             return
         held = []
         for number, levels in zip(event.numbers, group):
@@ -257,7 +259,8 @@ class Decoder:
                 self.concealed.add(number)
                 if base is not None:  # its own frame's picture, as it is (no mesh to texture with)
                     self._picture, self._texture_behind = base, True
-                self._picture = self._picture or self._keyframe
+                elif self._picture is None:
+                    self._picture = self._keyframe
             elif base is not None:
                 self._animator.retexture(base, vertices)
                 self._picture, self._texture_behind = base, False
@@ -265,8 +268,7 @@ class Decoder:
                 self._picture = self._animator.draw(vertices)
             yield self._deliver(self._picture)
         if held:
-            span = f"frame {held[0]}" if len(held) == 1 else f"frames {held[0]}-{held[-1]}"
-            self._warn(f"{span} predicted from lost parameters; held (base pictures shown as they are) until "
+            self._warn(f"{_span(held)} predicted from lost parameters; held (base pictures shown as they are) until "
                        "the next intra frame and base picture")
 
     def _stop(self, claim: Overclaim) -> None:
