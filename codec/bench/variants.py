@@ -20,6 +20,7 @@ features in the codec's order.  Nothing is written to disk.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import reduce
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -258,12 +259,8 @@ def _names(variant: str | None) -> list[str]:
 def variant_points(variant: str | None, points: np.ndarray, width: int, height: int) -> np.ndarray:
     """Points (..., 2) of a ``width`` x ``height`` clip where ``variant`` (as :func:`load_variant`
     takes it) puts them; the smile moves none."""
-    names = [n for n in _names(variant) if n != SMILE]
-    probe = Frame(np.zeros((height, width), np.uint8), *(np.zeros((height // 2, width // 2), np.uint8),) * 2)
-    for name in names:
-        points = VARIANTS[name].points(points, probe.y.shape[1], probe.y.shape[0])
-        probe = VARIANTS[name].frame(probe, probe.y.shape[1], probe.y.shape[0])
-    return points
+    chain = [VARIANTS[n] for n in _names(variant) if n != SMILE]
+    return reduce(_then, chain).points(points, width, height) if chain else points
 
 
 def side_by_side(left: list[Frame], right: list[Frame]) -> list[Frame]:
