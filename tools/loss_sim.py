@@ -126,18 +126,23 @@ def decode_all(data: bytes) -> tuple[list, list[int], int]:
 WORSE_THAN_HELD_DB = 1.0
 
 
-def worse_than_held(reference: list[np.ndarray], frames: list, clean: list, box) -> int:
-    """How many frames of a damaged decode, where it differs from the ``clean`` decode, are more
-    than WORSE_THAN_HELD_DB below (face PSNR) the last frame it decoded as the clean one did."""
+def padded(frames: list, count: int) -> list:
+    """The first ``count`` frames of a decode, one that came out short padded with its last
+    picture, as a player would hold it."""
+    return frames[:count] + [frames[-1]] * (count - len(frames)) if frames else []
+
+
+def worse_than_held(reference: list[np.ndarray], frames: list, per: list[float], clean: list, box) -> int:
+    """How many frames of a damaged decode (``per``: their face PSNR, :func:`face_psnr`), where it
+    differs from the ``clean`` decode, are more than WORSE_THAN_HELD_DB below the last frame it
+    decoded as the clean one did."""
     x0, y0, x1, y1 = box
-    frames = frames[: len(reference)] + [frames[-1]] * (len(reference) - len(frames)) if frames else []
     count, good = 0, None
-    for ref, shown, right in zip(reference, frames, clean):
+    for ref, shown, right, value in zip(reference, padded(frames, len(reference)), clean, per):
         if np.array_equal(shown.y, right.y):
             good = shown
         elif good is not None:
-            face = ref[y0:y1, x0:x1]
-            count += int(psnr(face, shown.y[y0:y1, x0:x1]) < psnr(face, good.y[y0:y1, x0:x1]) - WORSE_THAN_HELD_DB)
+            count += int(value < psnr(ref[y0:y1, x0:x1], good.y[y0:y1, x0:x1]) - WORSE_THAN_HELD_DB)
     return count
 
 
@@ -145,8 +150,7 @@ def face_psnr(reference: list[np.ndarray], frames: list, box) -> tuple[float, li
     x0, y0, x1, y1 = box
     if not frames:
         return float("nan"), []
-    frames = frames[: len(reference)] + [frames[-1]] * (len(reference) - len(frames))
-    per = [psnr(ref[y0:y1, x0:x1], f.y[y0:y1, x0:x1]) for ref, f in zip(reference, frames)]
+    per = [psnr(ref[y0:y1, x0:x1], f.y[y0:y1, x0:x1]) for ref, f in zip(reference, padded(frames, len(reference)))]
     return float(np.mean(per)), per
 
 
@@ -197,8 +201,8 @@ def run(args) -> dict:
                 damaged, hit = damage(data, rate / 100, 1000 * s + int(rate * 10), args.damage, args.channel)
                 try:
                     frames, concealed, warned = decode_all(damaged)
-                    value, _ = face_psnr(reference, frames, box)
-                    worse, error = worse_than_held(reference, frames, clean, box), None
+                    value, per = face_psnr(reference, frames, box)
+                    worse, error = worse_than_held(reference, frames, per, clean, box), None
                 except CodecError as exc:
                     frames, concealed, warned, value, worse, error = [], [], 0, float("nan"), 0, str(exc)
                 results.append({
