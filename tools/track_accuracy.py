@@ -43,9 +43,10 @@ CLIPS = ("foreman_qcif_100f", "suzie_qcif_120f", "akiyo_cif_60f")
 DATA = REPO.parent / "shared" / "data"
 
 
-def nme(points5: np.ndarray, ref5: np.ndarray) -> float:
+def nme(points5: np.ndarray, ref5: np.ndarray, which=slice(None)) -> float:
+    """Mean error of the five points (or of ``which`` of them) over the reference iod."""
     iod = float(np.linalg.norm(ref5[0] - ref5[1]))
-    return float(np.linalg.norm(points5 - ref5, axis=1).mean() / iod)
+    return float(np.linalg.norm(points5[which] - ref5[which], axis=1).mean() / iod)
 
 
 def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: bool = True,
@@ -98,7 +99,7 @@ def evaluate(clip: str, data: Path = DATA, frames: int | None = None, restart: b
         covered += 1
         errs.append(nme(a.points5, k5[i]))
         iod = float(np.linalg.norm(k5[i, 0] - k5[i, 1]))
-        corner_errs.append(float(np.linalg.norm(a.points5[3:] - k5[i, 3:], axis=1).mean() / iod))
+        corner_errs.append(nme(a.points5, k5[i], slice(3, 5)))
         for g in TRACKED_GROUPS if contours_comparable else ():
             mp = model.mediapipe_index[model.groups[g]]
             d = np.linalg.norm(a.contours[g] - lm[i, mp], axis=1).mean()
