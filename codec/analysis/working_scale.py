@@ -14,7 +14,8 @@ around it (its five points' bounding box grown by :data:`MARGIN` iod, clipped to
 scaled up by the smallest whole factor that brings its iod to MIN_WORKING_IOD (bicubic).
 Enlarging adds no detail, but every pixel-sized setting then spans on the face what it spans
 on the faces it was set on; and the enlarged analysis costs what the face's size makes it, not
-the frame's.  The initialisation and the detector's checks still run on the frame itself.
+the frame's.  The initialisation and, for an enlarged face, the detector's checks still run on the
+frame itself.
 
 A face larger than :data:`MAX_WORKING_IOD` is analysed on the same region reduced by the
 smallest whole divisor that brings its iod to at most MAX_WORKING_IOD (low-passed first, so
