@@ -275,6 +275,18 @@ def _output(args: argparse.Namespace, kind: str) -> str:
     return output
 
 
+def _overshoot_cause(summary) -> str:
+    """Why an appearance stream came out over its ``--rate``: what it spent beside its base
+    pictures alone, or the budget line's allowances (codec.encoding.appearance)."""
+    from codec.encoding.appearance import KEYFRAME_LOAN_S
+
+    seconds = summary.frames / summary.fps
+    if 8 * (summary.total_bytes - summary.bytes_by_component.get("base", 0)) > summary.target_bit_rate * seconds:
+        return "the keyframe and the parameters alone take that much here"
+    return (f"the budget lets a stream run ahead of its target by a keyframe, for {KEYFRAME_LOAN_S:g} s after it, "
+            f"and by one base picture, which weighs most on a clip as short as this ({seconds:.1f} s)")
+
+
 def _encode(args: argparse.Namespace) -> int:
     from codec.encoder import encode
 
@@ -288,7 +300,7 @@ def _encode(args: argparse.Namespace) -> int:
         _say("fc-encode", f"{args.output}: {summary.line()}")
         if summary.target_kbps is not None and summary.kbps > 1.1 * summary.target_kbps:
             _say("fc-encode", f"warning: {summary.kbps:.2f} kbit/s is over the {summary.target_kbps:g} kbit/s "
-                 "asked for: the keyframe and the parameters alone take that much here; --mode model goes lower")
+                 f"asked for: {_overshoot_cause(summary)}; --mode model goes lower")
     return 0
 
 

@@ -283,6 +283,20 @@ def test_fc_encode_summary_names_the_target_and_warns_when_it_cannot_be_met(tmp_
     assert "(target 0.1)" in err and "warning:" in err and "--mode model goes lower" in err
 
 
+def test_overshoot_warning_names_its_cause():
+    """Over the rate with the keyframe and parameters alone past the budget, the warning says so;
+    over it with base pictures within their share, it names the budget line's allowances."""
+    from codec.cli import _overshoot_cause
+    from codec.encoder import EncodeSummary
+
+    def summary(keyframe: int, base: int) -> EncodeSummary:  # 60 frames at 30 fps, 16 kbit/s: 4,000 bytes
+        return EncodeSummary(60, 30.0, {"keyframe": keyframe, "base": base}, target_bit_rate=16_000)
+
+    assert "keyframe and the parameters alone" in _overshoot_cause(summary(4_500, 500))
+    cause = _overshoot_cause(summary(900, 4_000))
+    assert "one base picture" in cause and "(2.0 s)" in cause
+
+
 def recovery_points_of(stream) -> list[int]:
     with FcbReader(stream) as reader:
         bases = [e.base for e in walk_packets(reader) if isinstance(e, BasePacket)]
