@@ -34,7 +34,7 @@ def forced_plan(interval: int, half: bool):
     def plan(target: float, width: int, height: int, fps: float) -> appearance.RatePlan:
         base = max(appearance.MIN_BASE_RATE, target - appearance.PARAM_BITS_PER_FRAME * fps)
         pictures = base - appearance.BASE_FRAMING_BITS * fps / interval
-        rate = int(max(appearance.MIN_BASE_RATE, appearance.BASE_RATE_HEADROOM * pictures))
+        rate = int(max(appearance.MIN_BASE_RATE, pictures))
         return appearance.RatePlan(interval, rate, half and appearance.half_size(width, height) is not None)
     return plan
 

@@ -8,12 +8,15 @@ model animates the latest one in between.
 
 Rate control (``fc-encode --rate``) splits the target between the parameters (pose and contours
 every frame, whose rate barely depends on the target) and the base layer, and chooses the base
-frame rate so that each base picture gets at least :data:`MIN_BITS_PER_PIXEL`: below that an AV1
+frame rate so that each base picture gets at least :data:`MIN_PICTURE_BITS`: below that an AV1
 picture is too coarse to be worth its framing, and the face model carries the frames between two
-pictures further instead.  The base layer's constant-bit-rate control holds its share, and a
-budget line over the whole stream holds the total: a base picture waits while the stream's
-bytes are past ``target x elapsed time`` (:meth:`AppearanceLayer.due`), so keyframes, which
-the base layer's control does not see in full, are paid for by later pictures, over
+pictures further instead.  The base layer codes at constant quality, one CRF a sequence: the
+first sequence's CRF is the one whose pictures would fit the plan's bits per picture for a face
+of typical motion (:func:`crf_for_bits`), and once its pictures have measured what this face
+costs, the next keyframe takes the CRF that fits, a keyframe coming early when the CRF is far
+off (:attr:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
+a base picture waits while the stream's bytes are past ``target x elapsed time``
+(:meth:`AppearanceLayer.due`), and keyframes are paid for by later pictures, over
 KEYFRAME_LOAN_S.
 """
 
@@ -26,7 +29,7 @@ from fractions import Fraction
 from codec.bitstream.packets import BasePicture
 from codec.bitstream.picture import PictureDecoder, half_size
 from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec
-from codec.encoding.pictures import MAX_BASE_BIT_RATE, MIN_RATE_CONTROLLED_SIDE, BaseLayerEncoder
+from codec.encoding.pictures import MAX_CRF, BaseLayerEncoder
 from codec.frame import Frame
 
 #: Bits of parameters and FRAME framing per coded frame, at the default parameter quality:
@@ -51,10 +54,32 @@ MAX_BASE_INTERVAL_S = 0.5
 MIN_BASE_INTERVAL_S = 1 / 15
 #: Fewest bits per second the base layer is given (SVT-AV1 needs a positive rate).
 MIN_BASE_RATE = 1000
-#: The base layer's rate control is asked for this much more than its share: the budget line
-#: of :meth:`AppearanceLayer.due` caps the total, so the layer should aim a little high rather
-#: than leave the budget unspent (SVT-AV1's control lands 2-9 % under its rate).
-BASE_RATE_HEADROOM = 1.1
+#: The CRF of a typical face, and what its inter pictures cost there, in bits per picture per
+#: square root of the picture's pixels (an AV1 inter picture of one scene at four times the
+#: pixels costs about twice the bits: suzie's half-size pictures fit twice full size's bits per
+#: pixel).  The first sequence of a stream starts from the CRF that fits the plan's bits per
+#: picture for such a face.  Measured with SVT-AV1 as the base layer runs it, 10 pictures a
+#: second, at CRF 59: suzie 3.9, foreman 7.1 (akiyo, who barely moves, 2.0); between the two
+#: heads that move, since a CRF too fine costs more (the budget line holds pictures back) than
+#: one too coarse (the stream stays under its target).
+REFERENCE_CRF = 59
+REFERENCE_PICTURE_BITS = 5.6
+#: CRF steps that double an inter picture's bits: 9-10.6 on suzie, foreman and akiyo between
+#: CRF 43 and 63, so a CRF moves by this times log2 of the ratio of bits it must answer.
+CRF_STEPS_PER_DOUBLING = 10
+#: A sequence's pictures measure what the face costs once this many have been sent over at
+#: least RETUNE_AFTER_S: fewer, and the first picture after the keyframe (half the cost of the
+#: others) weighs too much.
+RETUNE_PICTURES = 4
+RETUNE_AFTER_S = 0.5
+#: Most CRF steps one sequence moves from the last (2x the bits): the pictures measured come
+#: from one stretch of the call, and a face that was still costs less than one that moves.
+RETUNE_MAX_STEPS = 10
+#: A keyframe comes early for a finer CRF only when the measured one is this many steps finer
+#: (1.4x the bits) and the stream is under its budget line by the new keyframe's bits: a
+#: keyframe paid for by holding back pictures costs more than finer pictures gain.  At a
+#: keyframe that comes anyway the measured CRF is always taken.
+RETUNE_STEPS = 5
 #: Seconds over which the budget line lends a keyframe's bits: the stream may run that far
 #: ahead of ``target x time`` after a keyframe and must be back on the line by then, so the
 #: keyframe does not hold back the next base pictures for a second or more.  Every keyframe's
@@ -77,6 +102,10 @@ class RatePlan:
     def base_frame_rate(self, fps: float) -> Fraction:
         return Fraction(fps).limit_denominator(1001) / self.interval
 
+    def picture_bits(self, fps: float) -> float:
+        """Bits each base picture may take."""
+        return self.base_rate * self.interval / fps
+
 
 def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
     """The interval, base-layer rate and picture size for a total of ``target`` bits per second.
@@ -84,17 +113,23 @@ def plan_rate(target: float, width: int, height: int, fps: float) -> RatePlan:
     The parameters take PARAM_BITS_PER_FRAME a frame; the rest goes to base pictures, as many a
     second as give each MIN_PICTURE_BITS (at least one every
     MAX_BASE_INTERVAL_S, at most one every MIN_BASE_INTERVAL_S), at half size below
-    HALF_SIZE_BELOW_BITS_PER_FRAME (the frame allowing it, and the half-size picture still large
-    enough for the base layer's rate control).
+    HALF_SIZE_BELOW_BITS_PER_FRAME (where the frame's sides allow it).
     """
     base = max(MIN_BASE_RATE, target - PARAM_BITS_PER_FRAME * fps)
     longest = max(1, round(MAX_BASE_INTERVAL_S * fps))
     shortest = max(1, round(MIN_BASE_INTERVAL_S * fps))
     interval = min(longest, max(shortest, math.ceil(fps * (MIN_PICTURE_BITS + BASE_FRAMING_BITS) / base)))
-    half = (target < HALF_SIZE_BELOW_BITS_PER_FRAME * fps and half_size(width, height) is not None
-            and min(half_size(width, height)) >= MIN_RATE_CONTROLLED_SIDE)
+    half = target < HALF_SIZE_BELOW_BITS_PER_FRAME * fps and half_size(width, height) is not None
     pictures = base - BASE_FRAMING_BITS * fps / interval
-    return RatePlan(interval, int(min(MAX_BASE_BIT_RATE, max(MIN_BASE_RATE, BASE_RATE_HEADROOM * pictures))), half)
+    return RatePlan(interval, int(max(MIN_BASE_RATE, pictures)), half)
+
+
+def crf_for_bits(bits: float, crf: float = REFERENCE_CRF, bits_at_crf: float = REFERENCE_PICTURE_BITS) -> int:
+    """The CRF whose inter pictures cost ``bits``, for a face whose pictures cost
+    ``bits_at_crf`` at ``crf`` (both per picture per square root of its pixels): each
+    CRF_STEPS_PER_DOUBLING steps halve the bits."""
+    steps = CRF_STEPS_PER_DOUBLING * math.log2(bits_at_crf / bits)
+    return int(min(MAX_CRF, max(0, round(crf + steps))))
 
 
 class AppearanceLayer:
@@ -118,6 +153,10 @@ class AppearanceLayer:
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
         self.recovery_s = recovery_s
+        coded = half_size(width, height) if plan.half else (width, height)
+        self._scale = math.sqrt(coded[0] * coded[1])  # bits per picture are measured against it
+        self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the next sequence's
+        self._encoder_crf, self._key_number = self.crf, 0  # the running sequence's CRF and keyframe
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
         self.image_codec = ImageCodec.AV1_HALF if plan.half else ImageCodec.AV1
         self._decoder: PictureDecoder | None = None
@@ -127,25 +166,62 @@ class AppearanceLayer:
         self._recovered = 0  # the frame of the last recovery point or keyframe
         self.pictures = 0  # base pictures sent
         self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
+        self._key_bits, self._measured = 0, []  # bits of the sequence's keyframe and of its pictures
 
     def _new_encoder(self) -> BaseLayerEncoder:
-        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.plan.base_rate,
+        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self._encoder_crf,
                                 self.plan.half)
 
+    def measured_crf(self) -> int | None:
+        """The CRF at which this sequence's pictures would cost the plan's bits per picture
+        (:func:`crf_for_bits` from what they cost at the sequence's own CRF, at most
+        RETUNE_MAX_STEPS away), once RETUNE_PICTURES have been sent over RETUNE_AFTER_S; None
+        before."""
+        if len(self._measured) < RETUNE_PICTURES or self._last - self._key_number < RETUNE_AFTER_S * self.fps:
+            return None
+        cost = sum(self._measured) / len(self._measured) / self._scale
+        crf = crf_for_bits(self.plan.picture_bits(self.fps) / self._scale, self._encoder_crf, cost)
+        return min(self._encoder_crf + RETUNE_MAX_STEPS, max(self._encoder_crf - RETUNE_MAX_STEPS, crf))
+
+    def wants_key(self, number: int, spent_bytes: int) -> bool:
+        """Whether frame ``number`` should be a keyframe, to begin a sequence at a CRF
+        RETUNE_STEPS or more finer than the running one, with the stream's ``spent_bytes`` under
+        the budget line by what that keyframe will cost (this sequence's keyframe, with twice the
+        bits every CRF_STEPS_PER_DOUBLING steps finer)."""
+        crf = self.measured_crf()
+        if crf is None or self._encoder_crf - crf < RETUNE_STEPS:
+            return False
+        keyframe = self._key_bits * 2 ** ((self._encoder_crf - crf) / CRF_STEPS_PER_DOUBLING)
+        return 8 * spent_bytes + keyframe <= self.target * (number + 1) / self.fps
+
     def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
-        """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence;
-        returns its bytes and the decoded picture (always: the sequence's decoder needs it).
-        With recovery points every sequence has an encoder of its own, so that a recovery point
-        can code the keyframe again to the same bytes; without, the rate control goes on across
-        keyframes."""
-        if self._encoder is None or self.recovery_s is not None:
-            self.close()
-            self._encoder = self._new_encoder()
-        data = self._encoder.encode(frame, key=True)
+        """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence,
+        at the CRF the last sequence's pictures measured (the planned one at the first); returns
+        its bytes and the decoded picture (always: the sequence's decoder needs it).
+
+        A keyframe over the base layer's bits of KEYFRAME_LOAN_S, by when the budget line wants
+        the stream back on it, would hold back every picture until then: it is coded again
+        coarser, by the CRF steps that should bring it within them, and its sequence goes on at
+        that CRF."""
+        measured = self.measured_crf()
+        self.crf = self.crf if measured is None else measured
+        data = self._begin_sequence(frame)
+        allowed = self.plan.base_rate * KEYFRAME_LOAN_S
+        if 8 * len(data) > allowed and self.crf < MAX_CRF:
+            self.crf = min(MAX_CRF, self.crf + math.ceil(CRF_STEPS_PER_DOUBLING * math.log2(8 * len(data) / allowed)))
+            data = self._begin_sequence(frame)
         self._key = frame, data
-        self._sequence, self._last, self._recovered = 0, number, number
+        self._sequence, self._last, self._recovered, self._key_number = 0, number, number, number
         self._loan, self._loan_from = 8 * len(data), number
+        self._key_bits, self._measured = 8 * len(data), []
         return data, self._begin_decoding(data)
+
+    def _begin_sequence(self, frame: Frame) -> bytes:
+        """A new encoder at ``crf``, and ``frame`` coded as its key frame."""
+        self.close()
+        self._encoder_crf = self.crf
+        self._encoder = self._new_encoder()
+        return self._encoder.encode(frame, key=True)
 
     def _begin_decoding(self, keyframe_image: bytes) -> Frame:
         """A new decoder of the sequence, as the decoder has it: the keyframe picture decoded."""
@@ -189,6 +265,11 @@ class AppearanceLayer:
         self.pictures += 1
         sequence = self._sequence % SEQUENCE_MODULUS | (RECOVERY_POINT if recovery else 0)
         return BasePicture(number, sequence, data), self._decoder.decode(data)
+
+    def sent(self, base: BasePicture) -> None:
+        """Count a base picture written to the stream in the sequence's cost (called where it is
+        written, not where it is coded in the background, so the count is the same every run)."""
+        self._measured.append(8 * len(base.image))
 
     def close(self) -> None:
         if self._encoder is not None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 
 from codec.bitstream.params import Quantiser
 from codec.bitstream.syntax import MAX_GROUP_FRAMES
-from codec.encoding.pictures import DEFAULT_QUALITY, MAX_BASE_BIT_RATE
+from codec.encoding.pictures import DEFAULT_QUALITY
 from codec.encoding.pose_search import DEFAULT_ROUNDS
 from codec.errors import CodecError
 from codec.frame import StreamInfo
@@ -34,9 +34,9 @@ MODE_OPTIONS = {
 #: (176 x 144) at 30 fps, in proportion for larger pictures and higher frame rates
 #: (docs/appearance.md).
 DEFAULT_RATE_BITS_PER_PIXEL = 4000 / (176 * 144 * 30)
-#: Highest target rate, kbit/s: the base layer's share must stay under SVT-AV1's rate-control
-#: ceiling (:data:`codec.encoding.pictures.MAX_BASE_BIT_RATE`).
-MAX_RATE_KBPS = MAX_BASE_BIT_RATE / 1000
+#: Highest target rate, kbit/s (100 Mbit/s): a bound on what is asked, far above what the base
+#: layer's finest pictures take at 15 a second.
+MAX_RATE_KBPS = 100_000
 #: Default parameter quality (0-100, :func:`quantiser_for_quality`): 24 mrad, 1.5 px and 3 px
 #: steps.  The hysteresis and the pose search choose the levels, so coarse steps cost the face
 #: little (docs/experiments.md).

@@ -160,6 +160,7 @@ class EncodeLoop:
             self.refit_due = ((drifted and number >= self.drift_retry)
                               or (any(jumps) and self.tracker.detector_disagrees(frame)))
         else:  # appearance mode: base pictures bring what a drift uncovers
-            self.refit_due = any(jumps) and (drifted or self.tracker.detector_disagrees(frame))
+            self.refit_due = ((any(jumps) and (drifted or self.tracker.detector_disagrees(frame)))
+                              or self.coder.wants_keyframe(number + 1))
         if self.overlay is not None:
             self.overlay.write(draw_overlay(frame, analysis, self.coder.model, self.fit))

@@ -52,7 +52,8 @@ class KeyframePictures:
     shares: :meth:`key` codes a keyframe's picture; :meth:`due` says whether a frame gets a base
     picture (never here), which ``picture`` then codes; ``refreshes_scene`` says whether a changed scene needs a new
     scene keyframe (here it does: nothing else brings it), ``follows_mesh`` whether base
-    pictures are texture-mapped from the decoder's mesh of their own frame.
+    pictures are texture-mapped from the decoder's mesh of their own frame, ``wants_key`` whether
+    the strategy asks for a keyframe of its own (here never).
     """
 
     image_codec = ImageCodec.AV1
@@ -67,6 +68,9 @@ class KeyframePictures:
         """The keyframe picture of ``frame``, and, if ``decoded``, what the decoder will show."""
         picture = encode_keyframe(frame, self.quality)
         return picture, decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
+
+    def wants_key(self, number: int, spent_bytes: int) -> bool:
+        return False
 
     def due(self, number: int, spent_bytes: int) -> bool:
         return False
@@ -141,6 +145,7 @@ class ModelStreamEncoder:
         self._base_job = None
         base, shown = job.result()
         self.writer.base(base)
+        self.pictures.sent(base)
         self.animator.retexture(shown, vertices)
         if self.refiner is not None:
             self.refiner.retexture()
@@ -178,6 +183,11 @@ class ModelStreamEncoder:
         self.animator = self.refiner = None
         return shown
 
+    def wants_keyframe(self, number: int) -> bool:
+        """Whether the picture strategy asks for frame ``number`` to be a keyframe (to begin its
+        base layer again at another quality)."""
+        return self.pictures.wants_key(number, self.writer.total_bytes)
+
     @property
     def refreshes_scene(self) -> bool:
         """Whether a changed scene needs a new scene keyframe: no base pictures keep it up to
@@ -189,7 +199,9 @@ class ModelStreamEncoder:
         latest base picture, where the strategy sends them)."""
         self._take_base()
         if self.pictures.due(number, self.writer.total_bytes):
-            self.writer.base(self.pictures.picture(number, frame)[0])
+            base = self.pictures.picture(number, frame)[0]
+            self.writer.base(base)
+            self.pictures.sent(base)
         self.writer.frame(number)
 
     def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None) -> None:

@@ -47,14 +47,6 @@ TEMPORAL_DELIMITER = b"\x12\x00"
 
 #: SVT-AV1 preset of the base layer: it codes every picture within the encoder's speed budget.
 BASE_PRESET = 4
-#: Smallest side, in samples, of a picture SVT-AV1 4.x rate-controls (its constant-bit-rate mode
-#: refuses to open for 64x62, 48x64 or 32x24 pictures and opens for 66x64).
-MIN_RATE_CONTROLLED_SIDE = 64
-#: Highest bit rate SVT-AV1's rate control accepts, bits per second (100,000 kbit/s).
-MAX_BASE_BIT_RATE = 100_000_000
-#: The AV1 CRF of a base layer whose pictures are too small for SVT-AV1's rate control: a middle
-#: quality; the budget line of codec.encoding.appearance still caps the stream's rate.
-SMALL_PICTURE_CRF = 40
 
 
 def _av():
@@ -107,20 +99,23 @@ def encode_keyframe(frame: Frame, quality: int = DEFAULT_QUALITY) -> bytes:
 
 
 class BaseLayerEncoder:
-    """Codes frames as one low-delay AV1 sequence held to ``bit_rate`` (bits per second).
+    """Codes frames as one low-delay AV1 sequence at constant quality ``crf`` (0-63).
 
-    ``frame_rate`` is the rate at which frames are given (the base frame rate, not the video's):
-    SVT-AV1's constant-bit-rate control (``rc=2``) spreads ``bit_rate`` over that many frames a
-    second.  ``half``: the sequence codes the W x H frames at half their width and height
-    (``image_codec`` 3, spec §4.1.1; :func:`codec.bitstream.picture.half_size` must allow it).
+    Constant quality, not SVT-AV1's constant-bit-rate control: that gives each picture the same
+    share of its rate whether the face is still or moving, and ignores the frames fc leaves out,
+    so the bits saved on a still face are never spent on a moving one (docs/experiments.md).
+    The appearance channel holds the rate itself, through the picture rate and the CRF of each
+    sequence (:class:`codec.encoding.appearance.AppearanceLayer`).  ``frame_rate`` is the rate at
+    which frames are given.  ``half``: the sequence codes the W x H frames at half their width and
+    height (``image_codec`` 3, spec §4.1.1; :func:`codec.bitstream.picture.half_size` must allow it).
     """
 
-    def __init__(self, width: int, height: int, frame_rate: Fraction, bit_rate: int, half: bool = False):
-        if not 1 <= bit_rate <= MAX_BASE_BIT_RATE:
-            raise ValueError(f"base layer bit rate {bit_rate} is outside 1-{MAX_BASE_BIT_RATE} bit/s")
+    def __init__(self, width: int, height: int, frame_rate: Fraction, crf: int, half: bool = False):
+        if not 0 <= crf <= MAX_CRF:
+            raise ValueError(f"base layer CRF {crf} is outside 0-{MAX_CRF}")
         if half and half_size(width, height) is None:
             raise ValueError(f"a {width}x{height} frame has no half-size picture (sides must be multiples of 4)")
-        self.half = half
+        self.half, self.crf = half, crf
         self.image_codec = ImageCodec.AV1_HALF if half else ImageCodec.AV1
         coded = half_size(width, height) if half else (width, height)
         context = _av().CodecContext.create("libsvtav1", "w")
@@ -129,12 +124,7 @@ class BaseLayerEncoder:
         context.time_base = 1 / Fraction(frame_rate)
         context.gop_size = (1 << 31) - 1  # key frames only where asked for (a KEYFRAME packet)
         # tune=1: PSNR tuning; one thread; pred-struct=1: low delay, each frame out as it goes in.
-        params = "tune=1:lp=1:pred-struct=1"
-        if min(coded_width(coded[0]), coded[1]) >= MIN_RATE_CONTROLLED_SIDE:
-            context.bit_rate = int(bit_rate)
-            context.options = {"preset": str(BASE_PRESET), "svtav1-params": params + ":rc=2"}
-        else:
-            context.options = {"preset": str(BASE_PRESET), "crf": str(SMALL_PICTURE_CRF), "svtav1-params": params}
+        context.options = {"preset": str(BASE_PRESET), "crf": str(crf), "svtav1-params": "tune=1:lp=1:pred-struct=1"}
         self._context, self._pts = context, 0
 
     def encode(self, frame: Frame, key: bool = False) -> bytes:
