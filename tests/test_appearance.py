@@ -74,6 +74,24 @@ def test_a_crf_halves_the_bits_every_steps_per_doubling():
     assert crf_for_bits(1e9) == 0
 
 
+def test_constant_quality_spends_on_the_moving_head_what_the_still_one_leaves(tmp_path):
+    """suzie at 8 kbit/s, still for a second and then turning her head: the base pictures cost
+    several times more while she moves, and every picture comes within a frame of when it is
+    due, where the constant-bit-rate layer gave every picture the same share and the budget line
+    then held back those of frames 45 and 48 (docs/experiments.md)."""
+    info, frames = frames_of("suzie_qcif_120f", 120)
+    out = tmp_path / "s.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        encode(frames, out, info=info, rate=8)
+    with FcbReader(out) as reader:
+        bases = {e.base.frame_number: len(e.base.image) for e in walk_packets(reader) if isinstance(e, BasePacket)}
+    still = [size for number, size in bases.items() if number < 36]
+    moving = [size for number, size in bases.items() if 42 <= number < 76]
+    assert np.mean(moving) > 2 * np.mean(still), (still, moving)
+    assert np.diff(sorted(bases)).max() <= plan_rate(8000, 176, 144, float(info.fps)).interval + 1
+
+
 def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_its_keyframe():
     """suzie at 32 kbit/s: the planned CRF's pictures cost less than the plan gives them, so
     once they have measured it the layer asks for a keyframe, and only while the stream is under
