@@ -192,14 +192,15 @@ def encode_parser() -> argparse.ArgumentParser:
         metavar="KBPS",
         help="appearance mode: target total rate in kbit/s, keyframes included, over the clip (default: "
         f"{DEFAULT_RATE_BITS_PER_PIXEL * 176 * 144 * 30 / 1000:.0f} kbit/s for QCIF at 30 fps, in proportion to "
-        "pixels and frame rate); the closing summary prints the rate reached",
+        "pixels and frame rate); the closing summary prints the rate reached, which stays under the target "
+        "on a short clip whose face costs less than the base layer's first quality expects",
     )
     p.add_argument("--recovery-period", type=_seconds_or_zero, metavar="S",
                    help="appearance mode: a recovery point in the base layer every S seconds, so that a lost packet "
                    "costs at most about S seconds of base pictures; 0: none.  Default: every "
                    f"{RECOVERY_PERIOD_S:g} s where the base layer codes half-size pictures (rates under about 5 "
-                   "kbit/s at 30 fps, QCIF's default among them), where they cost about 0.1 dB, and none at "
-                   "full size, where each costs up to 4 dB of face PSNR at CIF (docs/failure.md)")
+                   "kbit/s at 30 fps, QCIF's default among them), where they cost nothing measurable, and none "
+                   "at full size, where one a second costs 0.5 dB of face PSNR at CIF (docs/failure.md)")
     p.add_argument(
         "--quality",
         type=_percent,

@@ -374,8 +374,8 @@ def recovery_points_of(stream) -> list[int]:
 ])
 def test_recovery_points_by_default_on_half_size_pictures_only(rate, recovery_period, expected, tmp_path):
     """Recovery points every RECOVERY_PERIOD_S where the base layer codes half-size pictures, where
-    they cost nothing measurable, and none at full size, where each costs a refinement of the
-    keyframe (docs/failure.md); ``recovery_period`` 0 turns them off, a number sets them."""
+    they cost nothing measurable, and none at full size, where they cost more and leave most of
+    the loss (docs/failure.md); ``recovery_period`` 0 turns them off, a number sets them."""
     info, frames = frames_of("suzie_qcif_120f", 45)
     out = tmp_path / "s.fcb"
     with warnings.catch_warnings():

@@ -54,12 +54,10 @@ PACKET_MS = 200
 LEVEL_MS = 100
 #: Time between the base layer's recovery points (spec §4.4) where the base layer codes
 #: half-size pictures, as at the default rate of QCIF and every rate under 5 kbit/s at 30 fps:
-#: after a lost BASE packet the base layer begins again at the next one.  There they cost
-#: little (at one ``--rate``, face PSNR -0.18 to +0.16 dB on suzie and foreman with the stream
-#: 3-8 % nearer or over its target; -0.1 to +0.3 dB at equal rate) and cut what 10 % of packets
-#: lost costs from 3.0 to 0.7 dB on suzie; at full size each costs a refinement of the
-#: keyframe, 0.9-4 dB of face PSNR, so full-size pictures have none unless asked for
-#: (docs/failure.md).
+#: after a lost BASE packet the base layer begins again at the next one.  They cut what 10 % of
+#: packets lost costs from 2.9 to 0.6 dB on suzie at no clean cost.  Full-size pictures have
+#: none unless asked for: there one a second costs 0.5 dB clean on akiyo_cif_300f and still
+#: leaves 3.5 dB lost at 10 % loss (docs/failure.md).
 RECOVERY_PERIOD_S = 0.25
 #: Encoder-side hysteresis of the parameter quantiser, in steps
 #: (:func:`codec.encoding.param_coding.hold_levels`).
