@@ -76,7 +76,7 @@ def test_a_crf_halves_the_bits_every_steps_per_doubling():
 
 def test_constant_quality_spends_on_the_moving_head_what_the_still_one_leaves(tmp_path):
     """suzie at 8 kbit/s, still for a second and then turning her head: the base pictures cost
-    several times more while she moves, and every picture comes within a frame of when it is
+    more than twice as much while she moves, and every picture comes within a frame of when it is
     due, where the constant-bit-rate layer gave every picture the same share and the budget line
     then held back those of frames 45 and 48 (docs/experiments.md)."""
     info, frames = frames_of("suzie_qcif_120f", 120)
@@ -94,8 +94,8 @@ def test_constant_quality_spends_on_the_moving_head_what_the_still_one_leaves(tm
 
 def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_its_keyframe():
     """suzie at 32 kbit/s: the planned CRF's pictures cost less than the plan gives them, so
-    once they have measured it the layer asks for a keyframe, and only while the stream is under
-    its line by that keyframe's bits; the new sequence is finer."""
+    once they have measured it the layer asks for a keyframe, never while the stream is on its
+    budget line, and not again straight after asking; the new sequence is finer."""
     info, frames = frames_of("suzie_qcif_120f", 120)
     fps = float(info.fps)
     layer = AppearanceLayer(176, 144, fps, 32000)
@@ -104,6 +104,7 @@ def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_
         spent = len(layer.key(0, frames[0])[0])
         asked = None
         for number in range(1, 120):
+            assert not layer.wants_key(number, int(32000 * (number + 1) / fps / 8))  # on the line: no room
             if layer.wants_key(number, spent):
                 asked = number
                 break
@@ -112,11 +113,29 @@ def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_
                 layer.sent(base)
                 spent += len(base.image) + 6
         assert asked is not None and asked >= 0.5 * fps
-        assert not layer.wants_key(asked, int(32000 * (asked + 1) / fps / 8))  # on the line: no room
+        assert not layer.wants_key(asked + 1, spent)  # asked once; again only after more pictures
         layer.key(asked, frames[asked])
         assert layer.crf <= first - 5
     finally:
         layer.close()
+
+
+def test_a_stream_with_a_finer_keyframe_and_recovery_points_is_the_same_every_run(tmp_path):
+    """suzie at 32 kbit/s with a recovery point every 0.25 s: the finer sequence's keyframe comes
+    at the same frame every run (the pictures counted are those written, not those still coded
+    in the background), and its recovery points code it again to the same bytes."""
+    info, frames = frames_of("suzie_qcif_120f", 120)
+    streams = []
+    for run in range(2):
+        out = tmp_path / f"{run}.fcb"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            summary = encode(frames, out, info=info, rate=32, recovery_period=0.25)
+        streams.append(out.read_bytes())
+        assert summary.keyframes == 2
+    assert streams[0] == streams[1]
+    assert len(recovery_points_of(tmp_path / "0.fcb")) >= 4
+    assert len(list(Decoder(tmp_path / "0.fcb"))) == 120
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,7 @@ from codec.files.y4m import Y4MReader  # noqa: E402
 
 #: name -> (svtav1-params, CRF or None for constant bit rate at --kbps)
 STRUCTURES = {
-    "low delay, CBR (appearance mode)": ("tune=1:lp=1:pred-struct=1:rc=2", None),
+    "low delay, CBR (appearance mode before its CRF)": ("tune=1:lp=1:pred-struct=1:rc=2", None),
     "low delay, CRF": ("tune=1:lp=1:pred-struct=1", True),
     "random access, CRF (the peers')": ("tune=1:lp=1", True),
 }

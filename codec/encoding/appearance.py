@@ -14,7 +14,7 @@ pictures further instead.  The base layer codes at constant quality, one CRF a s
 first sequence's CRF is the one whose pictures would fit the plan's bits per picture for a face
 of typical motion (:func:`crf_for_bits`), and once its pictures have measured what this face
 costs, the next keyframe takes the CRF that fits, a keyframe coming early when the CRF is far
-off (:attr:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
+off (:meth:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
 a base picture waits while the stream's bytes are past ``target x elapsed time``
 (:meth:`AppearanceLayer.due`), and keyframes are paid for by later pictures, over
 KEYFRAME_LOAN_S.
@@ -52,7 +52,7 @@ MAX_BASE_INTERVAL_S = 0.5
 #: Shortest time between base pictures, in seconds (two frames at 25-30 fps): SVT-AV1 takes
 #: 20-40 ms a CIF picture, which at every frame would leave no time for the analysis.
 MIN_BASE_INTERVAL_S = 1 / 15
-#: Fewest bits per second the base layer is given (SVT-AV1 needs a positive rate).
+#: Fewest bits per second the base layer is given: every plan leaves its pictures some bits.
 MIN_BASE_RATE = 1000
 #: The CRF of a typical face, and what its inter pictures cost there, in bits per picture per
 #: square root of the picture's pixels (an AV1 inter picture of one scene at four times the
@@ -167,6 +167,7 @@ class AppearanceLayer:
         self.pictures = 0  # base pictures sent
         self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
         self._key_bits, self._measured = 0, []  # bits of the sequence's keyframe and of its pictures
+        self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
     def _new_encoder(self) -> BaseLayerEncoder:
         return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self._encoder_crf,
@@ -177,7 +178,7 @@ class AppearanceLayer:
         (:func:`crf_for_bits` from what they cost at the sequence's own CRF, at most
         RETUNE_MAX_STEPS away), once RETUNE_PICTURES have been sent over RETUNE_AFTER_S; None
         before."""
-        if len(self._measured) < RETUNE_PICTURES or self._last - self._key_number < RETUNE_AFTER_S * self.fps:
+        if len(self._measured) < RETUNE_PICTURES or self._sent_last - self._key_number < RETUNE_AFTER_S * self.fps:
             return None
         cost = sum(self._measured) / len(self._measured) / self._scale
         crf = crf_for_bits(self.plan.picture_bits(self.fps) / self._scale, self._encoder_crf, cost)
@@ -185,14 +186,22 @@ class AppearanceLayer:
 
     def wants_key(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` should be a keyframe, to begin a sequence at a CRF
-        RETUNE_STEPS or more finer than the running one, with the stream's ``spent_bytes`` under
+        RETUNE_STEPS or more finer than the running one: with the stream's ``spent_bytes`` under
         the budget line by what that keyframe will cost (this sequence's keyframe, with twice the
-        bits every CRF_STEPS_PER_DOUBLING steps finer)."""
+        bits every CRF_STEPS_PER_DOUBLING steps finer) and a picture still being coded, and the
+        keyframe within what :meth:`key` lets one cost.  Asked again, after a keyframe that did
+        not come (the face not found again), only once RETUNE_PICTURES more pictures are in."""
         crf = self.measured_crf()
-        if crf is None or self._encoder_crf - crf < RETUNE_STEPS:
+        if crf is None or self._encoder_crf - crf < RETUNE_STEPS or len(self._measured) < self._ask_after:
             return False
         keyframe = self._key_bits * 2 ** ((self._encoder_crf - crf) / CRF_STEPS_PER_DOUBLING)
-        return 8 * spent_bytes + keyframe <= self.target * (number + 1) / self.fps
+        if keyframe > self.plan.base_rate * KEYFRAME_LOAN_S:
+            return False
+        line = self.target * (number + 1) / self.fps
+        if 8 * spent_bytes + keyframe + self.plan.picture_bits(self.fps) > line:
+            return False
+        self._ask_after = len(self._measured) + RETUNE_PICTURES
+        return True
 
     def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence,
@@ -213,7 +222,7 @@ class AppearanceLayer:
         self._key = frame, data
         self._sequence, self._last, self._recovered, self._key_number = 0, number, number, number
         self._loan, self._loan_from = 8 * len(data), number
-        self._key_bits, self._measured = 8 * len(data), []
+        self._key_bits, self._measured, self._sent_last, self._ask_after = 8 * len(data), [], number, 0
         return data, self._begin_decoding(data)
 
     def _begin_sequence(self, frame: Frame) -> bytes:
@@ -270,6 +279,7 @@ class AppearanceLayer:
         """Count a base picture written to the stream in the sequence's cost (called where it is
         written, not where it is coded in the background, so the count is the same every run)."""
         self._measured.append(8 * len(base.image))
+        self._sent_last = base.frame_number
 
     def close(self) -> None:
         if self._encoder is not None:

@@ -50,10 +50,11 @@ class KeyframePictures:
 
     The picture strategy's interface, which :class:`codec.encoding.appearance.AppearanceLayer`
     shares: :meth:`key` codes a keyframe's picture; :meth:`due` says whether a frame gets a base
-    picture (never here), which ``picture`` then codes; ``refreshes_scene`` says whether a changed scene needs a new
-    scene keyframe (here it does: nothing else brings it), ``follows_mesh`` whether base
-    pictures are texture-mapped from the decoder's mesh of their own frame, ``wants_key`` whether
-    the strategy asks for a keyframe of its own (here never).
+    picture (never here), which ``picture`` then codes and ``sent`` counts once written;
+    ``refreshes_scene`` says whether a changed scene needs a new scene keyframe (here it does:
+    nothing else brings it), ``follows_mesh`` whether base pictures are texture-mapped from the
+    decoder's mesh of their own frame, ``wants_key`` whether the strategy asks for a keyframe of
+    its own (here never).
     """
 
     image_codec = ImageCodec.AV1

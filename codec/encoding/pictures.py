@@ -2,9 +2,10 @@
 
 Encoder policy, not syntax: the spec (§4.1, §4.4) fixes what a picture's bytes are (AV1 OBUs in
 low-overhead format, no temporal delimiter) and how they decode
-(:mod:`codec.bitstream.picture`); the preset, the CRF and the rate control chosen here are the
-encoder's.  The Y, U and V planes are coded directly as 8-bit 4:2:0 (no colour conversion), with
-one thread, so the same input gives the same bytes on every machine.
+(:mod:`codec.bitstream.picture`); the presets and CRFs chosen here and in
+:mod:`codec.encoding.appearance` are the encoder's.  The Y, U and V planes are coded directly as
+8-bit 4:2:0 (no colour conversion), with one thread, so the same input gives the same bytes on
+every machine.
 
 In appearance mode the keyframe picture is the first frame of an AV1 sequence and BASE packets
 carry its later frames (:class:`BaseLayerEncoder`), coded with SVT-AV1's low-delay prediction
