@@ -200,7 +200,7 @@ def encode_parser() -> argparse.ArgumentParser:
                    "costs at most about S seconds of base pictures; 0: none.  Default: every "
                    f"{RECOVERY_PERIOD_S:g} s where the base layer codes half-size pictures (rates under about 5 "
                    "kbit/s at 30 fps, QCIF's default among them), where they cost nothing measurable, and none "
-                   "at full size, where one a second costs 0.5 dB of face PSNR at CIF (docs/failure.md)")
+                   "at full size, where one a second costs 1 dB of face PSNR at CIF (docs/failure.md)")
     p.add_argument(
         "--quality",
         type=_percent,

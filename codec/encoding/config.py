@@ -56,8 +56,8 @@ LEVEL_MS = 100
 #: half-size pictures, as at the default rate of QCIF and every rate under 5 kbit/s at 30 fps:
 #: after a lost BASE packet the base layer begins again at the next one.  They cut what 10 % of
 #: packets lost costs from 2.9 to 0.6 dB on suzie at no clean cost.  Full-size pictures have
-#: none unless asked for: there one a second costs 0.5 dB clean on akiyo_cif_300f and still
-#: leaves 3.5 dB lost at 10 % loss (docs/failure.md).
+#: none unless asked for: there one a second costs 1.0 dB clean on akiyo_cif_300f and still
+#: leaves 4.1 dB lost at 10 % loss (docs/failure.md).
 RECOVERY_PERIOD_S = 0.25
 #: Encoder-side hysteresis of the parameter quantiser, in steps
 #: (:func:`codec.encoding.param_coding.hold_levels`).
