@@ -155,8 +155,7 @@ class AppearanceLayer:
         self.recovery_s = recovery_s
         coded = half_size(width, height) if plan.half else (width, height)
         self._scale = math.sqrt(coded[0] * coded[1])  # bits per picture are measured against it
-        self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the next sequence's
-        self._encoder_crf, self._key_number = self.crf, 0  # the running sequence's CRF and keyframe
+        self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the running sequence's, or the first's
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
         self.image_codec = ImageCodec.AV1_HALF if plan.half else ImageCodec.AV1
         self._decoder: PictureDecoder | None = None
@@ -165,24 +164,31 @@ class AppearanceLayer:
         self._last = -plan.interval
         self._recovered = 0  # the frame of the last recovery point or keyframe
         self.pictures = 0  # base pictures sent
-        self._loan, self._loan_from = 0.0, 0  # bits of the last keyframe lent by the budget line, its frame
-        self._key_bits, self._measured = 0, []  # bits of the sequence's keyframe and of its pictures
+        # the sequence's keyframe: its bits (lent by the budget line, and what a finer one would
+        # cost) and its frame
+        self._key_bits, self._key_number = 0, 0
+        self._measured_bits = self._pictures_measured = 0  # its pictures written: their bits, their number
         self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
     def _new_encoder(self) -> BaseLayerEncoder:
-        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self._encoder_crf,
+        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf,
                                 self.plan.half)
+
+    def _keyframe_budget(self) -> float:
+        """The most bits a keyframe may take: the base layer's bits of KEYFRAME_LOAN_S, by when
+        the budget line wants the stream back on it."""
+        return self.plan.base_rate * KEYFRAME_LOAN_S
 
     def measured_crf(self) -> int | None:
         """The CRF at which this sequence's pictures would cost the plan's bits per picture
         (:func:`crf_for_bits` from what they cost at the sequence's own CRF, at most
         RETUNE_MAX_STEPS away), once RETUNE_PICTURES have been sent over RETUNE_AFTER_S; None
         before."""
-        if len(self._measured) < RETUNE_PICTURES or self._sent_last - self._key_number < RETUNE_AFTER_S * self.fps:
+        if self._pictures_measured < RETUNE_PICTURES or self._sent_last - self._key_number < RETUNE_AFTER_S * self.fps:
             return None
-        cost = sum(self._measured) / len(self._measured) / self._scale
-        crf = crf_for_bits(self.plan.picture_bits(self.fps) / self._scale, self._encoder_crf, cost)
-        return min(self._encoder_crf + RETUNE_MAX_STEPS, max(self._encoder_crf - RETUNE_MAX_STEPS, crf))
+        cost = self._measured_bits / self._pictures_measured / self._scale
+        crf = crf_for_bits(self.plan.picture_bits(self.fps) / self._scale, self.crf, cost)
+        return min(self.crf + RETUNE_MAX_STEPS, max(self.crf - RETUNE_MAX_STEPS, crf))
 
     def wants_key(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` should be a keyframe, to begin a sequence at a CRF
@@ -192,15 +198,15 @@ class AppearanceLayer:
         keyframe within what :meth:`key` lets one cost.  Asked again, after a keyframe that did
         not come (the face not found again), only once RETUNE_PICTURES more pictures are in."""
         crf = self.measured_crf()
-        if crf is None or self._encoder_crf - crf < RETUNE_STEPS or len(self._measured) < self._ask_after:
+        if crf is None or self.crf - crf < RETUNE_STEPS or self._pictures_measured < self._ask_after:
             return False
-        keyframe = self._key_bits * 2 ** ((self._encoder_crf - crf) / CRF_STEPS_PER_DOUBLING)
-        if keyframe > self.plan.base_rate * KEYFRAME_LOAN_S:
+        keyframe = self._key_bits * 2 ** ((self.crf - crf) / CRF_STEPS_PER_DOUBLING)
+        if keyframe > self._keyframe_budget():
             return False
         line = self.target * (number + 1) / self.fps
         if 8 * spent_bytes + keyframe + self.plan.picture_bits(self.fps) > line:
             return False
-        self._ask_after = len(self._measured) + RETUNE_PICTURES
+        self._ask_after = self._pictures_measured + RETUNE_PICTURES
         return True
 
     def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
@@ -208,27 +214,26 @@ class AppearanceLayer:
         at the CRF the last sequence's pictures measured (the planned one at the first); returns
         its bytes and the decoded picture (always: the sequence's decoder needs it).
 
-        A keyframe over the base layer's bits of KEYFRAME_LOAN_S, by when the budget line wants
-        the stream back on it, would hold back every picture until then: it is coded again
-        coarser, by the CRF steps that should bring it within them, and its sequence goes on at
-        that CRF."""
+        A keyframe over :meth:`_keyframe_budget` would hold back every picture until the budget
+        line has it back: it is coded again coarser, by the CRF steps that should bring it within
+        that, and its sequence goes on at that CRF."""
         measured = self.measured_crf()
         self.crf = self.crf if measured is None else measured
         data = self._begin_sequence(frame)
-        allowed = self.plan.base_rate * KEYFRAME_LOAN_S
+        allowed = self._keyframe_budget()
         if 8 * len(data) > allowed and self.crf < MAX_CRF:
             self.crf = min(MAX_CRF, self.crf + math.ceil(CRF_STEPS_PER_DOUBLING * math.log2(8 * len(data) / allowed)))
             data = self._begin_sequence(frame)
         self._key = frame, data
-        self._sequence, self._last, self._recovered, self._key_number = 0, number, number, number
-        self._loan, self._loan_from = 8 * len(data), number
-        self._key_bits, self._measured, self._sent_last, self._ask_after = 8 * len(data), [], number, 0
+        self._sequence, self._last, self._recovered = 0, number, number
+        self._key_bits, self._key_number = 8 * len(data), number
+        self._measured_bits = self._pictures_measured = self._ask_after = 0
+        self._sent_last = number
         return data, self._begin_decoding(data)
 
     def _begin_sequence(self, frame: Frame) -> bytes:
         """A new encoder at ``crf``, and ``frame`` coded as its key frame."""
         self.close()
-        self._encoder_crf = self.crf
         self._encoder = self._new_encoder()
         return self._encoder.encode(frame, key=True)
 
@@ -257,7 +262,7 @@ class AppearanceLayer:
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
         elapsed = (number + 1) / self.fps
-        loan = self._loan * max(0.0, 1.0 - (number - self._loan_from + 1) / self.fps / KEYFRAME_LOAN_S)
+        loan = self._key_bits * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / KEYFRAME_LOAN_S)
         return 8 * spent_bytes <= self.target * elapsed + loan
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
@@ -278,7 +283,8 @@ class AppearanceLayer:
     def sent(self, base: BasePicture) -> None:
         """Count a base picture written to the stream in the sequence's cost (called where it is
         written, not where it is coded in the background, so the count is the same every run)."""
-        self._measured.append(8 * len(base.image))
+        self._measured_bits += 8 * len(base.image)
+        self._pictures_measured += 1
         self._sent_last = base.frame_number
 
     def close(self) -> None:

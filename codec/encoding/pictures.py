@@ -116,7 +116,7 @@ class BaseLayerEncoder:
             raise ValueError(f"base layer CRF {crf} is outside 0-{MAX_CRF}")
         if half and half_size(width, height) is None:
             raise ValueError(f"a {width}x{height} frame has no half-size picture (sides must be multiples of 4)")
-        self.half, self.crf = half, crf
+        self.half = half
         self.image_codec = ImageCodec.AV1_HALF if half else ImageCodec.AV1
         coded = half_size(width, height) if half else (width, height)
         context = _av().CodecContext.create("libsvtav1", "w")
