@@ -23,17 +23,14 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from codec.bench.face_box import face_box_from_landmarks, landmarks_beside  # noqa: E402
+from codec.bench.face_box import clip_with_face_box, landmarks_beside  # noqa: E402
 from codec.encoder import encode  # noqa: E402
-from codec.files.y4m import Y4MReader  # noqa: E402
 from codec.report.report import measure  # noqa: E402
 
 
 def point(clip: str, rate: str) -> dict:
     """One encode of ``clip`` at ``rate`` and its measures."""
-    with Y4MReader(clip) as reader:
-        info, frames = reader.info, reader.estimated_frames()
-    box = face_box_from_landmarks(landmarks_beside(clip), info.width, info.height, frames)
+    box = clip_with_face_box(Path(clip).parent, Path(clip).stem)[1]
     options = {} if rate == "default" else {"rate": float(rate)}
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
