@@ -279,12 +279,13 @@ def _output(args: argparse.Namespace, kind: str) -> str:
 def _overshoot_cause(summary) -> str:
     """Why an appearance stream came out over its ``--rate``: what it spent beside its base
     pictures alone, or the budget line's allowances (codec.encoding.appearance)."""
-    from codec.encoding.appearance import KEYFRAME_LOAN_S
+    from codec.encoding.appearance import KEYFRAME_LOAN_S, MAX_KEYFRAME_LOAN_S
 
     seconds = summary.frames / summary.fps
     if 8 * (summary.total_bytes - summary.bytes_by_component.get("base", 0)) > summary.target_bit_rate * seconds:
         return "the keyframe and the parameters alone take that much here"
-    return (f"the budget lets a stream run ahead of its target by a keyframe, for {KEYFRAME_LOAN_S:g} s after it, "
+    return (f"the budget lets a stream run ahead of its target by a keyframe, for {KEYFRAME_LOAN_S:g}-"
+            f"{MAX_KEYFRAME_LOAN_S:g} s after it, "
             f"and by one base picture, which weighs most on a clip as short as this ({seconds:.1f} s)")
 
 

@@ -18,6 +18,8 @@ from codec.encoder import encode
 from codec.encoding.appearance import (
     CRF_STEPS_PER_DOUBLING,
     KEYFRAME_LOAN_S,
+    LOAN_REPAID_SHARE,
+    MAX_KEYFRAME_LOAN_S,
     MIN_PICTURE_BITS,
     REFERENCE_CRF,
     REFERENCE_PICTURE_BITS,
@@ -166,6 +168,43 @@ def test_every_keyframes_bits_are_lent_over_the_loan_time():
             assert layer.due(later, int(on_line + 0.8 * key / 8))
             past_loan = number + round(KEYFRAME_LOAN_S * fps)
             assert not layer.due(past_loan, int(layer.target * (past_loan + 1) / fps / 8 + 0.2 * key / 8))
+    finally:
+        layer.close()
+
+
+def test_a_keyframe_that_comes_with_the_stream_on_its_line_lends_all_it_is_over():
+    """A re-fit's keyframe while the stream is already past its line: the loan is all the stream
+    is over its line after it, not the keyframe's bits alone, so base pictures go on; it is
+    repaid linearly from the keyframe at LOAN_REPAID_SHARE of the base layer's rate at most (here
+    over longer than KEYFRAME_LOAN_S), and over MAX_KEYFRAME_LOAN_S at most."""
+    info, frames = frames_of("suzie_qcif_120f", 120)
+    fps = float(info.fps)
+    layer = AppearanceLayer(176, 144, fps, 4000, plan_rate(4000, 176, 144, fps))
+    try:
+        layer.key(0, frames[0])
+        key = 8 * len(layer.key(30, frames[30])[0])
+        behind = 2 * layer.plan.base_rate  # bits over the line before the keyframe came
+        later = 30 + layer.plan.interval
+
+        def line(number: int) -> float:  # bytes: exactly on the line
+            return layer.target * (number + 1) / fps / 8
+
+        spent = int(line(later) + (key + behind) / 8)
+        layer.due(later, spent)  # the loan is set here: what the stream is over its line
+        loan = 8 * spent - 8 * line(later)
+        repaid_s = loan / (LOAN_REPAID_SHARE * layer.plan.base_rate)
+        assert KEYFRAME_LOAN_S < min(repaid_s, MAX_KEYFRAME_LOAN_S)
+        loan_s = min(repaid_s, MAX_KEYFRAME_LOAN_S)
+        # a second later, nothing more spent: the picture comes, where the keyframe's bits alone,
+        # lent over KEYFRAME_LOAN_S, would still hold it back
+        second = 30 + round(fps)
+        assert layer.due(second, spent)
+        assert 8 * spent > 8 * line(second) + key * (1 - (second - 29) / fps / KEYFRAME_LOAN_S)
+        halfway = 29 + round(loan_s * fps / 2)  # repaid linearly from the keyframe
+        assert layer.due(halfway, int(line(halfway) + 0.45 * loan / 8))
+        assert not layer.due(halfway, int(line(halfway) + 0.55 * loan / 8))
+        past = 30 + round(MAX_KEYFRAME_LOAN_S * fps)
+        assert not layer.due(past, int(line(past) + 0.05 * key / 8))  # back on the line
     finally:
         layer.close()
 

@@ -17,7 +17,7 @@ costs, the next keyframe takes the CRF that fits, a keyframe coming early when t
 off (:meth:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
 a base picture waits while the stream's bytes are past ``target x elapsed time``
 (:meth:`AppearanceLayer.due`), and keyframes are paid for by later pictures, over
-KEYFRAME_LOAN_S.
+KEYFRAME_LOAN_S or, for a large one, longer.
 """
 
 from __future__ import annotations
@@ -85,6 +85,17 @@ RETUNE_STEPS = 5
 #: keyframe does not hold back the next base pictures for a second or more.  Every keyframe's
 #: bits are lent, a face's or a scene's.
 KEYFRAME_LOAN_S = 2.0
+#: What is lent is all the stream is over its line after the keyframe (the keyframe's bits at
+#: least), and it is paid back at most at this share of the base layer's rate, over longer than
+#: KEYFRAME_LOAN_S if need be, so base pictures go on at half the rate at least.  Repaid within
+#: KEYFRAME_LOAN_S, a re-fit's keyframe of 2 s of the base layer's bits, or one that came with
+#: the stream on its line, held every picture back for the whole loan (bowing at its default
+#: rate: 77 base pictures in 300 frames, 30.70 dB; 100 and 33.39 dB with this).
+LOAN_REPAID_SHARE = 0.5
+#: ... but over MAX_KEYFRAME_LOAN_S at most: a longer loan leaves a short stream over its target
+#: when it ends (foreman at half size and 2 kbit/s, two keyframes of 3 s of the base layer's bits
+#: each: 2.80 kbit/s with no limit, 2.12 with this).
+MAX_KEYFRAME_LOAN_S = 4.0
 
 
 @dataclass(frozen=True)
@@ -164,9 +175,12 @@ class AppearanceLayer:
         self._last = -plan.interval
         self._recovered = 0  # the frame of the last recovery point or keyframe
         self.pictures = 0  # base pictures sent
-        # the sequence's keyframe: its bits (lent by the budget line, and what a finer one would
-        # cost) and its frame
+        # the sequence's keyframe: its bits (what a finer one would cost) and its frame
         self._key_bits, self._key_number = 0, 0
+        # the keyframe's loan: what the stream was over its line after it (None until the first
+        # due() after it), and the seconds from the keyframe it is repaid over
+        self._loan: float | None = None
+        self._loan_s = KEYFRAME_LOAN_S
         self._measured_bits = self._pictures_measured = 0  # its pictures written: their bits, their number
         self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
@@ -226,7 +240,7 @@ class AppearanceLayer:
             data = self._begin_sequence(frame)
         self._key = frame, data
         self._sequence, self._last, self._recovered = 0, number, number
-        self._key_bits, self._key_number = 8 * len(data), number
+        self._key_bits, self._key_number, self._loan = 8 * len(data), number, None
         self._measured_bits = self._pictures_measured = self._ask_after = 0
         self._sent_last = number
         return data, self._begin_decoding(data)
@@ -258,12 +272,20 @@ class AppearanceLayer:
     def due(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` gets a base picture: ``interval`` frames after the last, if
         the stream's ``spent_bytes`` are within the budget line (``target`` bits a second up to
-        the end of this frame): the total passes the line by at most one picture."""
+        the end of this frame) and what is left of the keyframe's loan: the total passes them by
+        at most one picture.  The loan is what the stream is over its line at the first frame
+        asked about after the keyframe, repaid linearly from the keyframe over KEYFRAME_LOAN_S, or longer (up to
+        MAX_KEYFRAME_LOAN_S) where that would take more than LOAN_REPAID_SHARE of the base
+        layer's rate."""
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
-        elapsed = (number + 1) / self.fps
-        loan = self._key_bits * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / KEYFRAME_LOAN_S)
-        return 8 * spent_bytes <= self.target * elapsed + loan
+        line = self.target * (number + 1) / self.fps
+        if self._loan is None:
+            self._loan = max(self._key_bits, 8 * spent_bytes - line)
+            repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate)
+            self._loan_s = min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
+        lent = self._loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
+        return 8 * spent_bytes <= line + lent
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
         """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the
