@@ -86,15 +86,12 @@ RETUNE_STEPS = 5
 #: bits are lent, a face's or a scene's.
 KEYFRAME_LOAN_S = 2.0
 #: What is lent is all the stream is over its line after the keyframe (the keyframe's bits at
-#: least), and it is paid back at most at this share of the base layer's rate, over longer than
-#: KEYFRAME_LOAN_S if need be, so base pictures go on at half the rate at least.  Repaid within
-#: KEYFRAME_LOAN_S, a re-fit's keyframe of 2 s of the base layer's bits, or one that came with
-#: the stream on its line, held every picture back for the whole loan (bowing at its default
-#: rate: 77 base pictures in 300 frames, 30.70 dB; 100 and 33.39 dB with this).
+#: least), paid back at most at this share of the base layer's rate, over longer than
+#: KEYFRAME_LOAN_S if need be: base pictures go on at half the rate, where a re-fit's keyframe
+#: that came with the stream on its line held them all back for the loan (docs/experiments.md,
+#: "A keyframe's loan").
 LOAN_REPAID_SHARE = 0.5
-#: ... but over MAX_KEYFRAME_LOAN_S at most: a longer loan leaves a short stream over its target
-#: when it ends (foreman at half size and 2 kbit/s, two keyframes of 3 s of the base layer's bits
-#: each: 2.80 kbit/s with no limit, 2.12 with this).
+#: ... over this long at most: a longer loan leaves a short stream over its target when it ends.
 MAX_KEYFRAME_LOAN_S = 4.0
 
 
@@ -175,7 +172,8 @@ class AppearanceLayer:
         self._last = -plan.interval
         self._recovered = 0  # the frame of the last recovery point or keyframe
         self.pictures = 0  # base pictures sent
-        # the sequence's keyframe: its bits (what a finer one would cost) and its frame
+        # the sequence's keyframe: its bits (lent by the budget line, and what a finer one would
+        # cost) and its frame
         self._key_bits, self._key_number = 0, 0
         # the keyframe's loan: what the stream was over its line after it (None until the first
         # due() after it), and the seconds from the keyframe it is repaid over
@@ -274,9 +272,9 @@ class AppearanceLayer:
         the stream's ``spent_bytes`` are within the budget line (``target`` bits a second up to
         the end of this frame) and what is left of the keyframe's loan: the total passes them by
         at most one picture.  The loan is what the stream is over its line at the first frame
-        asked about after the keyframe, repaid linearly from the keyframe over KEYFRAME_LOAN_S, or longer (up to
-        MAX_KEYFRAME_LOAN_S) where that would take more than LOAN_REPAID_SHARE of the base
-        layer's rate."""
+        asked about after the keyframe, repaid linearly from the keyframe over KEYFRAME_LOAN_S,
+        or longer (up to MAX_KEYFRAME_LOAN_S) where that would take more than LOAN_REPAID_SHARE
+        of the base layer's rate."""
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
         line = self.target * (number + 1) / self.fps
