@@ -86,10 +86,11 @@ RETUNE_STEPS = 5
 #: bits are lent, a face's or a scene's.
 KEYFRAME_LOAN_S = 2.0
 #: What is lent is all the stream is over its line after the keyframe (the keyframe's bits at
-#: least), paid back at most at this share of the base layer's rate, over longer than
-#: KEYFRAME_LOAN_S if need be: base pictures go on at half the rate, where a re-fit's keyframe
-#: that came with the stream on its line held them all back for the loan (docs/experiments.md,
-#: "A keyframe's loan").
+#: least); after a later keyframe than the first, it is paid back at most at this share of the
+#: base layer's rate, over longer than KEYFRAME_LOAN_S if need be: base pictures go on at half
+#: the rate, where a re-fit's keyframe that came with the stream on its line held them all back
+#: for the loan (docs/experiments.md, "A keyframe's loan").  The first keyframe keeps
+#: KEYFRAME_LOAN_S: a longer loan there left a 2 s clip 44 % over its target.
 LOAN_REPAID_SHARE = 0.5
 #: ... over this long at most: a longer loan leaves a short stream over its target when it ends.
 MAX_KEYFRAME_LOAN_S = 4.0
@@ -273,14 +274,15 @@ class AppearanceLayer:
         the end of this frame) and what is left of the keyframe's loan: the total passes them by
         at most one picture.  The loan is what the stream is over its line at the first frame
         asked about after the keyframe, repaid linearly from the keyframe over KEYFRAME_LOAN_S,
-        or longer (up to MAX_KEYFRAME_LOAN_S) where that would take more than LOAN_REPAID_SHARE
-        of the base layer's rate."""
+        or, after a later keyframe than the first, longer (up to MAX_KEYFRAME_LOAN_S) where that
+        would take more than LOAN_REPAID_SHARE of the base layer's rate."""
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
         line = self.target * (number + 1) / self.fps
         if self._loan is None:
             self._loan = max(self._key_bits, 8 * spent_bytes - line)
-            repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate)
+            later = self._key_number > 0  # the stream's first keyframe is its frame 0
+            repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate) if later else 0.0
             self._loan_s = min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
         lent = self._loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
         return 8 * spent_bytes <= line + lent
