@@ -17,7 +17,7 @@ costs, the next keyframe takes the CRF that fits, a keyframe coming early when t
 off (:meth:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
 a base picture waits while the stream's bytes are past ``target x elapsed time``
 (:meth:`AppearanceLayer.due`), and keyframes are paid for by later pictures, over
-KEYFRAME_LOAN_S or, for a large one, longer.
+KEYFRAME_LOAN_S or, for a large keyframe after the first, longer.
 """
 
 from __future__ import annotations
