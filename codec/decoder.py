@@ -17,7 +17,10 @@ until the next intra frame (spec §6 step 5): each repeats the last picture or s
 picture as it is, so none is drawn from wrong levels or worse than a freeze of the last good one.
 A stream whose signature, header or first keyframe is missing or damaged cannot be decoded
 and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts decoding there
-(re-sync).  A duplicated FRAME packet (a retransmission) is dropped.
+(re-sync).  A retransmission of any packet, straight after it or late, is dropped: a FRAME
+packet for frames already numbered, a KEYFRAME for a frame already numbered or the last
+keyframe again (both found by :func:`codec.bitstream.walk.walk_packets`), a BASE packet for a
+frame already shown or not after the last base picture.
 
 Memory stays bounded whatever the stream claims: gaps are concealed one frame at a time, the
 concealed frames are kept as ranges (:class:`ConcealedFrames`), and a stream that claims more
@@ -44,6 +47,7 @@ from codec.bitstream.walk import (
     FramePacket,
     KeyframePacket,
     Overclaim,
+    RepeatedKeyframe,
     Truncated,
     walk_packets,
 )
@@ -190,11 +194,13 @@ class Decoder:
 
     def _base_picture(self, base: BasePicture, offset: int) -> None:
         """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4); a
-        recovery point begins the sequence again, broken or not."""
+        recovery point begins the sequence again, broken or not.  A retransmission, come late
+        or not, is dropped first: its frame was shown, or a later base picture came before it."""
         if self._keyframe is None:  # before any keyframe
             return
-        if (base.sequence, base.frame_number) == self._base_last:  # a retransmission of the last one
-            return
+        if base.frame_number < self.frame_count or (self._base_last is not None and
+                                                    base.frame_number <= self._base_last[1]):
+            return  # a retransmission: its frame was shown, or a later BASE packet came before it
         sequence, modulus = base.sequence, 256
         if self._recovery_points:
             sequence, modulus = base.sequence % SEQUENCE_MODULUS, SEQUENCE_MODULUS
@@ -312,6 +318,9 @@ class Decoder:
                     yield from self._frame(event)
                 elif isinstance(event, BasePacket):
                     self._base_picture(event.base, event.packet.offset)
+                elif isinstance(event, RepeatedKeyframe):
+                    self._warn(f"KEYFRAME packet at offset {event.packet.offset} repeats the keyframe of frame "
+                               f"{event.keyframe.frame_number}: dropped")
                 elif isinstance(event, Duplicate):
                     if event.numbers != repeated:  # one warning per repeated group
                         repeated = event.numbers

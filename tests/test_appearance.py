@@ -303,6 +303,36 @@ def test_frames_after_a_lost_frame_packet_are_held_not_drawn_from_wrong_levels(s
         np.testing.assert_array_equal(a.y, b.y)
 
 
+# the first keyframe is never lost: without it nothing decodes
+@pytest.mark.parametrize("kind, original", [(KeyframePacket, "kept"), (BasePacket, "kept"), (BasePacket, "lost"),
+                                            (FramePacket, "kept"), (FramePacket, "lost")])
+def test_a_retransmission_that_comes_late_changes_nothing(suzie_appearance, tmp_path, kind, original):
+    """A packet sent again three packets later (an ARQ retransmission after a round trip) of
+    each type: the decoder drops the copy, so the frames are those of the stream without it —
+    the undamaged stream's where the original came (spec §4, §4.4, §5), the loss's where it was
+    lost.  Read forward, the late FRAME copy was once numbered 256 frames on and had the decoder
+    conceal hundreds of frames; the late BASE and KEYFRAME copies broke the base layer."""
+    frames, out, _ = suzie_appearance
+    data = out.read_bytes()
+    with FcbReader(out) as reader:
+        events = [e for e in walk_packets(reader) if hasattr(e, "packet")]
+    sent = [e for e in events if isinstance(e, kind)][0 if kind is KeyframePacket else 2].packet
+    later = events[[e.packet for e in events].index(sent) + 3].packet
+    copy = data[sent.offset : sent.offset + sent.size]
+    kept = data if original == "kept" else data[: sent.offset] + data[sent.offset + sent.size :]
+    at = later.offset + later.size - (0 if original == "kept" else sent.size)
+    resent = tmp_path / "resent.fcb"
+    resent.write_bytes(kept[:at] + copy + kept[at:])
+    expected = tmp_path / "expected.fcb"
+    expected.write_bytes(kept)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecodeWarning)
+        decoded, wanted = list(Decoder(resent)), list(Decoder(expected))
+    assert len(decoded) == len(wanted) == len(frames)
+    for a, b in zip(decoded, wanted):
+        np.testing.assert_array_equal(a.y, b.y)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("clip", ["suzie_qcif_120f", "foreman_qcif_100f"])
 def test_rate_control_reaches_the_target_and_quality_climbs_with_it(clip, tmp_path):

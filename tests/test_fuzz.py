@@ -33,6 +33,7 @@ from codec.bitstream.container import build_packet
 from codec.bitstream.packets import Keyframe, StreamHeader, end_payload, parse_end
 from codec.bitstream.param_trace import stream_trace
 from codec.bitstream.syntax import SIGNATURE, Mode, PacketType
+from codec.bitstream.walk import REPEAT_WINDOW
 from codec.decoder import Decoder
 from codec.encoding.pictures import encode_keyframe
 from codec.errors import BitstreamError, CodecError, DecodeWarning
@@ -129,11 +130,13 @@ def test_truncation_and_bit_flips_everywhere(seed, data):
 
 def expected_frames(lsbs: list[int], count: int) -> tuple[int, int, bool]:
     """(frames output, frames concealed, stopped) for FRAME packets with these low bytes after a
-    keyframe for frame 0, then END ``count``: spec §5 (duplicates dropped) and §6 steps 5, 7 and
-    11 (at most 256 + 16 n frames concealed, n the FRAME packets numbered), worked by hand."""
+    keyframe for frame 0, then END ``count``: spec §5 (packets for one of the last REPEAT_WINDOW
+    frames dropped) and §6 steps 5, 7 and 11 (at most 256 + 16 n frames concealed, n the FRAME
+    packets numbered), worked by hand."""
     last, coded, concealed = -1, 0, 0
     for lsb in lsbs:
-        if last >= 0 and lsb == last % 256:
+        passed = last - (last - lsb) % 256  # the last frame numbered with this low byte
+        if passed >= 0 and passed > last - REPEAT_WINDOW:  # a retransmission of a frame just passed
             continue
         number = last + 1 + (lsb - last - 1) % 256
         coded += 1
@@ -150,7 +153,7 @@ def expected_frames(lsbs: list[int], count: int) -> tuple[int, int, bool]:
 @given(st.lists(st.integers(0, 255), min_size=1, max_size=12), st.integers(1, 300))
 def test_repeated_missing_and_shuffled_frame_numbers(lsbs, count):
     """FRAME packets with any low bytes and any END count: frames come out in order, a packet
-    repeating the frame just numbered is dropped, gaps are concealed up to the bound of spec §6
+    for one of the frames just numbered is dropped, gaps are concealed up to the bound of spec §6
     step 11, past which decoding stops with a warning."""
     packets = streams.split_packets(FREEZE16)
     head, frames = packets[:2], [(PacketType.FRAME, bytes([b, 1])) for b in lsbs]

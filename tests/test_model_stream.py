@@ -266,13 +266,14 @@ def test_report_uses_the_streams_own_face_box(tmp_path):
 
 # --------------------------------------------------------------------------- the listing follows the decoder
 def listing_frames(data: bytes) -> list[int]:
-    return [r["frame"] for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame"]
+    return [r["frame"] for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame" and not r.get("duplicate")]
 
 
-def test_listing_numbers_frames_as_the_decoder_after_a_keyframe_that_goes_back():
-    """Frames 0-5, then a keyframe numbered 3 and its frame: spec §5 keeps ``last`` at
-    max(5, 3 - 1), so the FRAME with low byte 3 is frame 259 — for the decoder, the trace and
-    the listing (which once set ``last`` to 2 in MODEL mode and listed frame 3)."""
+def test_a_keyframe_for_frames_already_numbered_is_dropped_by_decoder_trace_and_listing():
+    """Frames 0-5, then a keyframe numbered 3 and its frame: no writer sends a keyframe for a
+    frame already numbered (spec §4), so it is a retransmission come late, and the FRAME packet
+    with low byte 3 is for frames just passed (§5): both are dropped, by the decoder, the trace
+    and the listing alike (which once numbered that frame 259 and concealed 253 frames)."""
     reader, fit = reference_fit("suzie_qcif_120f")
     first = reader.read_frame()
     buf = io.BytesIO()
@@ -285,11 +286,15 @@ def test_listing_numbers_frames_as_the_decoder_after_a_keyframe_that_goes_back()
     enc.frame(3, np.zeros(5), np.zeros((4, 4)))
     writer.end()
     data = buf.getvalue()
-    assert listing_frames(data) == [0, 1, 2, 3, 4, 5, 259]
-    assert [f["frame"] for f in stream_trace(io.BytesIO(data))["frames"]] == listing_frames(data)
-    with pytest.warns(DecodeWarning, match="frames 6-258 missing; concealed"):
+    rows = list(inspect_packets(io.BytesIO(data)))
+    assert [r["frame"] for r in rows if r["type"] == "keyframe"] == [0, 3]
+    assert [r.get("duplicate", False) for r in rows if r["type"] in ("keyframe", "frame")][-2:] == [True, True]
+    assert listing_frames(data) == [f["frame"] for f in stream_trace(io.BytesIO(data))["frames"]] == list(range(6))
+    assert [k["frame"] for k in stream_trace(io.BytesIO(data))["keyframes"]] == [0]
+    with pytest.warns(DecodeWarning, match="repeats the keyframe of frame 3: dropped"):
         decoder = Decoder(io.BytesIO(data))
-        assert sum(1 for _ in decoder) == 260 and list(decoder.concealed) == list(range(6, 259))
+        # the END packet counts the 7 frames the writer was given: the seventh is concealed
+        assert sum(1 for _ in decoder) == 7 and list(decoder.concealed) == [6]
 
 
 def test_listing_refuses_a_fit_the_decoder_refuses():

@@ -24,7 +24,9 @@ moved vertex's d added to the previous vertex's offset); §4.4 a BASE packet:
 frame_number (varint), sequence (u8), image (rest); §5 frame numbers from
 frame_lsb and the group length of §5.3 (af(short), as(count), else the
 header's group_frames), a FRAME repeating the frame_lsb of the group just
-numbered is a duplicate; §5 the frames that carry levels (position i mod level_interval =
+numbered, or that of one of the last 64 frames numbered, is a duplicate; a
+KEYFRAME for a frame already numbered, or with the last one's payload, is a
+repeat; §5 the frames that carry levels (position i mod level_interval =
 level_interval - 1, or the group's last), the others listed with nulls;
 §5.1 ``parse_model_frame`` and the prediction L = values (intra) or
 L' + values, L' kept over lost frames and reset by a keyframe; §6
@@ -44,8 +46,7 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
   KEYFRAME, a damaged first KEYFRAME (it is listed in "damaged").
 * A packet length field over 4 bytes or over 16,777,216 after the HEADER
   ends the trace as truncated.
-* A KEYFRAME sets the previous frame number for §5 to max(previous,
-  frame_number - 1); "damaged" offsets count from the start of the file.
+* "damaged" offsets count from the start of the file.
 """
 
 import json
@@ -230,6 +231,7 @@ def parse_stream(data):
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
     group_start = None                      # §5: first frame of the last FRAME group
+    last_key = None                         # §4: the last KEYFRAME's payload
     face = False                            # the last KEYFRAME has a face-model fit
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
     while pos < len(data):
@@ -256,11 +258,16 @@ def parse_stream(data):
                 kf = parse_keyframe(payload, mode)
             except BadSyntax as e:
                 raise Reject(f"KEYFRAME at {start}: {e}") from None
+            # §4: a KEYFRAME for a frame already numbered, or with the last
+            # one's payload, is a repeat (a retransmission): discarded.
+            if kf["frame"] <= prev_frame or payload == last_key:
+                continue
+            last_key = payload
             trace["keyframes"].append(kf)
             # §4: "the next FRAME packet after a keyframe codes the
             # keyframe's own frame": frame numbering continues from
-            # frame_number - 1 unless FRAME packets already went further.
-            prev_frame = max(prev_frame, kf["frame"] - 1)
+            # frame_number - 1.
+            prev_frame = kf["frame"] - 1
             group_start = None              # §5: duplicates are looked for after it
             levels = [0] * len(levels)      # L' ← 0 after a keyframe
             face = kf["fit"] is not None    # §4.3: after a scene keyframe, no parameters
@@ -276,6 +283,9 @@ def parse_stream(data):
                 raise Reject(f"FRAME at {start}: frame_count {count}")
             if group_start is not None and lsb == group_start & 0xFF:
                 continue                    # §5: a duplicate (retransmission)
+            passed = prev_frame - ((prev_frame - lsb) & 0xFF)   # §5: last frame with these low bits
+            if passed >= 0 and passed > prev_frame - 64:
+                continue                    # §5: for one of the last 64 frames: a late duplicate
             number = prev_frame + 1 + ((lsb - (prev_frame + 1)) & 0xFF)
             group_start, prev_frame = number, number + count - 1
             k = header["level_interval"]

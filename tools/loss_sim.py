@@ -11,7 +11,10 @@ the base layer until the next keyframe or recovery point, spec §4.4; ``--recove
 or with ``--stream FILE.fcb --reference CLIP.y4m`` a given stream.
 
 Damage (seeded, per packet, independently with probability N %): ``drop`` removes the packet;
-``corrupt`` flips one random bit anywhere in the packet's bytes (type, length, payload or CRC) —
+``duplicate`` sends it twice in a row; ``late`` sends it again LATE_BY packets after itself (a
+retransmission after a round trip); ``resent`` drops it and sends it LATE_BY packets later (the
+lost packet's retransmission, too late for its frames); ``corrupt`` flips one random bit
+anywhere in the packet's bytes (type, length, payload or CRC) —
 usually a CRC mismatch, sometimes a broken length field that ends decoding there (the rest of the
 stream is then concealed as a truncation).  The HEADER and the first KEYFRAME are never touched
 (without them nothing decodes: spec §6 steps 3-4, a BitstreamError).  Later keyframes (re-keys)
@@ -88,28 +91,36 @@ def hits(n: int, rate: float, rng: random.Random, channel: str) -> list[bool]:
     return out
 
 
+#: Packets a retransmission comes after the original (``late`` and ``resent``): a round trip of
+#: about 200 ms, three packets of a default QCIF stream.
+LATE_BY = 3
+
+
 def damage(data: bytes, rate: float, seed: int, mode: str, channel: str = "random") -> tuple[bytes, int]:
     """The stream with packets after the HEADER and first KEYFRAME hit with probability ``rate``
     (:func:`hits`): ``drop`` removes a hit packet, ``corrupt`` flips one bit of it, ``duplicate``
-    sends it twice (a retransmission); returns (bytes, packets hit)."""
+    sends it twice (a retransmission), ``late`` sends it again LATE_BY packets later, ``resent``
+    drops it and sends it LATE_BY packets later; returns (bytes, packets hit)."""
     rng = random.Random(seed)
     spans = packet_spans(data)
     first_key = next(i for i, (_, _, t) in enumerate(spans) if t == PacketType.KEYFRAME)
     hit_by = hits(len(spans), rate, rng, channel)
-    out, hit = bytearray(SIGNATURE), 0
+    out, hit, due = bytearray(SIGNATURE), 0, {}
     for i, (off, size, ptype) in enumerate(spans):
         packet = bytearray(data[off : off + size])
         if i > first_key and hit_by[i]:
             hit += 1
-            if mode == "drop":
-                continue
-            if mode == "duplicate":
+            if mode in ("late", "resent"):
+                due.setdefault(i + LATE_BY, []).append(bytes(packet))
+            if mode in ("drop", "resent"):
+                packet = bytearray()
+            elif mode == "duplicate":
                 out += packet
-            else:
+            elif mode == "corrupt":
                 bit = rng.randrange(8 * size)
                 packet[bit // 8] ^= 1 << (bit % 8)
-        out += packet
-    return bytes(out), hit
+        out += packet + b"".join(due.pop(i, []))
+    return bytes(out) + b"".join(p for copies in due.values() for p in copies), hit
 
 
 def decode_all(data: bytes) -> tuple[list, list[int], int]:
@@ -257,7 +268,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=5, help="seeds per non-zero rate (default %(default)s)")
     ap.add_argument("--intra-periods", nargs="+", type=int, default=[DEFAULT_INTRA_PERIOD],
                     help="encoder --intra-period values (default: the encoder's %(default)s)")
-    ap.add_argument("--damage", choices=("drop", "corrupt", "duplicate"), default="drop")
+    ap.add_argument("--damage", choices=("drop", "corrupt", "duplicate", "late", "resent"), default="drop")
     ap.add_argument("--channel", choices=("random", "burst"), default="random",
                     help=f"random: packets hit independently; burst: a Gilbert-Elliott channel, "
                          f"mean burst {MEAN_BURST}")

@@ -185,6 +185,20 @@ def repeated(data: bytes, copies: dict[int, int]) -> bytes:
     return out + data[pos:]
 
 
+def resent(data: bytes, later: dict[int, int]) -> bytes:
+    """``data`` with the packet at each offset sent again that many packets after itself (a
+    retransmission that comes late)."""
+    rows = packets(data)
+    out, pos, due = b"", 0, {}
+    for i, r in enumerate(rows):
+        packet = data[r["offset"] : r["offset"] + r["size"]]
+        out += data[pos : r["offset"]] + packet + b"".join(due.pop(i, []))
+        pos = r["offset"] + r["size"]
+        if r["offset"] in later:
+            due.setdefault(i + later[r["offset"]], []).append(packet)
+    return out + data[pos:] + b"".join(p for copies in due.values() for p in copies)
+
+
 def flip(data: bytes, offsets: list[int]) -> bytes:
     d = bytearray(data)
     for o in offsets:
@@ -271,6 +285,22 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                           "the appearance stream with its third BASE packet sent twice (a "
                                           "retransmission): the copy is discarded and the frames are those of "
                                           "appearance_qcif (spec §4.4, Loss)", MODEL_LIMITS)
+    listed = packets(appearance)
+    late = {next(r for r in listed if r["type"] == "keyframe")["offset"]: 3, third_base["offset"]: 3,
+            [r for r in listed if r["type"] == "frame"][2]["offset"]: 3}
+    cases["appearance_late_copies"] = (resent(appearance, late),
+                                       "the appearance stream with its KEYFRAME, its third BASE packet and its third "
+                                       "FRAME packet each sent again three packets later (retransmissions that come "
+                                       "late): the copies are discarded and the frames are those of appearance_qcif "
+                                       "(spec §4, §4.4, §5)", MODEL_LIMITS)
+    rekeyed = cases["model_rekey"][0]
+    keys = [r for r in packets(rekeyed) if r["type"] == "keyframe"]
+    stale = rekeyed[keys[0]["offset"] : keys[0]["offset"] + keys[0]["size"]]
+    after = keys[1]["offset"] + keys[1]["size"]
+    cases["model_stale_keyframe"] = (rekeyed[:after] + stale + rekeyed[after:],
+                                     "the re-keyed MODEL stream with its first KEYFRAME (frame 0) sent again after "
+                                     "the second (frame 15): a keyframe for a frame already numbered is a repeat, "
+                                     "discarded; the frames are those of model_rekey (spec §4)", MODEL_LIMITS)
     recovering = appearance_stream(40, 8000, recovery_s=0.5)
     cases["appearance_recovery"] = (without_nth(recovering, "base", 1),
                                     "an appearance stream with a recovery point (a BASE packet of sequence 1, "

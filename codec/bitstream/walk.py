@@ -15,8 +15,11 @@ Events, in stream order:
   decoder conceals, spec §6 steps 5, 5a and 7);
 * :class:`BasePacket`: an intact BASE packet (spec §4.4): a base-layer picture for
   a frame a later FRAME packet codes; it changes no frame number;
-* :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered (a
-  retransmission, §5): dropped;
+* :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered, or that
+  is for frames among the last :data:`REPEAT_WINDOW` numbered (a retransmission that came late,
+  §5): dropped;
+* :class:`RepeatedKeyframe`: an intact KEYFRAME for a frame already numbered, or that repeats
+  the last one (a retransmission, §4): dropped;
 * :class:`Overclaim`: the next packet's ``missing`` frames would take the concealed frames past
   the bound of §6 step 11; a reader that outputs frames stops here (the walk goes on, for
   readers that list packets);
@@ -47,6 +50,7 @@ __all__ = [
     "EndPacket",
     "BasePacket",
     "Duplicate",
+    "RepeatedKeyframe",
     "Overclaim",
     "Damaged",
     "Skipped",
@@ -56,6 +60,7 @@ __all__ = [
     "CONCEAL_ALLOWANCE",
     "CONCEAL_PER_FRAME",
     "conceal_bound",
+    "REPEAT_WINDOW",
 ]
 
 #: The bound on concealment of spec §6 step 11: a decoder conceals at most
@@ -65,6 +70,13 @@ CONCEAL_ALLOWANCE = 256
 #: 16 lets a sustained loss of 16 packets in 17 (94 %) of one-frame packets still be concealed,
 #: while the frames a stream makes a decoder conceal stay proportional to the frames it codes.
 CONCEAL_PER_FRAME = 16
+
+
+#: A FRAME packet whose frame_lsb is that of one of the last this many frames numbered is for
+#: frames already passed (spec §5): a retransmission that came late, within an RTT, far less than
+#: this.  Read forward instead, it would leave a gap of more than 255 - REPEAT_WINDOW frames, and
+#: a quarter of frame_lsb's cycle keeps gaps of up to 191 frames (6 s at 30 fps) detectable.
+REPEAT_WINDOW = 64
 
 
 def conceal_bound(coded: int) -> int:
@@ -115,11 +127,21 @@ class BasePacket:
 @dataclass(frozen=True)
 class Duplicate:
     """An intact FRAME packet whose frame_lsb is that of the first frame of the group just
-    numbered (``numbers``): a retransmission, dropped (§5)."""
+    numbered, or of one of the last REPEAT_WINDOW frames numbered: a retransmission of frames
+    already passed (``numbers``, its group read back from the last frame), dropped (§5)."""
 
     packet: RawPacket
     numbers: range
     params: bytes
+
+
+@dataclass(frozen=True)
+class RepeatedKeyframe:
+    """An intact KEYFRAME for a frame already numbered, or with the last KEYFRAME's payload: a
+    retransmission, dropped (§4); it changes no frame number."""
+
+    packet: RawPacket
+    keyframe: Keyframe
 
 
 @dataclass(frozen=True)
@@ -160,20 +182,23 @@ class Truncated:
     message: str
 
 
-Event = Union[KeyframePacket, FramePacket, EndPacket, BasePacket, Duplicate, Overclaim, Damaged, Skipped, Truncated]
+Event = Union[KeyframePacket, FramePacket, EndPacket, BasePacket, Duplicate, RepeatedKeyframe, Overclaim, Damaged,
+              Skipped, Truncated]
 
 
 def walk_packets(reader: FcbReader) -> Iterator[Event]:
     """The events of the packets after the HEADER of an opened stream (module docstring).
 
     The frame-number counter ``last`` of spec §5 starts at −1: a KEYFRAME sets it to
-    max(last, frame_number − 1), a FRAME to the last frame number of its group; a FRAME whose
-    frame_lsb is that of the first frame of the group numbered last (since the last KEYFRAME) is
-    a duplicate and leaves it.
+    frame_number − 1, a FRAME to the last frame number of its group; a FRAME whose
+    frame_lsb is that of the first frame of the group numbered last (since the last KEYFRAME),
+    or of one of the last REPEAT_WINDOW frames, is a duplicate and leaves it, and so does a
+    repeated KEYFRAME.
     """
     name = reader.name
     last = -1
     group = range(0)  # the frames of the FRAME packet numbered last
+    key: bytes | None = None  # the last KEYFRAME's payload
     coded = concealed = 0  # frames numbered in FRAME packets, and frames shown missing, so far
     packets = iter(reader)
     while True:
@@ -189,12 +214,21 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
             continue
         if packet.type == PacketType.KEYFRAME:
             keyframe = Keyframe.from_payload(packet.payload, name)
+            # a writer's keyframe shows a frame not yet numbered: this one is a retransmission
+            if keyframe.frame_number <= last or packet.payload == key:
+                yield RepeatedKeyframe(packet, keyframe)
+                continue
+            key = packet.payload
             event: Event = KeyframePacket(packet, keyframe, range(last + 1, keyframe.frame_number))
-            last, group = max(last, keyframe.frame_number - 1), range(0)
+            last, group = keyframe.frame_number - 1, range(0)
         elif packet.type == PacketType.FRAME:
             frame = FrameGroup.from_payload(packet.payload, name, reader.header.group_frames)
             if group and frame.frame_lsb == group[0] % 256:
                 yield Duplicate(packet, group, frame.params)
+                continue
+            passed = last - ((last - frame.frame_lsb) % 256)  # the last frame numbered with these low bits
+            if passed >= 0 and passed > last - REPEAT_WINDOW:
+                yield Duplicate(packet, range(passed, passed + frame.frame_count), frame.params)
                 continue
             number = next_frame_number(last, frame.frame_lsb)
             group = range(number, number + frame.frame_count)

@@ -18,6 +18,7 @@ from codec.bitstream.walk import (
     FramePacket,
     KeyframePacket,
     Overclaim,
+    RepeatedKeyframe,
     Skipped,
     Truncated,
     walk_packets,
@@ -109,6 +110,9 @@ def inspect_packets(path: str | os.PathLike) -> Iterator[dict]:
                 fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params)}
                 if face:
                     fields.update(_params_fields(levels, quantiser, event.params, len(event.numbers), name))
+            elif isinstance(event, RepeatedKeyframe):
+                fields = {"frame": event.keyframe.frame_number, "image_bytes": len(event.keyframe.image),
+                          "duplicate": True}
             elif isinstance(event, Duplicate):
                 fields = {"frame": event.numbers[0], "frames": len(event.numbers), "params_bytes": len(event.params),
                           "duplicate": True}
