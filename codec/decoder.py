@@ -8,7 +8,9 @@ with an appearance channel (spec §4.4), BASE packets carry the later frames of 
 AV1 sequence the keyframe picture began: each is shown as it is for its own frame, and the face
 model animates the latest one until the next (model-based frame interpolation); a scene shows
 the latest one.  A lost or undecodable BASE packet breaks that sequence: the decoder animates
-the last picture it has until the next keyframe.
+the last picture it has until the next recovery point or keyframe, or, for a lost one, until it
+comes again (a retransmission: the sequence waits for it, keeping up to REPAIR_PACKETS later
+BASE packets).
 
 A damaged or missing FRAME packet is concealed by repeating the previous frame (and the
 previous parameters), with a :class:`codec.errors.DecodeWarning`; so is a stream cut short
@@ -105,6 +107,12 @@ class ConcealedFrames:
 PENDING_BYTES = 128 << 20
 
 
+#: After a lost BASE packet, the most later BASE packets a decoder keeps, undecoded, for the lost
+#: one to come again (a retransmission, spec §4.4): a round trip's worth at 15 pictures a second
+#: (half a second), and at most 8 packets' bytes held.
+REPAIR_PACKETS = 8
+
+
 def _span(frames) -> str:
     """Frame numbers for a warning: ``frame 7`` or ``frames 7-9`` (first to last)."""
     return f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
@@ -145,6 +153,10 @@ class Decoder:
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
         self._base_last: tuple[int, int] | None = None  # its (sequence, frame_number); None at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
+        #: after a lost BASE packet: the sequence's decoder, stalled until the lost one comes
+        #: again, and the BASE packets after it by count, not yet decoded (None, {}: no loss)
+        self._stalled: PictureDecoder | None = None
+        self._kept: dict[int, BasePicture] = {}
         #: frames were concealed since the last intra levels: the levels now decoded are predicted
         #: from ones the decoder lacks, and frames are held until intra levels come (§6 step 5) ...
         self._drifting = False
@@ -182,6 +194,7 @@ class Decoder:
         # decoded whole: from here on the keyframe replaces the last one
         self._base, self._keyframe, self._keyframe_packet = base, picture, keyframe
         self._base_sequence, self._base_last, self._pending = 0, None, {}
+        self._stalled, self._kept = None, {}
         self._animator, self._drifting, self._texture_behind = None, False, False
         if fit is not None:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
@@ -195,32 +208,62 @@ class Decoder:
     def _base_picture(self, base: BasePicture, offset: int) -> None:
         """Decode a BASE packet's picture in sequence order and hold it for its frame (§4.4); a
         recovery point begins the sequence again, broken or not.  A retransmission, come late
-        or not, is dropped first: its frame was shown, or a later base picture came before it."""
+        or not, is dropped first: its frame was shown, or a later base picture came before it;
+        but after a loss, the lost picture come again repairs the sequence (:meth:`_repair`)."""
         if self._keyframe is None:  # before any keyframe
             return
-        if base.frame_number < self.frame_count or (self._base_last is not None and
-                                                    base.frame_number <= self._base_last[1]):
-            return  # a retransmission: its frame was shown, or a later BASE packet came before it
         sequence, modulus = base.sequence, 256
         if self._recovery_points:
             sequence, modulus = base.sequence % SEQUENCE_MODULUS, SEQUENCE_MODULUS
-            if base.sequence & RECOVERY_POINT:
-                self._base, _ = self._begin_sequence(self._keyframe_packet)  # begun again, broken or not
-                self._base_sequence = (sequence - 1) % modulus
+        last_frame = -1 if self._base_last is None else self._base_last[1]
+        recovery = self._recovery_points and bool(base.sequence & RECOVERY_POINT)
+        if (not recovery and self._stalled is not None and base.frame_number > last_frame
+                and sequence not in self._kept):
+            self._repair(base, sequence, modulus, offset)
+            return
+        if base.frame_number < self.frame_count or base.frame_number <= last_frame:
+            return  # a retransmission: its frame was shown, or a later BASE packet came before it
+        if recovery:
+            self._base, _ = self._begin_sequence(self._keyframe_packet)  # begun again, broken or not
+            self._base_sequence, self._stalled, self._kept = (sequence - 1) % modulus, None, {}
         if self._base is None:  # the sequence is broken until a recovery point or keyframe
             return
         expected = (self._base_sequence + 1) % modulus
         if sequence != expected:
             self._warn(f"BASE packet at offset {offset} is number {sequence} of its sequence, expected {expected}: "
-                       "a base picture was lost; animating the last one until a recovery point or keyframe")
-            self._base = None
+                       "a base picture was lost; animating the last one until it comes again, a recovery point "
+                       "or a keyframe")
+            self._stalled, self._kept, self._base = self._base, {sequence: base}, None
             return
+        self._decode_base(base, sequence, offset)
+
+    def _repair(self, base: BasePicture, sequence: int, modulus: int, offset: int) -> None:
+        """After a lost BASE packet: keep ``base`` (at most REPAIR_PACKETS of them), or, when it
+        is the lost one come again, decode it and the kept ones that follow on from it (§4.4)."""
+        expected = (self._base_sequence + 1) % modulus
+        if sequence != expected:
+            self._kept[sequence] = base
+            if len(self._kept) > REPAIR_PACKETS:  # it is not coming: broken until a recovery point
+                self._stalled, self._kept = None, {}
+            return
+        self._base, self._stalled = self._stalled, None
+        while self._base is not None:
+            self._decode_base(base, sequence, offset)
+            sequence = (sequence + 1) % modulus
+            if sequence not in self._kept:
+                break
+            base = self._kept.pop(sequence)
+        if self._base is not None and self._kept:  # another one lost after it: wait for that too
+            self._stalled, self._base = self._base, None
+
+    def _decode_base(self, base: BasePicture, sequence: int, offset: int) -> None:
+        """Decode the sequence's next picture and hold it for its frame, if that is still to come."""
         try:
             picture = self._base.decode(base.image)
         except BitstreamError as exc:
             self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until a recovery point "
                        "or keyframe")
-            self._base = None
+            self._base, self._kept = None, {}
             return
         self._base_sequence, self._base_last = sequence, (base.sequence, base.frame_number)
         if base.frame_number >= self.frame_count:  # a frame still to come

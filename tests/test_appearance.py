@@ -304,14 +304,15 @@ def test_frames_after_a_lost_frame_packet_are_held_not_drawn_from_wrong_levels(s
 
 
 # the first keyframe is never lost: without it nothing decodes
-@pytest.mark.parametrize("kind, original", [(KeyframePacket, "kept"), (BasePacket, "kept"), (BasePacket, "lost"),
-                                            (FramePacket, "kept"), (FramePacket, "lost")])
+@pytest.mark.parametrize("kind, original", [(KeyframePacket, "kept"), (BasePacket, "kept"), (FramePacket, "kept"),
+                                            (FramePacket, "lost")])
 def test_a_retransmission_that_comes_late_changes_nothing(suzie_appearance, tmp_path, kind, original):
     """A packet sent again three packets later (an ARQ retransmission after a round trip) of
     each type: the decoder drops the copy, so the frames are those of the stream without it —
     the undamaged stream's where the original came (spec §4, §4.4, §5), the loss's where it was
     lost.  Read forward, the late FRAME copy was once numbered 256 frames on and had the decoder
-    conceal hundreds of frames; the late BASE and KEYFRAME copies broke the base layer."""
+    conceal hundreds of frames; the late BASE and KEYFRAME copies broke the base layer.  (A lost
+    BASE packet come again is the next test's.)"""
     frames, out, _ = suzie_appearance
     data = out.read_bytes()
     with FcbReader(out) as reader:
@@ -331,6 +332,41 @@ def test_a_retransmission_that_comes_late_changes_nothing(suzie_appearance, tmp_
     assert len(decoded) == len(wanted) == len(frames)
     for a, b in zip(decoded, wanted):
         np.testing.assert_array_equal(a.y, b.y)
+
+
+def test_a_lost_base_picture_that_comes_again_repairs_the_sequence(tmp_path):
+    """suzie at 8 kbit/s without recovery points, its third BASE packet lost and sent again three
+    packets later, after the next two: the decoder keeps those two, decodes the lost one when it
+    comes and then them, so every frame from the next base picture on is the undamaged stream's
+    (spec §4.4); without the copy the sequence stays broken to the end."""
+    info, frames = frames_of("suzie_qcif_120f", 60)
+    out = tmp_path / "s.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        encode(frames, out, info=info, rate=8, recovery_period=0)
+    data = out.read_bytes()
+    with FcbReader(out) as reader:
+        events = [e for e in walk_packets(reader) if hasattr(e, "packet")]
+    bases = [e for e in events if isinstance(e, BasePacket)]
+    lost = bases[2].packet
+    later = events[[e.packet for e in events].index(lost) + 3].packet
+    assert bases[4].packet.offset < later.offset + later.size  # two BASE packets come before the copy
+    kept = data[: lost.offset] + data[lost.offset + lost.size :]
+    at = later.offset + later.size - lost.size
+    resent, cut = tmp_path / "resent.fcb", tmp_path / "cut.fcb"
+    resent.write_bytes(kept[:at] + data[lost.offset : lost.offset + lost.size] + kept[at:])
+    cut.write_bytes(kept)
+    with pytest.warns(DecodeWarning, match="a base picture was lost"):
+        repaired = list(Decoder(resent))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecodeWarning)
+        broken = list(Decoder(cut))
+    clean = list(Decoder(out))
+    after = bases[3].base.frame_number
+    assert len(repaired) == len(clean) == len(frames)
+    for a, b in zip(repaired[after:], clean[after:]):
+        np.testing.assert_array_equal(a.y, b.y)
+    assert not np.array_equal(broken[-1].y, clean[-1].y)
 
 
 @pytest.mark.slow

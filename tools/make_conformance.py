@@ -185,14 +185,15 @@ def repeated(data: bytes, copies: dict[int, int]) -> bytes:
     return out + data[pos:]
 
 
-def resent(data: bytes, later: dict[int, int]) -> bytes:
+def resent(data: bytes, later: dict[int, int], lost: bool = False) -> bytes:
     """``data`` with the packet at each offset sent again that many packets after itself (a
-    retransmission that comes late)."""
+    retransmission that comes late); ``lost``: the first time it was lost."""
     rows = packets(data)
     out, pos, due = b"", 0, {}
     for i, r in enumerate(rows):
         packet = data[r["offset"] : r["offset"] + r["size"]]
-        out += data[pos : r["offset"]] + packet + b"".join(due.pop(i, []))
+        first = b"" if lost and r["offset"] in later else packet
+        out += data[pos : r["offset"]] + first + b"".join(due.pop(i, []))
         pos = r["offset"] + r["size"]
         if r["offset"] in later:
             due.setdefault(i + later[r["offset"]], []).append(packet)
@@ -293,6 +294,11 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                        "FRAME packet each sent again three packets later (retransmissions that come "
                                        "late): the copies are discarded and the frames are those of appearance_qcif "
                                        "(spec §4, §4.4, §5)", MODEL_LIMITS)
+    cases["appearance_resent_base"] = (resent(appearance, {third_base["offset"]: 3}, lost=True),
+                                       "the appearance stream (no recovery points) with its third BASE packet lost "
+                                       "and sent again three packets later: the sequence waits, keeping the BASE "
+                                       "packets after the loss, and the copy repairs it; from the next base picture "
+                                       "on the frames are those of appearance_qcif (spec §4.4, Loss)", MODEL_LIMITS)
     rekeyed = cases["model_rekey"][0]
     keys = [r for r in packets(rekeyed) if r["type"] == "keyframe"]
     stale = rekeyed[keys[0]["offset"] : keys[0]["offset"] + keys[0]["size"]]
