@@ -156,7 +156,7 @@ class Decoder:
         #: after a lost BASE packet: the sequence's decoder, stalled until the lost one comes
         #: again, and the BASE packets after it by count, not yet decoded (None, {}: no loss)
         self._stalled: PictureDecoder | None = None
-        self._kept: dict[int, BasePicture] = {}
+        self._kept: dict[int, tuple[BasePicture, int]] = {}  # (packet, its offset) by count
         #: frames were concealed since the last intra levels: the levels now decoded are predicted
         #: from ones the decoder lacks, and frames are held until intra levels come (§6 step 5) ...
         self._drifting = False
@@ -186,12 +186,19 @@ class Decoder:
 
     def _start_keyframe(self, keyframe: Keyframe) -> None:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
-        keyframe with an empty fit is a scene keyframe (§4.3): no face to animate."""
+        keyframe with an empty fit is a scene keyframe (§4.3): no face to animate.
+
+        A late keyframe, one whose frame was already shown (it was lost and came again), takes
+        over as any does, but the levels decoded since its frame were predicted from ones it
+        resets, so frames are held until intra levels; and the BASE packets of its sequence that
+        came before it, kept while the last sequence waited, are decoded (§4.4)."""
         base, picture = self._begin_sequence(keyframe)
         fit = None
         if self._model is not None and keyframe.fit:
             fit = decode_fit(keyframe.fit, self.name, len(self._model.vertices))
         # decoded whole: from here on the keyframe replaces the last one
+        late = keyframe.frame_number < self.frame_count
+        kept = {n: b for n, b in self._kept.items() if b[0].frame_number > keyframe.frame_number} if late else {}
         self._base, self._keyframe, self._keyframe_packet = base, picture, keyframe
         self._base_sequence, self._base_last, self._pending = 0, None, {}
         self._stalled, self._kept = None, {}
@@ -199,6 +206,11 @@ class Decoder:
         if fit is not None:
             self._animator = FaceAnimator(self._keyframe, self._model, fit, self.header.chroma)
             self._params.reset()
+            self._drifting = late
+        if kept:  # its sequence's first pictures came before it: decode them as they run on
+            self._stalled, self._base, self._kept = self._base, None, kept
+            if 1 in kept:
+                self._repair(*self._kept.pop(1), 1, SEQUENCE_MODULUS if self._recovery_points else 256)
 
     def _begin_sequence(self, keyframe: Keyframe) -> tuple[PictureDecoder, Frame]:
         """A new decoder of the AV1 sequence ``keyframe``'s picture begins, and that picture."""
@@ -219,7 +231,7 @@ class Decoder:
         recovery = self._recovery_points and bool(base.sequence & RECOVERY_POINT)
         if (not recovery and self._stalled is not None and base.frame_number > last_frame
                 and sequence not in self._kept):
-            self._repair(base, sequence, modulus, offset)
+            self._repair(base, offset, sequence, modulus)
             return
         if base.frame_number < self.frame_count or base.frame_number <= last_frame:
             return  # a retransmission: its frame was shown, or a later BASE packet came before it
@@ -233,16 +245,16 @@ class Decoder:
             self._warn(f"BASE packet at offset {offset} is number {sequence} of its sequence, expected {expected}: "
                        "a base picture was lost; animating the last one until it comes again, a recovery point "
                        "or a keyframe")
-            self._stalled, self._kept, self._base = self._base, {sequence: base}, None
+            self._stalled, self._kept, self._base = self._base, {sequence: (base, offset)}, None
             return
         self._decode_base(base, sequence, offset)
 
-    def _repair(self, base: BasePicture, sequence: int, modulus: int, offset: int) -> None:
+    def _repair(self, base: BasePicture, offset: int, sequence: int, modulus: int) -> None:
         """After a lost BASE packet: keep ``base`` (at most REPAIR_PACKETS of them), or, when it
         is the lost one come again, decode it and the kept ones that follow on from it (§4.4)."""
         expected = (self._base_sequence + 1) % modulus
         if sequence != expected:
-            self._kept[sequence] = base
+            self._kept[sequence] = base, offset
             if len(self._kept) > REPAIR_PACKETS:  # it is not coming: broken until a recovery point
                 self._stalled, self._kept = None, {}
             return
@@ -252,7 +264,7 @@ class Decoder:
             sequence = (sequence + 1) % modulus
             if sequence not in self._kept:
                 break
-            base = self._kept.pop(sequence)
+            base, offset = self._kept.pop(sequence)
         if self._base is not None and self._kept:  # another one lost after it: wait for that too
             self._stalled, self._base = self._base, None
 
@@ -348,8 +360,13 @@ class Decoder:
                                              "is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                 elif isinstance(event, KeyframePacket):
+                    late = event.keyframe.frame_number < self.frame_count
                     try:
                         self._start_keyframe(event.keyframe)
+                        if late:
+                            self._warn(f"KEYFRAME packet at offset {event.packet.offset} for frame "
+                                       f"{event.keyframe.frame_number} came after its frame was shown (lost and "
+                                       "sent again): taken, and frames held until intra levels")
                     except BitstreamError as exc:
                         if self._keyframe is None:  # nothing to show without the first
                             raise

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -367,6 +369,28 @@ def test_a_lost_base_picture_that_comes_again_repairs_the_sequence(tmp_path):
     for a, b in zip(repaired[after:], clean[after:]):
         np.testing.assert_array_equal(a.y, b.y)
     assert not np.array_equal(broken[-1].y, clean[-1].y)
+
+
+def test_a_keyframe_that_comes_again_late_takes_over_its_sequence():
+    """The conformance case appearance_late_keyframe: appearance_rekey with its second keyframe
+    (frame 20) lost and sent again after its first FRAME packet and two BASE packets of its
+    sequence.  The decoder takes it late, holds the frames until intra levels, and decodes those
+    two BASE packets as its sequence's: from the first base picture after the hold, every frame
+    is within the conformance limits of the undamaged stream's (the spring mesh, which began
+    again later, converges), where the keyframe was once dropped and the old fit animated."""
+    cases = Path(__file__).resolve().parents[1] / "conformance" / "cases"
+    with pytest.warns(DecodeWarning, match="came after its frame was shown"):
+        late = list(Decoder(cases / "appearance_late_keyframe" / "stream.fcb"))
+    clean = list(Decoder(cases / "appearance_rekey" / "stream.fcb"))
+    limits = json.loads((cases / "appearance_late_keyframe" / "test.json").read_text())["limits"]
+    with FcbReader(cases / "appearance_late_keyframe" / "stream.fcb") as reader:
+        bases = [e.base.frame_number for e in walk_packets(reader) if isinstance(e, BasePacket)]
+    assert len(late) == len(clean) == 40
+    back = min(n for n in bases if n > 30)  # held to the intra frame at 30, then its next picture
+    for a, b in zip(late[back:], clean[back:]):
+        d = a.y.astype(np.float64) - b.y
+        assert np.sqrt(np.mean(d**2)) <= limits["rmse"] and np.abs(d).max() <= limits["peak"]
+    assert np.sqrt(np.mean((late[25].y.astype(np.float64) - clean[25].y) ** 2)) > 5  # before it came
 
 
 @pytest.mark.slow

@@ -269,11 +269,12 @@ def listing_frames(data: bytes) -> list[int]:
     return [r["frame"] for r in inspect_packets(io.BytesIO(data)) if r["type"] == "frame" and not r.get("duplicate")]
 
 
-def test_a_keyframe_for_frames_already_numbered_is_dropped_by_decoder_trace_and_listing():
-    """Frames 0-5, then a keyframe numbered 3 and its frame: no writer sends a keyframe for a
-    frame already numbered (spec §4), so it is a retransmission come late, and the FRAME packet
-    with low byte 3 is for frames just passed (§5): both are dropped, by the decoder, the trace
-    and the listing alike (which once numbered that frame 259 and concealed 253 frames)."""
+def test_a_late_keyframe_is_taken_and_its_first_frames_packet_dropped_alike_everywhere():
+    """Frames 0-5, then a keyframe numbered 3 and its frame: a keyframe after the last one's
+    frame comes late (lost and sent again, spec §4): it is taken, and ``last`` stays at
+    max(5, 3 - 1), so the FRAME packet with low byte 3 is for frames just passed (§5) and is
+    dropped — by the decoder, the trace and the listing alike (the FRAME packet was once
+    numbered 259, with 253 frames concealed before it)."""
     reader, fit = reference_fit("suzie_qcif_120f")
     first = reader.read_frame()
     buf = io.BytesIO()
@@ -287,11 +288,12 @@ def test_a_keyframe_for_frames_already_numbered_is_dropped_by_decoder_trace_and_
     writer.end()
     data = buf.getvalue()
     rows = list(inspect_packets(io.BytesIO(data)))
-    assert [r["frame"] for r in rows if r["type"] == "keyframe"] == [0, 3]
-    assert [r.get("duplicate", False) for r in rows if r["type"] in ("keyframe", "frame")][-2:] == [True, True]
+    keyframes = [(r["frame"], r.get("duplicate", False)) for r in rows if r["type"] == "keyframe"]
+    assert keyframes == [(0, False), (3, False)]
+    assert [r.get("duplicate", False) for r in rows if r["type"] == "frame"][-1]
     assert listing_frames(data) == [f["frame"] for f in stream_trace(io.BytesIO(data))["frames"]] == list(range(6))
-    assert [k["frame"] for k in stream_trace(io.BytesIO(data))["keyframes"]] == [0]
-    with pytest.warns(DecodeWarning, match="repeats the keyframe of frame 3: dropped"):
+    assert [k["frame"] for k in stream_trace(io.BytesIO(data))["keyframes"]] == [0, 3]
+    with pytest.warns(DecodeWarning, match="came after its frame was shown"):
         decoder = Decoder(io.BytesIO(data))
         # the END packet counts the 7 frames the writer was given: the seventh is concealed
         assert sum(1 for _ in decoder) == 7 and list(decoder.concealed) == [6]

@@ -25,7 +25,7 @@ frame_number (varint), sequence (u8), image (rest); §5 frame numbers from
 frame_lsb and the group length of §5.3 (af(short), as(count), else the
 header's group_frames), a FRAME repeating the frame_lsb of the group just
 numbered, or that of one of the last 64 frames numbered, is a duplicate; a
-KEYFRAME for a frame already numbered, or with the last one's payload, is a
+KEYFRAME for a frame before the last one's, or with its payload, is a
 repeat; §5 the frames that carry levels (position i mod level_interval =
 level_interval - 1, or the group's last), the others listed with nulls;
 §5.1 ``parse_model_frame`` and the prediction L = values (intra) or
@@ -46,7 +46,8 @@ trace (``python -m codec.bitstream.param_trace``) was seen to do as a black box:
   KEYFRAME, a damaged first KEYFRAME (it is listed in "damaged").
 * A packet length field over 4 bytes or over 16,777,216 after the HEADER
   ends the trace as truncated.
-* "damaged" offsets count from the start of the file.
+* A KEYFRAME sets the previous frame number for §5 to max(previous,
+  frame_number - 1); "damaged" offsets count from the start of the file.
 """
 
 import json
@@ -231,7 +232,7 @@ def parse_stream(data):
              "frame_count": None, "truncated": False}
     prev_frame = -1                         # §5: −1 before the first FRAME
     group_start = None                      # §5: first frame of the last FRAME group
-    last_key = None                         # §4: the last KEYFRAME's payload
+    last_key = None                         # §4: the last KEYFRAME's frame_number and payload
     face = False                            # the last KEYFRAME has a face-model fit
     levels = [0] * N_POSE + [0] * (N_GROUPS * N_COEFFS)      # L'
     while pos < len(data):
@@ -258,16 +259,17 @@ def parse_stream(data):
                 kf = parse_keyframe(payload, mode)
             except BadSyntax as e:
                 raise Reject(f"KEYFRAME at {start}: {e}") from None
-            # §4: a KEYFRAME for a frame already numbered, or with the last
-            # one's payload, is a repeat (a retransmission): discarded.
-            if kf["frame"] <= prev_frame or payload == last_key:
+            # §4: a KEYFRAME for a frame before the last one's, or with its
+            # payload, is a repeat (a retransmission): discarded.
+            if last_key is not None and (kf["frame"] < last_key[0] or payload == last_key[1]):
                 continue
-            last_key = payload
+            last_key = kf["frame"], payload
             trace["keyframes"].append(kf)
             # §4: "the next FRAME packet after a keyframe codes the
             # keyframe's own frame": frame numbering continues from
-            # frame_number - 1.
-            prev_frame = kf["frame"] - 1
+            # frame_number - 1 unless FRAME packets already went further
+            # (a late keyframe, come again after its first frames).
+            prev_frame = max(prev_frame, kf["frame"] - 1)
             group_start = None              # §5: duplicates are looked for after it
             levels = [0] * len(levels)      # L' ← 0 after a keyframe
             face = kf["fit"] is not None    # §4.3: after a scene keyframe, no parameters

@@ -105,10 +105,11 @@ def model_stream(n: int, *, quantiser: Quantiser | None = None, intra_period: in
     return buf.getvalue()
 
 
-def appearance_stream(n: int, target: float, recovery_s: float | None = None) -> bytes:
+def appearance_stream(n: int, target: float, recovery_s: float | None = None, rekey_at: int | None = None) -> bytes:
     """A MODEL stream with an appearance channel (spec §4.4): suzie's first ``n`` frames as base
     pictures, planned for ``target`` bits a second as ``fc-encode --rate`` plans them (half-size
-    pictures at low targets), and the known trajectory of :func:`motion` as the parameters."""
+    pictures at low targets), and the known trajectory of :func:`motion` as the parameters;
+    ``rekey_at``: a second keyframe there, of that frame, beginning a second sequence."""
     frame, info, fit = suzie_keyframe()
     with Y4MReader(SHARED / "suzie_qcif_120f.y4m") as reader:
         sources = [reader.read_frame() for _ in range(n)]
@@ -120,6 +121,8 @@ def appearance_stream(n: int, target: float, recovery_s: float | None = None) ->
     enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, pictures=appearance)
     enc.keyframe(0, frame, fit)
     for i in range(n):
+        if i == rekey_at:
+            enc.keyframe(i, sources[i], fit)
         enc.frame(i, poses[i], coeffs[i], sources[i])
     writer.end()
     appearance.close()
@@ -299,6 +302,15 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
                                        "and sent again three packets later: the sequence waits, keeping the BASE "
                                        "packets after the loss, and the copy repairs it; from the next base picture "
                                        "on the frames are those of appearance_qcif (spec §4.4, Loss)", MODEL_LIMITS)
+    rekeyed_appearance = appearance_stream(40, 8000, rekey_at=20)
+    cases["appearance_rekey"] = (rekeyed_appearance, "the appearance stream with a second KEYFRAME at frame 20, "
+                                 "which begins a second AV1 sequence (spec §4.4)", MODEL_LIMITS)
+    second_key = [r for r in packets(rekeyed_appearance) if r["type"] == "keyframe"][1]
+    cases["appearance_late_keyframe"] = (resent(rekeyed_appearance, {second_key["offset"]: 3}, lost=True),
+                                         "appearance_rekey with its second KEYFRAME lost and sent again three packets "
+                                         "later, after its first FRAME packet: it is taken late, the frames after it "
+                                         "are held until intra levels, and the BASE packets of its sequence that came "
+                                         "before it are decoded (spec §4, §4.4)", MODEL_LIMITS)
     rekeyed = cases["model_rekey"][0]
     keys = [r for r in packets(rekeyed) if r["type"] == "keyframe"]
     stale = rekeyed[keys[0]["offset"] : keys[0]["offset"] + keys[0]["size"]]

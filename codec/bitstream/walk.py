@@ -18,8 +18,8 @@ Events, in stream order:
 * :class:`Duplicate`: an intact FRAME packet that repeats the group just numbered, or that
   is for frames among the last :data:`REPEAT_WINDOW` numbered (a retransmission that came late,
   §5): dropped;
-* :class:`RepeatedKeyframe`: an intact KEYFRAME for a frame already numbered, or that repeats
-  the last one (a retransmission, §4): dropped;
+* :class:`RepeatedKeyframe`: an intact KEYFRAME for a frame before the last KEYFRAME's, or
+  with its payload (a retransmission, §4): dropped;
 * :class:`Overclaim`: the next packet's ``missing`` frames would take the concealed frames past
   the bound of §6 step 11; a reader that outputs frames stops here (the walk goes on, for
   readers that list packets);
@@ -137,7 +137,7 @@ class Duplicate:
 
 @dataclass(frozen=True)
 class RepeatedKeyframe:
-    """An intact KEYFRAME for a frame already numbered, or with the last KEYFRAME's payload: a
+    """An intact KEYFRAME for a frame before the last KEYFRAME's, or with its payload: a
     retransmission, dropped (§4); it changes no frame number."""
 
     packet: RawPacket
@@ -190,7 +190,7 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
     """The events of the packets after the HEADER of an opened stream (module docstring).
 
     The frame-number counter ``last`` of spec §5 starts at −1: a KEYFRAME sets it to
-    frame_number − 1, a FRAME to the last frame number of its group; a FRAME whose
+    max(last, frame_number − 1), a FRAME to the last frame number of its group; a FRAME whose
     frame_lsb is that of the first frame of the group numbered last (since the last KEYFRAME),
     or of one of the last REPEAT_WINDOW frames, is a duplicate and leaves it, and so does a
     repeated KEYFRAME.
@@ -198,7 +198,7 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
     name = reader.name
     last = -1
     group = range(0)  # the frames of the FRAME packet numbered last
-    key: bytes | None = None  # the last KEYFRAME's payload
+    key: tuple[int, bytes] | None = None  # the last KEYFRAME's frame_number and payload
     coded = concealed = 0  # frames numbered in FRAME packets, and frames shown missing, so far
     packets = iter(reader)
     while True:
@@ -214,13 +214,13 @@ def walk_packets(reader: FcbReader) -> Iterator[Event]:
             continue
         if packet.type == PacketType.KEYFRAME:
             keyframe = Keyframe.from_payload(packet.payload, name)
-            # a writer's keyframe shows a frame not yet numbered: this one is a retransmission
-            if keyframe.frame_number <= last or packet.payload == key:
+            # a writer's keyframes come in frame order: this one is a retransmission
+            if key is not None and (keyframe.frame_number < key[0] or packet.payload == key[1]):
                 yield RepeatedKeyframe(packet, keyframe)
                 continue
-            key = packet.payload
+            key = keyframe.frame_number, packet.payload
             event: Event = KeyframePacket(packet, keyframe, range(last + 1, keyframe.frame_number))
-            last, group = keyframe.frame_number - 1, range(0)
+            last, group = max(last, keyframe.frame_number - 1), range(0)
         elif packet.type == PacketType.FRAME:
             frame = FrameGroup.from_payload(packet.payload, name, reader.header.group_frames)
             if group and frame.frame_lsb == group[0] % 256:
