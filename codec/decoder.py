@@ -20,9 +20,10 @@ picture as it is, so none is drawn from wrong levels or worse than a freeze of t
 A stream whose signature, header or first keyframe is missing or damaged cannot be decoded
 and raises :class:`codec.errors.BitstreamError`.  A later keyframe restarts decoding there
 (re-sync).  A retransmission of any packet, straight after it or late, is dropped: a FRAME
-packet for frames already numbered, a KEYFRAME for a frame already numbered or the last
-keyframe again (both found by :func:`codec.bitstream.walk.walk_packets`), a BASE packet for a
-frame already shown or not after the last base picture.
+packet for frames already numbered, a KEYFRAME for a frame before the last keyframe's or the
+last keyframe again (both found by :func:`codec.bitstream.walk.walk_packets`), a BASE packet
+for a frame already shown or not after the last base picture.  A keyframe that comes again
+after its first frames is taken late (:meth:`Decoder._start_keyframe`).
 
 Memory stays bounded whatever the stream claims: gaps are concealed one frame at a time, the
 concealed frames are kept as ranges (:class:`ConcealedFrames`), and a stream that claims more
@@ -151,7 +152,7 @@ class Decoder:
         #: BASE sequences count modulo 128 and mark recovery points from version 5 on (§4.4, §7)
         self._recovery_points = self.header.version[0] >= 5
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
-        self._base_last: tuple[int, int] | None = None  # its (sequence, frame_number); None at a keyframe
+        self._base_frame = -1  # the frame of the last BASE picture decoded; -1 at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
         #: after a lost BASE packet: the sequence's decoder, stalled until the lost one comes
         #: again, and the BASE packets after it by count, not yet decoded (None, {}: no loss)
@@ -184,14 +185,15 @@ class Decoder:
             self.concealed.add(number)
             yield self._deliver(self._picture if self._picture is not None else self._keyframe)
 
-    def _start_keyframe(self, keyframe: Keyframe) -> None:
+    def _start_keyframe(self, keyframe: Keyframe) -> bool:
         """Decode a KEYFRAME's picture and, in MODEL mode, its fit (spec §4, §6 step 5a); a MODEL
         keyframe with an empty fit is a scene keyframe (§4.3): no face to animate.
 
         A late keyframe, one whose frame was already shown (it was lost and came again), takes
         over as any does, but the levels decoded since its frame were predicted from ones it
         resets, so frames are held until intra levels; and the BASE packets of its sequence that
-        came before it, kept while the last sequence waited, are decoded (§4.4)."""
+        came before it, kept while the last sequence waited, are decoded (§4.4).  Returns whether
+        it was late."""
         base, picture = self._begin_sequence(keyframe)
         fit = None
         if self._model is not None and keyframe.fit:
@@ -200,7 +202,7 @@ class Decoder:
         late = keyframe.frame_number < self.frame_count
         kept = {n: b for n, b in self._kept.items() if b[0].frame_number > keyframe.frame_number} if late else {}
         self._base, self._keyframe, self._keyframe_packet = base, picture, keyframe
-        self._base_sequence, self._base_last, self._pending = 0, None, {}
+        self._base_sequence, self._base_frame, self._pending = 0, -1, {}
         self._stalled, self._kept = None, {}
         self._animator, self._drifting, self._texture_behind = None, False, False
         if fit is not None:
@@ -210,7 +212,14 @@ class Decoder:
         if kept:  # its sequence's first pictures came before it: decode them as they run on
             self._stalled, self._base, self._kept = self._base, None, kept
             if 1 in kept:
-                self._repair(*self._kept.pop(1), 1, SEQUENCE_MODULUS if self._recovery_points else 256)
+                self._repair(*self._kept.pop(1), 1, self._modulus)
+        return late
+
+    @property
+    def _modulus(self) -> int:
+        """What BASE counts run modulo: 128 from version 5 on, whose bit 7 marks recovery points
+        (§4.4, §7), else 256."""
+        return SEQUENCE_MODULUS if self._recovery_points else 256
 
     def _begin_sequence(self, keyframe: Keyframe) -> tuple[PictureDecoder, Frame]:
         """A new decoder of the AV1 sequence ``keyframe``'s picture begins, and that picture."""
@@ -224,16 +233,14 @@ class Decoder:
         but after a loss, the lost picture come again repairs the sequence (:meth:`_repair`)."""
         if self._keyframe is None:  # before any keyframe
             return
-        sequence, modulus = base.sequence, 256
-        if self._recovery_points:
-            sequence, modulus = base.sequence % SEQUENCE_MODULUS, SEQUENCE_MODULUS
-        last_frame = -1 if self._base_last is None else self._base_last[1]
+        modulus = self._modulus
+        sequence = base.sequence % modulus
         recovery = self._recovery_points and bool(base.sequence & RECOVERY_POINT)
-        if (not recovery and self._stalled is not None and base.frame_number > last_frame
+        if (not recovery and self._stalled is not None and base.frame_number > self._base_frame
                 and sequence not in self._kept):
             self._repair(base, offset, sequence, modulus)
             return
-        if base.frame_number < self.frame_count or base.frame_number <= last_frame:
+        if base.frame_number < self.frame_count or base.frame_number <= self._base_frame:
             return  # a retransmission: its frame was shown, or a later BASE packet came before it
         if recovery:
             self._base, _ = self._begin_sequence(self._keyframe_packet)  # begun again, broken or not
@@ -277,7 +284,7 @@ class Decoder:
                        "or keyframe")
             self._base, self._kept = None, {}
             return
-        self._base_sequence, self._base_last = sequence, (base.sequence, base.frame_number)
+        self._base_sequence, self._base_frame = sequence, base.frame_number
         if base.frame_number >= self.frame_count:  # a frame still to come
             self._pending[base.frame_number] = picture
             while len(self._pending) > self._max_pending:  # a writer never holds back more (spec §4.4)
@@ -360,10 +367,8 @@ class Decoder:
                                              "is damaged")
                     self._warn(f"damaged {packet.type_name} packet at offset {packet.offset} skipped")
                 elif isinstance(event, KeyframePacket):
-                    late = event.keyframe.frame_number < self.frame_count
                     try:
-                        self._start_keyframe(event.keyframe)
-                        if late:
+                        if self._start_keyframe(event.keyframe):
                             self._warn(f"KEYFRAME packet at offset {event.packet.offset} for frame "
                                        f"{event.keyframe.frame_number} came after its frame was shown (lost and "
                                        "sent again): taken, and frames held until intra levels")
