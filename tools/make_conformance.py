@@ -317,8 +317,8 @@ def build_cases() -> dict[str, tuple[bytes, str, dict]]:
     after = keys[1]["offset"] + keys[1]["size"]
     cases["model_stale_keyframe"] = (rekeyed[:after] + stale + rekeyed[after:],
                                      "the re-keyed MODEL stream with its first KEYFRAME (frame 0) sent again after "
-                                     "the second (frame 15): a keyframe for a frame already numbered is a repeat, "
-                                     "discarded; the frames are those of model_rekey (spec §4)", MODEL_LIMITS)
+                                     "the second (frame 15): a keyframe for a frame before the last one's is a "
+                                     "repeat, discarded; the frames are those of model_rekey (spec §4)", MODEL_LIMITS)
     recovering = appearance_stream(40, 8000, recovery_s=0.5)
     cases["appearance_recovery"] = (without_nth(recovering, "base", 1),
                                     "an appearance stream with a recovery point (a BASE packet of sequence 1, "
