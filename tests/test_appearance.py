@@ -123,6 +123,31 @@ def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_
     finally:
         layer.close()
 
+def test_a_keyframe_the_stream_has_saved_for_may_cost_more_than_the_loan():
+    """A keyframe over the base layer's bits of KEYFRAME_LOAN_S is coded again coarser when the
+    stream is on its budget line, since the loan would hold pictures back; but where the stream
+    is under its line by that keyframe and a picture, it is paid from what was saved and is
+    kept at its CRF (a still face's stream would otherwise never get its finer sequence)."""
+    info, frames = frames_of("suzie_qcif_120f", 120)
+    fps = float(info.fps)
+    loan_bits = KEYFRAME_LOAN_S * plan_rate(4000, 176, 144, fps).base_rate
+    sizes = {}
+    for saved in (False, True):
+        layer = AppearanceLayer(176, 144, fps, 4000)
+        try:
+            layer.crf = fine = 32  # a keyframe of 11.5 kbit here: over the loan, under the savings
+            number = 119
+            line = layer.target * (number + 1) / fps / 8  # bytes
+            data, _ = layer.key(number, frames[number], spent_bytes=0 if saved else int(line))
+            sizes[saved] = 8 * len(data), layer.crf
+        finally:
+            layer.close()
+    key_bits, crf = sizes[True]
+    assert crf == fine and loan_bits < key_bits < 4000 * 120 / fps - layer.plan.picture_bits(fps)
+    coarser_bits, coarser_crf = sizes[False]
+    assert coarser_crf > fine and coarser_bits < key_bits
+
+
 
 def test_a_stream_with_a_finer_keyframe_and_recovery_points_is_the_same_every_run(tmp_path):
     """suzie at 32 kbit/s with a recovery point every 0.25 s: the finer sequence's keyframe comes

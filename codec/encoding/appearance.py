@@ -187,10 +187,13 @@ class AppearanceLayer:
         return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf,
                                 self.plan.half)
 
-    def _keyframe_budget(self) -> float:
-        """The most bits a keyframe may take: the base layer's bits of KEYFRAME_LOAN_S, by when
-        the budget line wants the stream back on it."""
-        return self.plan.base_rate * KEYFRAME_LOAN_S
+    def _keyframe_budget(self, number: int, spent_bytes: int) -> float:
+        """The most bits a keyframe for frame ``number`` may take: the base layer's bits of
+        KEYFRAME_LOAN_S, by when the budget line wants the stream back on it, or, if more, what
+        the stream's ``spent_bytes`` are under the line by, less a picture (a keyframe paid
+        from what the stream saved holds no picture back)."""
+        saved = self.target * (number + 1) / self.fps - 8 * spent_bytes - self.plan.picture_bits(self.fps)
+        return max(self.plan.base_rate * KEYFRAME_LOAN_S, saved)
 
     def measured_crf(self) -> int | None:
         """The CRF at which this sequence's pictures would cost the plan's bits per picture
@@ -207,22 +210,20 @@ class AppearanceLayer:
         """Whether frame ``number`` should be a keyframe, to begin a sequence at a CRF
         RETUNE_STEPS or more finer than the running one: with the stream's ``spent_bytes`` under
         the budget line by what that keyframe will cost (this sequence's keyframe, with twice the
-        bits every CRF_STEPS_PER_DOUBLING steps finer) and a picture still being coded, and the
-        keyframe within what :meth:`key` lets one cost.  Asked again, after a keyframe that did
-        not come (the face not found again), only once RETUNE_PICTURES more pictures are in."""
+        bits every CRF_STEPS_PER_DOUBLING steps finer) and a picture still being coded, so
+        :meth:`key` pays it from what was saved.  Asked again, after a keyframe that did not come
+        (the face not found again), only once RETUNE_PICTURES more pictures are in."""
         crf = self.measured_crf()
         if crf is None or self.crf - crf < RETUNE_STEPS or self._pictures_measured < self._ask_after:
             return False
         keyframe = self._key_bits * 2 ** ((self.crf - crf) / CRF_STEPS_PER_DOUBLING)
-        if keyframe > self._keyframe_budget():
-            return False
         line = self.target * (number + 1) / self.fps
         if 8 * spent_bytes + keyframe + self.plan.picture_bits(self.fps) > line:
             return False
         self._ask_after = self._pictures_measured + RETUNE_PICTURES
         return True
 
-    def key(self, number: int, frame: Frame, decoded: bool = True) -> tuple[bytes, Frame]:
+    def key(self, number: int, frame: Frame, decoded: bool = True, spent_bytes: int = 0) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence,
         at the CRF the last sequence's pictures measured (the planned one at the first); returns
         its bytes and the decoded picture (always: the sequence's decoder needs it).
@@ -233,7 +234,7 @@ class AppearanceLayer:
         measured = self.measured_crf()
         self.crf = self.crf if measured is None else measured
         data = self._begin_sequence(frame)
-        allowed = self._keyframe_budget()
+        allowed = self._keyframe_budget(number, spent_bytes)
         if 8 * len(data) > allowed and self.crf < MAX_CRF:
             self.crf = min(MAX_CRF, self.crf + math.ceil(CRF_STEPS_PER_DOUBLING * math.log2(8 * len(data) / allowed)))
             data = self._begin_sequence(frame)

@@ -65,7 +65,7 @@ class KeyframePictures:
         self.quality = quality
         self.pictures = 0  # base pictures sent: none
 
-    def key(self, number: int, frame: Frame, decoded: bool) -> tuple[bytes, Frame | None]:
+    def key(self, number: int, frame: Frame, decoded: bool, spent_bytes: int = 0) -> tuple[bytes, Frame | None]:
         """The keyframe picture of ``frame``, and, if ``decoded``, what the decoder will show."""
         picture = encode_keyframe(frame, self.quality)
         return picture, decode_keyframe(picture, frame.y.shape[1], frame.y.shape[0]) if decoded else None
@@ -128,7 +128,7 @@ class ModelStreamEncoder:
     def _picture(self, number: int, frame: Frame, decoded: bool, fit: bytes = b"") -> Frame | None:
         """Write a KEYFRAME of ``frame`` with ``fit``; returns the picture the decoder will show
         if ``decoded`` (the strategy may return it anyway)."""
-        picture, shown = self.pictures.key(number, frame, decoded)
+        picture, shown = self.pictures.key(number, frame, decoded, self.writer.total_bytes)
         self.writer.keyframe(Keyframe(number, picture, fit, self.pictures.image_codec))
         return shown
 
