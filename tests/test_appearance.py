@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import warnings
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import clip_path, shared_file
+from conftest import clip_path, shared_file, shared_variant
 
 from codec.bench.face_box import face_box_from_landmarks
 from codec.bitstream.packets import Keyframe
@@ -31,7 +32,8 @@ from codec.encoding.appearance import (
 )
 from codec.errors import DecodeWarning
 from codec.files.y4m import Y4MReader
-from codec.frame import Frame
+from codec.frame import Frame, StreamInfo
+from codec.metrics import psnr
 from codec.report.report import measure
 
 
@@ -197,6 +199,49 @@ def test_every_keyframes_bits_are_lent_over_the_loan_time():
             assert not layer.due(past_loan, int(layer.target * (past_loan + 1) / fps / 8 + 0.2 * key / 8))
     finally:
         layer.close()
+
+
+def test_a_refit_keyframe_waits_until_the_last_keyframes_loan_is_repaid():
+    """Right after a keyframe the stream is over its line by that keyframe: another one then
+    would hold back the base pictures until both are repaid, so a re-fit may not come; once the
+    loan is repaid it may, and before that only where the stream has room for one more."""
+    info, frames = frames_of("suzie_qcif_120f", 60)
+    fps = float(info.fps)
+    layer = AppearanceLayer(176, 144, fps, 4000)
+    try:
+        key = 8 * len(layer.key(0, frames[0])[0])
+
+        def line(number: int) -> float:  # bytes: exactly on the line
+            return layer.target * (number + 1) / fps / 8
+
+        soon = layer.plan.interval
+        assert not layer.affords_key(soon, int(line(soon) + key / 8))
+        assert layer.affords_key(soon, int(line(soon) - key / 8))  # room for it under the line
+        repaid = round(KEYFRAME_LOAN_S * fps)
+        assert layer.affords_key(repaid, int(line(repaid) + key / 8))
+    finally:
+        layer.close()
+
+
+def test_a_person_who_walks_in_bows_and_leaves_is_not_left_on_screen(tmp_path):
+    """bowing at half size (QCIF) and 4 kbit/s: the tracker loses the walking man again and
+    again, and each re-fit was a keyframe that held back every base picture (8 keyframes, 5.1
+    kbit/s, no base picture after frame 51): the man stayed on screen after he left.  A re-fit
+    after a re-fit now waits for the last keyframe's loan, the base pictures show the scene
+    meanwhile, the stream keeps its rate, and the empty room at the end is shown as it is."""
+    frames, _ = shared_variant("bowing_cif_300f", "half")
+    h, w = frames[0].y.shape
+    info = StreamInfo(w, h, Fraction(30000, 1001))
+    out = tmp_path / "bowing.fcb"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = encode(frames, out, info=info, rate=4)
+    kbps = 8 * out.stat().st_size / (len(frames) / float(info.fps)) / 1000
+    assert abs(kbps / 4 - 1) <= 0.1, kbps
+    assert summary.keyframes <= 5
+    decoded = list(Decoder(out))
+    empty = [psnr(d.y, f.y) for d, f in zip(decoded[250:], frames[250:])]
+    assert min(empty) > 25, min(empty)  # 27.4 dB measured; with the man left on screen 15.4
 
 
 def test_a_keyframe_that_comes_with_the_stream_on_its_line_lends_all_it_is_over():

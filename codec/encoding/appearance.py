@@ -288,6 +288,18 @@ class AppearanceLayer:
         lent = self._loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
         return 8 * spent_bytes <= line + lent
 
+    def affords_key(self, number: int, spent_bytes: int) -> bool:
+        """Whether a re-fit's keyframe may come at frame ``number``: once the last keyframe's
+        loan (:meth:`due`) is repaid, or before if the stream's ``spent_bytes`` leave room for
+        one more keyframe of the sequence's size within what is left of it.  A keyframe in the
+        middle of the last one's loan would hold back the base pictures until both are repaid;
+        meanwhile the face model's levels stay where they were and the base pictures show the
+        scene as it is."""
+        line = self.target * (number + 1) / self.fps
+        loan = max(self._key_bits, 8 * spent_bytes - line) if self._loan is None else self._loan
+        left = loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
+        return left == 0 or 8 * spent_bytes + self._key_bits <= line + left
+
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
         """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the
         decoder will show.  A recovery point (spec §4.4) when the last one, or the keyframe, is

@@ -3,10 +3,14 @@
 A state machine of two states.  **Face**: the tracker measures the frame (the five feature
 points, the pose of eq. 3.5, the contours) and the coder codes its parameters; a lost track, a
 jump of the synthesis error or a drift (:mod:`codec.encoding.refit`) asks for a re-fit, and a
-re-fit that finds the face again sends a new face keyframe.  **Scene**: no face to animate (from
-the first frame on, or once a lost face is not found again); the coder sends scene keyframes (an
-empty fit, spec §4.3) and FRAME packets without parameters, and the loop looks for a face now and
-then (:mod:`codec.encoding.scene_policy`).  Freeze mode is the scene state alone: no tracker, and
+re-fit that finds the face again sends a new face keyframe.  After a re-fit, the next re-fit and
+the switch to the scene wait while the picture strategy cannot pay for another keyframe
+(:meth:`codec.encoding.appearance.AppearanceLayer.affords_key`: the last keyframe's loan still
+being repaid), so a face the tracker loses again and again does not re-key every few frames;
+the frame is coded with the tracker's last good measurement meanwhile.  **Scene**: no face to
+animate (from the first frame on, or once a lost face is not found again); the coder sends scene
+keyframes (an empty fit, spec §4.3) and FRAME packets without parameters, and the loop looks for
+a face now and then (:mod:`codec.encoding.scene_policy`).  Freeze mode is the scene state alone: no tracker, and
 a coder that never refreshes its scene.
 
 :meth:`EncodeLoop.run` takes each frame in one place; :meth:`EncodeLoop.code` decides what
@@ -75,6 +79,7 @@ class EncodeLoop:
         self.policy, self.watch = ScenePolicy(fps), SynthesisErrorWatch()
         self.keyframes = 0
         self.fit: KeyframeFit | None = None  # the face keyframe's fit in the face state; None: the scene
+        self.refitted = False  # the last keyframe was a re-fit (face state to face state)
         self.doubtful = False  # the last face found was refused as doubtful: look again next frame
         self.lost_for = 0  # frames the tracker has been lost for
         self.refit_due = False  # the last frame's synthesis error or drift asks for a re-fit
@@ -97,16 +102,16 @@ class EncodeLoop:
         found, self.doubtful = find_face(self.tracker, frame, first)
         return found
 
-    def _face_keyframe(self, number: int, frame: Frame, found: KeyframeFit) -> None:
+    def _face_keyframe(self, number: int, frame: Frame, found: KeyframeFit, refit: bool = False) -> None:
         self.fit = self.coder.keyframe(number, frame, contour_only_fit(self.coder.model, found))
-        self.keyframes += 1
+        self.keyframes, self.refitted = self.keyframes + 1, refit
         self.drift_retry = number + self.policy.refresh_frames
         self.watch.reset()
 
     def _scene_frame(self, number: int, frame: Frame, keyframe: bool) -> None:
         if keyframe:
             self.policy.keyframe(number, self.coder.scene_keyframe(number, frame))
-            self.keyframes += 1
+            self.keyframes, self.refitted = self.keyframes + 1, False
         self.coder.scene_frame(number, frame)
         if self.trace is not None:
             self.trace.scene(number, keyframe)
@@ -132,10 +137,11 @@ class EncodeLoop:
             return
         analysis = self.tracker.track(frame)
         self.lost_for = self.lost_for + 1 if analysis.lost else 0
-        if (analysis.lost or self.refit_due) and not keyframe:
+        waits = self.refitted and not self.coder.affords_keyframe(number)
+        if (analysis.lost or self.refit_due) and not keyframe and not waits:
             found = self._find(frame)
             if found is not None:
-                self._face_keyframe(number, frame, found)
+                self._face_keyframe(number, frame, found, refit=True)
                 keyframe, self.lost_for = True, 0
                 analysis = self.tracker.track(frame)
             elif analysis.lost and (self.lost_for >= self.policy.lost_frames or self.watch.off):

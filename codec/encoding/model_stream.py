@@ -73,6 +73,9 @@ class KeyframePictures:
     def wants_key(self, number: int, spent_bytes: int) -> bool:
         return False
 
+    def affords_key(self, number: int, spent_bytes: int) -> bool:
+        return True
+
     def due(self, number: int, spent_bytes: int) -> bool:
         return False
 
@@ -183,6 +186,10 @@ class ModelStreamEncoder:
         shown = self._picture(number, frame, True)
         self.animator = self.refiner = None
         return shown
+
+    def affords_keyframe(self, number: int) -> bool:
+        """Whether the picture strategy lets a re-fit's keyframe come at frame ``number``."""
+        return self.pictures.affords_key(number, self.writer.total_bytes)
 
     def wants_keyframe(self, number: int) -> bool:
         """Whether the picture strategy asks for frame ``number`` to be a keyframe (to begin its
