@@ -232,13 +232,18 @@ def test_a_person_who_walks_in_bows_and_leaves_is_not_left_on_screen(tmp_path):
     frames, _ = shared_variant("bowing_cif_300f", "half")
     h, w = frames[0].y.shape
     info = StreamInfo(w, h, Fraction(30000, 1001))
-    out = tmp_path / "bowing.fcb"
+    out, trace = tmp_path / "bowing.fcb", tmp_path / "bowing.jsonl"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        summary = encode(frames, out, info=info, rate=4)
+        summary = encode(frames, out, info=info, rate=4, trace=trace)
     kbps = 8 * out.stat().st_size / (len(frames) / float(info.fps)) / 1000
     assert abs(kbps / 4 - 1) <= 0.1, kbps
     assert summary.keyframes <= 5
+    rows = [json.loads(line) for line in trace.read_text().splitlines()]
+    lost = [(a, b) for a, b in zip(rows, rows[1:]) if b["mode"] == "face" and b["lost"] and not b["keyframe"]]
+    assert len(lost) > 30  # the walking man is lost often
+    # while lost, the levels are the last frame's: the mesh does not chase what fills the face box
+    assert all(b["pose_coded"] == a["pose_coded"] for a, b in lost if a["mode"] == "face")
     decoded = list(Decoder(out))
     empty = [psnr(d.y, f.y) for d, f in zip(decoded[250:], frames[250:])]
     assert min(empty) > 25, min(empty)  # 27.4 dB measured; with the man left on screen 15.4

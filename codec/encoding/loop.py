@@ -6,8 +6,9 @@ jump of the synthesis error or a drift (:mod:`codec.encoding.refit`) asks for a 
 re-fit that finds the face again sends a new face keyframe.  After a re-fit, the next re-fit and
 the switch to the scene wait while the picture strategy cannot pay for another keyframe
 (:meth:`codec.encoding.appearance.AppearanceLayer.affords_key`: the last keyframe's loan still
-being repaid), so a face the tracker loses again and again does not re-key every few frames;
-the frame is coded with the tracker's last good measurement meanwhile.  **Scene**: no face to
+being repaid), so a face the tracker loses again and again does not re-key every few frames.
+A lost frame is coded with the last frame's levels (``held``), so the mesh stays where it was
+and the base pictures show the scene as it is.  **Scene**: no face to
 animate (from the first frame on, or once a lost face is not found again); the coder sends scene
 keyframes (an empty fit, spec §4.3) and FRAME packets without parameters, and the loop looks for
 a face now and then (:mod:`codec.encoding.scene_policy`).  Freeze mode is the scene state alone: no tracker, and
@@ -159,7 +160,7 @@ class EncodeLoop:
         coeffs = contour_coefficients(self.coder.model, self.fit, analysis.pose, analysis.contours)
         if self.trace is not None:
             self.trace.face(number, analysis, keyframe, frame.y.shape)
-        self.coder.frame(number, analysis.pose, coeffs, frame)
+        self.coder.frame(number, analysis.pose, coeffs, frame, held=analysis.lost)
         jumps = [self.watch.observe(error) for error in self.coder.take_face_errors()]  # the frames just given levels
         drifted = self.tracker.drift() > MAX_DRIFT
         if self.coder.refreshes_scene:

@@ -114,7 +114,7 @@ class ModelStreamEncoder:
         self.chroma, self.search_rounds = info.chroma, search_rounds
         self.level_interval, self.on_levels = level_interval, on_levels
         self._face_errors: list[float | None] = []
-        self._pending: list[tuple[int, np.ndarray, np.ndarray, Frame | None]] = []
+        self._pending: list[tuple[int, np.ndarray, np.ndarray, Frame | None, bool]] = []
         self.params = ParamEncoder(quantiser, max(1, intra_period // level_interval), hysteresis)
         self.refiner: PoseRefiner | None = None
         #: The decoder's synthesis, frame by frame (appearance channel): the mesh of each frame
@@ -212,14 +212,19 @@ class ModelStreamEncoder:
             self.pictures.sent(base)
         self.writer.frame(number)
 
-    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None) -> None:
+    def frame(self, number: int, pose: np.ndarray, coeffs: np.ndarray, source: Frame | None = None,
+              held: bool = False) -> None:
         """Code one frame, or hold it until the next frame that carries levels.
 
         With a pose search (``search_rounds``) and the ``source`` frame, the pose levels are
         chosen by rendering (:class:`codec.encoding.pose_search.PoseRefiner`), starting from ``pose``.
+        ``held``: the tracker has lost the face, and ``pose`` and ``coeffs`` are its last good
+        measurement: the last frame's levels are coded again, not searched for, so the mesh
+        stays where it was (a search would move it after whatever fills the face's box, and
+        warp the base pictures with it).
         """
         position = self.writer.group_length + len(self._pending)
-        self._pending.append((number, pose, coeffs, source))
+        self._pending.append((number, pose, coeffs, source, held))
         if (position % self.level_interval == self.level_interval - 1
                 or position == self.writer.frames_per_packet - 1):
             self.finish()
@@ -230,24 +235,27 @@ class ModelStreamEncoder:
         self._take_base()
         if not self._pending:
             return
-        *between, (number, pose, coeffs, source) = self._pending
+        *between, (number, pose, coeffs, source, held) = self._pending
         self._pending = []
         q_coef = self.params.coeff_levels(coeffs)
         q_pose = self.params.pose_levels(pose)
         refiner = self.refiner if source is not None else None
-        if refiner is not None:
+        coded_error = None
+        if held:
+            q_pose, q_coef = self.params.previous_levels
+        elif refiner is not None:
             _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
             q_pose, coded_error = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose,
                                                  self.params.previous_levels[0])
         before = self.params.previous_levels
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         steps = len(between) + 1
-        for (held, _, _, seen), p, c in zip(between, interpolated(before[0], q_pose, steps),
-                                           interpolated(before[1], q_coef, steps)):
-            held_pose, held_coeffs = self.params.quantiser.dequantise(p, c)
+        for (waiting, _, _, seen, _), p, c in zip(between, interpolated(before[0], q_pose, steps),
+                                                 interpolated(before[1], q_coef, steps)):
+            waiting_pose, waiting_coeffs = self.params.quantiser.dequantise(p, c)
             if refiner is not None and seen is not None:
-                self._face_errors.append(refiner.measure(seen, refiner.animator.targets(held_coeffs), p))
-            self._write(held, INTERPOLATED, held_pose, held_coeffs, None)
+                self._face_errors.append(refiner.measure(seen, refiner.animator.targets(waiting_coeffs), p))
+            self._write(waiting, INTERPOLATED, waiting_pose, waiting_coeffs, None)
         if refiner is not None:
             self._face_errors.append(coded_error)
         self._write(number, data, pose_hat, coeffs_hat, source)
