@@ -285,8 +285,12 @@ class AppearanceLayer:
             later = self._key_number > 0  # the stream's first keyframe is its frame 0
             repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate) if later else 0.0
             self._loan_s = min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
-        lent = self._loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
-        return 8 * spent_bytes <= line + lent
+        return 8 * spent_bytes <= line + self._left(self._loan, number)
+
+    def _left(self, loan: float, number: int) -> float:
+        """What is left at frame ``number`` of ``loan``, repaid linearly from the keyframe over
+        the loan's time."""
+        return loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
 
     def affords_key(self, number: int, spent_bytes: int) -> bool:
         """Whether a re-fit's keyframe may come at frame ``number``: once the last keyframe's
@@ -297,7 +301,7 @@ class AppearanceLayer:
         scene as it is."""
         line = self.target * (number + 1) / self.fps
         loan = max(self._key_bits, 8 * spent_bytes - line) if self._loan is None else self._loan
-        left = loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
+        left = self._left(loan, number)
         return left == 0 or 8 * spent_bytes + self._key_bits <= line + left
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:

@@ -8,11 +8,12 @@ the switch to the scene wait while the picture strategy cannot pay for another k
 (:meth:`codec.encoding.appearance.AppearanceLayer.affords_key`: the last keyframe's loan still
 being repaid), so a face the tracker loses again and again does not re-key every few frames.
 A lost frame is coded with the last frame's levels (``held``), so the mesh stays where it was
-and the base pictures show the scene as it is.  **Scene**: no face to
-animate (from the first frame on, or once a lost face is not found again); the coder sends scene
-keyframes (an empty fit, spec §4.3) and FRAME packets without parameters, and the loop looks for
-a face now and then (:mod:`codec.encoding.scene_policy`).  Freeze mode is the scene state alone: no tracker, and
-a coder that never refreshes its scene.
+and the base pictures show the scene as it is.
+
+**Scene**: no face to animate (from the first frame on, or once a lost face is not found again);
+the coder sends scene keyframes (an empty fit, spec §4.3) and FRAME packets without parameters,
+and the loop looks for a face now and then (:mod:`codec.encoding.scene_policy`).  Freeze mode is
+the scene state alone: no tracker, and a coder that never refreshes its scene.
 
 :meth:`EncodeLoop.run` takes each frame in one place; :meth:`EncodeLoop.code` decides what
 becomes of it.
