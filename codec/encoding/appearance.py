@@ -297,8 +297,8 @@ class AppearanceLayer:
         loan (:meth:`due`) is repaid, or before if the stream's ``spent_bytes`` leave room for
         one more keyframe of the sequence's size within what is left of it.  A keyframe in the
         middle of the last one's loan would hold back the base pictures until both are repaid;
-        meanwhile the face model's levels stay where they were and the base pictures show the
-        scene as it is."""
+        meanwhile the base pictures go on, and a lost frame keeps the last frame's levels
+        (:meth:`codec.encoding.model_stream.ModelStreamEncoder.frame`)."""
         line = self.target * (number + 1) / self.fps
         loan = max(self._key_bits, 8 * spent_bytes - line) if self._loan is None else self._loan
         left = self._left(loan, number)
