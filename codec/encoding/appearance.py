@@ -187,13 +187,20 @@ class AppearanceLayer:
         return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf,
                                 self.plan.half)
 
+    def _line(self, number: int) -> float:
+        """The budget line at the end of frame ``number``, bits: ``target`` bits a second."""
+        return self.target * (number + 1) / self.fps
+
+    def _saved(self, number: int, spent_bytes: int) -> float:
+        """What the stream's ``spent_bytes`` are under the line at frame ``number`` by, less a
+        picture still to be coded: what a keyframe may take and hold no picture back."""
+        return self._line(number) - 8 * spent_bytes - self.plan.picture_bits(self.fps)
+
     def _keyframe_budget(self, number: int, spent_bytes: int) -> float:
         """The most bits a keyframe for frame ``number`` may take: the base layer's bits of
         KEYFRAME_LOAN_S, by when the budget line wants the stream back on it, or, if more, what
-        the stream's ``spent_bytes`` are under the line by, less a picture (a keyframe paid
-        from what the stream saved holds no picture back)."""
-        saved = self.target * (number + 1) / self.fps - 8 * spent_bytes - self.plan.picture_bits(self.fps)
-        return max(self.plan.base_rate * KEYFRAME_LOAN_S, saved)
+        the stream has saved (:meth:`_saved`)."""
+        return max(self.plan.base_rate * KEYFRAME_LOAN_S, self._saved(number, spent_bytes))
 
     def measured_crf(self) -> int | None:
         """The CRF at which this sequence's pictures would cost the plan's bits per picture
@@ -217,8 +224,7 @@ class AppearanceLayer:
         if crf is None or self.crf - crf < RETUNE_STEPS or self._pictures_measured < self._ask_after:
             return False
         keyframe = self._key_bits * 2 ** ((self.crf - crf) / CRF_STEPS_PER_DOUBLING)
-        line = self.target * (number + 1) / self.fps
-        if 8 * spent_bytes + keyframe + self.plan.picture_bits(self.fps) > line:
+        if keyframe > self._saved(number, spent_bytes):
             return False
         self._ask_after = self._pictures_measured + RETUNE_PICTURES
         return True
@@ -279,13 +285,18 @@ class AppearanceLayer:
         would take more than LOAN_REPAID_SHARE of the base layer's rate."""
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
-        line = self.target * (number + 1) / self.fps
+        line = self._line(number)
         if self._loan is None:
-            self._loan = max(self._key_bits, 8 * spent_bytes - line)
+            self._loan = self._loan_at(number, spent_bytes)
             later = self._key_number > 0  # the stream's first keyframe is its frame 0
             repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate) if later else 0.0
             self._loan_s = min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
         return 8 * spent_bytes <= line + self._left(self._loan, number)
+
+    def _loan_at(self, number: int, spent_bytes: int) -> float:
+        """The keyframe's loan as set at frame ``number``: all the stream's ``spent_bytes`` are
+        over its line, the keyframe's bits at least."""
+        return max(self._key_bits, 8 * spent_bytes - self._line(number))
 
     def _left(self, loan: float, number: int) -> float:
         """What is left at frame ``number`` of ``loan``, repaid linearly from the keyframe over
@@ -299,10 +310,8 @@ class AppearanceLayer:
         middle of the last one's loan would hold back the base pictures until both are repaid;
         meanwhile the base pictures go on, and a lost frame keeps the last frame's levels
         (:meth:`codec.encoding.model_stream.ModelStreamEncoder.frame`)."""
-        line = self.target * (number + 1) / self.fps
-        loan = max(self._key_bits, 8 * spent_bytes - line) if self._loan is None else self._loan
-        left = self._left(loan, number)
-        return left == 0 or 8 * spent_bytes + self._key_bits <= line + left
+        left = self._left(self._loan_at(number, spent_bytes) if self._loan is None else self._loan, number)
+        return left == 0 or 8 * spent_bytes + self._key_bits <= self._line(number) + left
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
         """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the

@@ -139,8 +139,8 @@ class EncodeLoop:
             return
         analysis = self.tracker.track(frame)
         self.lost_for = self.lost_for + 1 if analysis.lost else 0
-        waits = self.refitted and not self.coder.affords_keyframe(number)
-        if (analysis.lost or self.refit_due) and not keyframe and not waits:
+        if ((analysis.lost or self.refit_due) and not keyframe
+                and (not self.refitted or self.coder.affords_keyframe(number))):  # the last re-fit is paid
             found = self._find(frame)
             if found is not None:
                 self._face_keyframe(number, frame, found, refit=True)

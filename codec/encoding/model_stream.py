@@ -237,16 +237,17 @@ class ModelStreamEncoder:
             return
         *between, (number, pose, coeffs, source, held) = self._pending
         self._pending = []
-        q_coef = self.params.coeff_levels(coeffs)
-        q_pose = self.params.pose_levels(pose)
         refiner = self.refiner if source is not None else None
         coded_error = None
         if held:
             q_pose, q_coef = self.params.previous_levels
-        elif refiner is not None:
-            _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
-            q_pose, coded_error = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose,
-                                                 self.params.previous_levels[0])
+        else:
+            q_coef = self.params.coeff_levels(coeffs)
+            q_pose = self.params.pose_levels(pose)
+            if refiner is not None:
+                _, coeffs_hat = self.params.quantiser.dequantise(q_pose, q_coef)
+                q_pose, coded_error = refiner.choose(source, refiner.animator.targets(coeffs_hat), q_pose,
+                                                     self.params.previous_levels[0])
         before = self.params.previous_levels
         data, pose_hat, coeffs_hat = self.params.encode_levels(q_pose, q_coef)
         steps = len(between) + 1
