@@ -223,6 +223,29 @@ def test_a_refit_keyframe_waits_until_the_last_keyframes_loan_is_repaid():
         layer.close()
 
 
+def test_a_refit_asked_about_before_the_first_picture_is_told_the_new_loans_time():
+    """A later keyframe with the stream far over its line lends all it is over, repaid over up to
+    MAX_KEYFRAME_LOAN_S: a re-fit asked about before any picture after it waits that long too,
+    not the 2 s of the keyframe before (whose loan time it was once given)."""
+    info, frames = frames_of("suzie_qcif_120f", 31)
+    fps = float(info.fps)
+    layer = AppearanceLayer(176, 144, fps, 4000)
+    try:
+        layer.key(0, frames[0])
+
+        def line(number: int) -> float:  # bytes: exactly on the line
+            return layer.target * (number + 1) / fps / 8
+
+        over = MAX_KEYFRAME_LOAN_S * LOAN_REPAID_SHARE * layer.plan.base_rate / 8  # bytes
+        layer.key(30, frames[30], spent_bytes=int(line(30) + over))
+        within, past = 30 + round(0.75 * MAX_KEYFRAME_LOAN_S * fps), 30 + round(MAX_KEYFRAME_LOAN_S * fps)
+        assert KEYFRAME_LOAN_S * fps < within - 30
+        assert not layer.affords_key(within, int(line(within) + over))
+        assert layer.affords_key(past, int(line(past) + over))
+    finally:
+        layer.close()
+
+
 def test_a_person_who_walks_in_bows_and_leaves_is_not_left_on_screen(tmp_path):
     """bowing at half size (QCIF) and 4 kbit/s: the tracker loses the walking man again and
     again, and each re-fit was a keyframe that held back every base picture (8 keyframes, 5.1

@@ -285,23 +285,22 @@ class AppearanceLayer:
         would take more than LOAN_REPAID_SHARE of the base layer's rate."""
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
-        line = self._line(number)
         if self._loan is None:
-            self._loan = self._loan_at(number, spent_bytes)
-            later = self._key_number > 0  # the stream's first keyframe is its frame 0
-            repaid_s = self._loan / (LOAN_REPAID_SHARE * self.plan.base_rate) if later else 0.0
-            self._loan_s = min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
-        return 8 * spent_bytes <= line + self._left(self._loan, number)
+            self._loan, self._loan_s = self._loan_at(number, spent_bytes)
+        return 8 * spent_bytes <= self._line(number) + self._left(self._loan, self._loan_s, number)
 
-    def _loan_at(self, number: int, spent_bytes: int) -> float:
-        """The keyframe's loan as set at frame ``number``: all the stream's ``spent_bytes`` are
-        over its line, the keyframe's bits at least."""
-        return max(self._key_bits, 8 * spent_bytes - self._line(number))
+    def _loan_at(self, number: int, spent_bytes: int) -> tuple[float, float]:
+        """The keyframe's loan as set at frame ``number``, and the seconds it is repaid over:
+        all the stream's ``spent_bytes`` are over its line, the keyframe's bits at least."""
+        loan = max(self._key_bits, 8 * spent_bytes - self._line(number))
+        later = self._key_number > 0  # the stream's first keyframe is its frame 0
+        repaid_s = loan / (LOAN_REPAID_SHARE * self.plan.base_rate) if later else 0.0
+        return loan, min(MAX_KEYFRAME_LOAN_S, max(KEYFRAME_LOAN_S, repaid_s))
 
-    def _left(self, loan: float, number: int) -> float:
+    def _left(self, loan: float, seconds: float, number: int) -> float:
         """What is left at frame ``number`` of ``loan``, repaid linearly from the keyframe over
-        the loan's time."""
-        return loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / self._loan_s)
+        ``seconds``."""
+        return loan * max(0.0, 1.0 - (number - self._key_number + 1) / self.fps / seconds)
 
     def affords_key(self, number: int, spent_bytes: int) -> bool:
         """Whether a re-fit's keyframe may come at frame ``number``: once the last keyframe's
@@ -310,7 +309,8 @@ class AppearanceLayer:
         middle of the last one's loan would hold back the base pictures until both are repaid;
         meanwhile the base pictures go on, and a lost frame keeps the last frame's levels
         (:meth:`codec.encoding.model_stream.ModelStreamEncoder.frame`)."""
-        left = self._left(self._loan_at(number, spent_bytes) if self._loan is None else self._loan, number)
+        loan = self._loan_at(number, spent_bytes) if self._loan is None else (self._loan, self._loan_s)
+        left = self._left(*loan, number)
         return left == 0 or 8 * spent_bytes + self._key_bits <= self._line(number) + left
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
