@@ -192,8 +192,10 @@ def encode_parser() -> argparse.ArgumentParser:
         metavar="KBPS",
         help="appearance mode: target total rate in kbit/s, keyframes included, over the clip (default: "
         f"{DEFAULT_RATE_BITS_PER_PIXEL * 176 * 144 * 30 / 1000:.0f} kbit/s for QCIF at 30 fps, in proportion to "
-        "pixels and frame rate); the closing summary prints the rate reached, which stays under the target "
-        "on a short clip whose face costs less than the base layer's first quality expects",
+        "pixels and frame rate); the closing summary prints the rate reached, and says why where it is more "
+        "than 10 %% off: over where the keyframe and parameters alone take more, or on a clip too short to "
+        "repay its keyframe; under on a short clip whose face costs less than the base layer's first quality "
+        "expects",
     )
     p.add_argument("--recovery-period", type=_seconds_or_zero, metavar="S",
                    help="appearance mode: a recovery point in the base layer every S seconds, so that a lost packet "
@@ -303,6 +305,11 @@ def _encode(args: argparse.Namespace) -> int:
         if summary.target_kbps is not None and summary.kbps > 1.1 * summary.target_kbps:
             _say("fc-encode", f"warning: {summary.kbps:.2f} kbit/s is over the {summary.target_kbps:g} kbit/s "
                  f"asked for: {_overshoot_cause(summary)}; --mode model goes lower")
+        elif summary.target_kbps is not None and summary.kbps < 0.9 * summary.target_kbps:
+            _say("fc-encode", f"note: {summary.kbps:.2f} kbit/s is under the {summary.target_kbps:g} kbit/s asked "
+                 "for: these base pictures cost less than the quality they were coded at was planned for, and the "
+                 "stream had not saved enough for a finer keyframe (a longer call does; the first quality leans "
+                 "coarse, since one too fine holds back the motion that follows: docs/appearance.md)")
     return 0
 
 

@@ -592,6 +592,27 @@ def test_fc_encode_summary_names_the_target_and_warns_when_it_cannot_be_met(tmp_
     assert "(target 0.1)" in err and "warning:" in err and "--mode model goes lower" in err
 
 
+def test_fc_encode_summary_notes_a_rate_it_stays_under(tmp_path, capsys):
+    """A face that does not move at all (the sample's first frame, 2 s): its base pictures cost
+    next to nothing at the quality planned for a typical face, and the summary says why the
+    stream stays under its rate."""
+    import codec
+    from codec.cli import encode_main
+    from codec.files.y4m import Y4MReader, Y4MWriter
+
+    still = tmp_path / "still.y4m"
+    with Y4MReader(Path(codec.__file__).parent / "data" / "foreman_qcif_50f.y4m") as reader, open(still, "wb") as f:
+        writer, first = Y4MWriter(f, reader.info), next(iter(reader))
+        for _ in range(60):
+            writer.write(first)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert encode_main([str(still), str(tmp_path / "o.fcb"), "--rate", "16"]) == 0
+    err = capsys.readouterr().err
+    kbps = float(err.split(" kbit/s (target 16)")[0].rsplit(", ", 1)[1])
+    assert kbps < 0.9 * 16 and "note:" in err and "under the 16 kbit/s asked for" in err and "warning:" not in err
+
+
 def test_overshoot_warning_names_its_cause():
     """Over the rate with the keyframe and parameters alone past the budget, the warning says so;
     over it with base pictures within their share, it names the budget line's allowances."""
