@@ -596,12 +596,12 @@ def test_fc_encode_summary_notes_a_rate_it_stays_under(tmp_path, capsys):
     """A face that does not move at all (the sample's first frame, 2 s): its base pictures cost
     next to nothing at the quality planned for a typical face, and the summary says why the
     stream stays under its rate."""
-    import codec
     from codec.cli import encode_main
+    from codec.demo import sample_clip
     from codec.files.y4m import Y4MReader, Y4MWriter
 
     still = tmp_path / "still.y4m"
-    with Y4MReader(Path(codec.__file__).parent / "data" / "foreman_qcif_50f.y4m") as reader, open(still, "wb") as f:
+    with Y4MReader(sample_clip()) as reader, open(still, "wb") as f:
         writer, first = Y4MWriter(f, reader.info), next(iter(reader))
         for _ in range(60):
             writer.write(first)

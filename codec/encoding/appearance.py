@@ -176,10 +176,9 @@ class AppearanceLayer:
         # the sequence's keyframe: its bits (lent by the budget line, and what a finer one would
         # cost) and its frame
         self._key_bits, self._key_number = 0, 0
-        # the keyframe's loan: what the stream was over its line after it (None until the first
-        # due() after it), and the seconds from the keyframe it is repaid over
-        self._loan: float | None = None
-        self._loan_s = KEYFRAME_LOAN_S
+        # the keyframe's loan: what the stream was over its line after it, and the seconds from
+        # the keyframe it is repaid over (None until the first due() after it)
+        self._loan: tuple[float, float] | None = None
         self._measured_bits = self._pictures_measured = 0  # its pictures written: their bits, their number
         self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
@@ -286,8 +285,8 @@ class AppearanceLayer:
         if self._decoder is None or number - self._last < self.plan.interval:
             return False
         if self._loan is None:
-            self._loan, self._loan_s = self._loan_at(number, spent_bytes)
-        return 8 * spent_bytes <= self._line(number) + self._left(self._loan, self._loan_s, number)
+            self._loan = self._loan_at(number, spent_bytes)
+        return 8 * spent_bytes <= self._line(number) + self._left(*self._loan, number)
 
     def _loan_at(self, number: int, spent_bytes: int) -> tuple[float, float]:
         """The keyframe's loan as set at frame ``number``, and the seconds it is repaid over:
@@ -309,8 +308,7 @@ class AppearanceLayer:
         middle of the last one's loan would hold back the base pictures until both are repaid;
         meanwhile the base pictures go on, and a lost frame keeps the last frame's levels
         (:meth:`codec.encoding.model_stream.ModelStreamEncoder.frame`)."""
-        loan = self._loan_at(number, spent_bytes) if self._loan is None else (self._loan, self._loan_s)
-        left = self._left(*loan, number)
+        left = self._left(*(self._loan or self._loan_at(number, spent_bytes)), number)
         return left == 0 or 8 * spent_bytes + self._key_bits <= self._line(number) + left
 
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
