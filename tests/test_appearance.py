@@ -42,6 +42,11 @@ def frames_of(name: str, n: int):
     return reader.info, [f for _, f in zip(range(n), reader)]
 
 
+def line_bytes(layer: AppearanceLayer, number: int) -> float:
+    """The layer's budget line at the end of frame ``number``, in bytes: a stream exactly on it."""
+    return layer.target * (number + 1) / layer.fps / 8
+
+
 def test_upsampling_is_the_9_3_3_1_filter_of_section_4_1_1():
     """Every output sample is (9 a + 3 b + 3 c + d + 8) >> 4 of its four nearest half-size
     samples, the nearest weighing 9, edges repeated (spec §4.1.1), written out here directly."""
@@ -139,8 +144,7 @@ def test_a_keyframe_the_stream_has_saved_for_may_cost_more_than_the_loan():
         try:
             layer.crf = fine = 32  # a keyframe of 11.5 kbit here: over the loan, under the savings
             number = 119
-            line = layer.target * (number + 1) / fps / 8  # bytes
-            data, _ = layer.key(number, frames[number], spent_bytes=0 if saved else int(line))
+            data, _ = layer.key(number, frames[number], spent_bytes=0 if saved else int(line_bytes(layer, number)))
             sizes[saved] = 8 * len(data), layer.crf
         finally:
             layer.close()
@@ -193,10 +197,9 @@ def test_every_keyframes_bits_are_lent_over_the_loan_time():
             key = 8 * len(layer.key(number, frames[number])[0])
             assert key > 1000
             later = number + layer.plan.interval
-            on_line = layer.target * (later + 1) / fps / 8   # bytes: exactly on the line
-            assert layer.due(later, int(on_line + 0.8 * key / 8))
+            assert layer.due(later, int(line_bytes(layer, later) + 0.8 * key / 8))
             past_loan = number + round(KEYFRAME_LOAN_S * fps)
-            assert not layer.due(past_loan, int(layer.target * (past_loan + 1) / fps / 8 + 0.2 * key / 8))
+            assert not layer.due(past_loan, int(line_bytes(layer, past_loan) + 0.2 * key / 8))
     finally:
         layer.close()
 
@@ -211,14 +214,11 @@ def test_a_refit_keyframe_waits_until_the_last_keyframes_loan_is_repaid():
     try:
         key = 8 * len(layer.key(0, frames[0])[0])
 
-        def line(number: int) -> float:  # bytes: exactly on the line
-            return layer.target * (number + 1) / fps / 8
-
         soon = layer.plan.interval
-        assert not layer.affords_key(soon, int(line(soon) + key / 8))
-        assert layer.affords_key(soon, int(line(soon) - key / 8))  # room for it under the line
+        assert not layer.affords_key(soon, int(line_bytes(layer, soon) + key / 8))
+        assert layer.affords_key(soon, int(line_bytes(layer, soon) - key / 8))  # room for it under the line
         repaid = round(KEYFRAME_LOAN_S * fps)
-        assert layer.affords_key(repaid, int(line(repaid) + key / 8))
+        assert layer.affords_key(repaid, int(line_bytes(layer, repaid) + key / 8))
     finally:
         layer.close()
 
@@ -233,15 +233,12 @@ def test_a_refit_asked_about_before_the_first_picture_is_told_the_new_loans_time
     try:
         layer.key(0, frames[0])
 
-        def line(number: int) -> float:  # bytes: exactly on the line
-            return layer.target * (number + 1) / fps / 8
-
         over = MAX_KEYFRAME_LOAN_S * LOAN_REPAID_SHARE * layer.plan.base_rate / 8  # bytes
-        layer.key(30, frames[30], spent_bytes=int(line(30) + over))
+        layer.key(30, frames[30], spent_bytes=int(line_bytes(layer, 30) + over))
         within, past = 30 + round(0.75 * MAX_KEYFRAME_LOAN_S * fps), 30 + round(MAX_KEYFRAME_LOAN_S * fps)
         assert KEYFRAME_LOAN_S * fps < within - 30
-        assert not layer.affords_key(within, int(line(within) + over))
-        assert layer.affords_key(past, int(line(past) + over))
+        assert not layer.affords_key(within, int(line_bytes(layer, within) + over))
+        assert layer.affords_key(past, int(line_bytes(layer, past) + over))
     finally:
         layer.close()
 
@@ -286,12 +283,9 @@ def test_a_keyframe_that_comes_with_the_stream_on_its_line_lends_all_it_is_over(
         behind = 2 * layer.plan.base_rate  # bits over the line before the keyframe came
         later = 30 + layer.plan.interval
 
-        def line(number: int) -> float:  # bytes: exactly on the line
-            return layer.target * (number + 1) / fps / 8
-
-        spent = int(line(later) + (key + behind) / 8)
+        spent = int(line_bytes(layer, later) + (key + behind) / 8)
         layer.due(later, spent)  # the loan is set here: what the stream is over its line
-        loan = 8 * spent - 8 * line(later)
+        loan = 8 * spent - 8 * line_bytes(layer, later)
         repaid_s = loan / (LOAN_REPAID_SHARE * layer.plan.base_rate)
         assert KEYFRAME_LOAN_S < min(repaid_s, MAX_KEYFRAME_LOAN_S)
         loan_s = min(repaid_s, MAX_KEYFRAME_LOAN_S)
@@ -299,12 +293,12 @@ def test_a_keyframe_that_comes_with_the_stream_on_its_line_lends_all_it_is_over(
         # lent over KEYFRAME_LOAN_S, would still hold it back
         second = 30 + round(fps)
         assert layer.due(second, spent)
-        assert 8 * spent > 8 * line(second) + key * (1 - (second - 29) / fps / KEYFRAME_LOAN_S)
+        assert 8 * spent > 8 * line_bytes(layer, second) + key * (1 - (second - 29) / fps / KEYFRAME_LOAN_S)
         halfway = 29 + round(loan_s * fps / 2)  # repaid linearly from the keyframe
-        assert layer.due(halfway, int(line(halfway) + 0.45 * loan / 8))
-        assert not layer.due(halfway, int(line(halfway) + 0.55 * loan / 8))
+        assert layer.due(halfway, int(line_bytes(layer, halfway) + 0.45 * loan / 8))
+        assert not layer.due(halfway, int(line_bytes(layer, halfway) + 0.55 * loan / 8))
         past = 30 + round(MAX_KEYFRAME_LOAN_S * fps)
-        assert not layer.due(past, int(line(past) + 0.05 * key / 8))  # back on the line
+        assert not layer.due(past, int(line_bytes(layer, past) + 0.05 * key / 8))  # back on the line
     finally:
         layer.close()
 
