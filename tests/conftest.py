@@ -76,9 +76,10 @@ def run_tracker(frames, tracker=None) -> tuple:
 
 def sample_clip(path: Path, frames: int) -> Path:
     """The first ``frames`` frames of the bundled sample clip, written to ``path``."""
+    from codec.demo import sample_clip as bundled
     from codec.files.y4m import Y4MReader, Y4MWriter
 
-    with Y4MReader(REPO / "codec" / "data" / "foreman_qcif_50f.y4m") as reader, open(path, "wb") as f:
+    with Y4MReader(bundled()) as reader, open(path, "wb") as f:
         writer = Y4MWriter(f, reader.info)
         for _, frame in zip(range(frames), reader):
             writer.write(frame)
