@@ -407,7 +407,8 @@ class Decoder:
             if overclaim is not None:
                 self._stop(overclaim)
             elif declared is None:
-                self._warn(f"the stream ends without an END packet (truncated?) after frame {self.frame_count - 1}")
+                where = f"after frame {self.frame_count - 1}" if self.frame_count else "before any frame"
+                self._warn(f"the stream ends without an END packet (truncated?) {where}")
             elif declared < self.frame_count:
                 self._warn(f"the END packet declares {declared} frames but {self.frame_count} were coded")
         finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 from conftest import y4m_bytes
 
-from codec.bitstream.container import build_packet
+from codec.bitstream.container import build_packet, read_packets, read_signature
 from codec.bitstream.syntax import PacketType
 from codec.cli import decode_main, encode_main, inspect_main
 
@@ -141,6 +142,21 @@ def test_truncated_after_keyframe_keeps_the_frames(tmp_path, capsys, good_stream
     err = capsys.readouterr().err
     assert "truncated" in err
     assert out.read_bytes().count(b"FRAME\n") == 2
+
+
+def test_a_stream_cut_before_its_first_frame_says_so(tmp_path, capsys, good_stream):
+    """A stream that ends after its keyframe, with no FRAME packet, decodes to no frames and
+    says where it ends in words (not "after frame -1")."""
+    data = good_stream.read_bytes()
+    stream = io.BytesIO(data)
+    read_signature(stream, "good")
+    first_frame = next(p for p in read_packets(stream, "good") if p.type_name == "FRAME")
+    bad = damaged(good_stream, data[:first_frame.offset])
+    out = tmp_path / "out.y4m"
+    assert decode_main([str(bad), "-o", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "ends without an END packet (truncated?) before any frame" in err and "frame -1" not in err
+    assert out.read_bytes().count(b"FRAME\n") == 0
 
 
 def test_inspect_marks_damage(capsys, good_stream):
