@@ -39,9 +39,9 @@ from typing import BinaryIO, Iterator
 
 from codec.bitstream.packets import BasePicture, Keyframe, StreamHeader
 from codec.bitstream.params import ParamDecoder, Quantiser, decode_fit
-from codec.bitstream.picture import PictureDecoder
+from codec.bitstream.picture import PictureDecoder, base_obus
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, Mode, PacketType
+from codec.bitstream.syntax import BARE_FRAME, RECOVERY_POINT, SEQUENCE_MODULI, Mode, PacketType
 from codec.bitstream.walk import (
     BasePacket,
     Damaged,
@@ -149,8 +149,9 @@ class Decoder:
         self._keyframe: Frame | None = None  # the picture a scene (or FREEZE) frame shows
         self._base: PictureDecoder | None = None  # the keyframe's AV1 sequence, while intact
         self._keyframe_packet: Keyframe | None = None  # the last keyframe: a recovery point begins it again
-        #: BASE sequences count modulo 128 and mark recovery points from version 5 on (§4.4, §7)
+        #: BASE sequences mark recovery points from version 5 on, and bare frames from 6 on (§4.4, §7)
         self._recovery_points = self.header.version[0] >= 5
+        self._bare_frames = self.header.version[0] >= 6
         self._base_sequence = 0  # the sequence number of the last BASE packet decoded
         self._base_frame = -1  # the frame of the last BASE picture decoded; -1 at a keyframe
         self._pending: dict[int, Frame] = {}  # base pictures of frames not yet shown
@@ -217,9 +218,9 @@ class Decoder:
 
     @property
     def _modulus(self) -> int:
-        """What BASE counts run modulo: 128 from version 5 on, whose bit 7 marks recovery points
-        (§4.4, §7), else 256."""
-        return SEQUENCE_MODULUS if self._recovery_points else 256
+        """What BASE counts run modulo (§4.4, §7): 64 from version 6 on, whose bit 6 marks a bare
+        frame and bit 7 a recovery point; 128 in version 5; 256 in version 4."""
+        return SEQUENCE_MODULI[self.header.version[0]]
 
     def _begin_sequence(self, keyframe: Keyframe) -> tuple[PictureDecoder, Frame]:
         """A new decoder of the AV1 sequence ``keyframe``'s picture begins, and that picture."""
@@ -277,8 +278,9 @@ class Decoder:
 
     def _decode_base(self, base: BasePicture, sequence: int, offset: int) -> None:
         """Decode the sequence's next picture and hold it for its frame, if that is still to come."""
+        bare = self._bare_frames and bool(base.sequence & BARE_FRAME)
         try:
-            picture = self._base.decode(base.image)
+            picture = self._base.decode(base_obus(base.image, bare))
         except BitstreamError as exc:
             self._warn(f"{self._unnamed(exc)} (offset {offset}); animating the last picture until a recovery point "
                        "or keyframe")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import warnings
 from fractions import Fraction
@@ -12,9 +13,11 @@ import pytest
 from conftest import clip_path, shared_file, shared_variant
 
 from codec.bench.face_box import face_box_from_landmarks
-from codec.bitstream.packets import Keyframe
-from codec.bitstream.picture import PictureDecoder, upsample2
+from codec.bitstream.container import build_packet, read_packets, read_signature
+from codec.bitstream.packets import BasePicture, Keyframe
+from codec.bitstream.picture import PictureDecoder, bare_frame, base_obus, upsample2
 from codec.bitstream.reader import FcbReader
+from codec.bitstream.syntax import BARE_FRAME, RECOVERY_POINT, SEQUENCE_MODULUS, SIGNATURE, PacketType
 from codec.bitstream.walk import BasePacket, FramePacket, KeyframePacket, walk_packets
 from codec.decoder import Decoder
 from codec.encoder import encode
@@ -315,14 +318,15 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
     sequence = PictureDecoder(176, 144, image_codec=key.image_codec)
     pictures = {0: sequence.decode(key.image, "keyframe")}
     bases = [e.base for e in events if isinstance(e, BasePacket)]
-    assert [b.sequence & 0x7F for b in bases] == list(range(1, len(bases) + 1))
-    recovery_points = [b.frame_number for b in bases if b.sequence & 0x80]
+    assert [b.sequence % SEQUENCE_MODULUS for b in bases] == list(range(1, len(bases) + 1))
+    assert all(b.sequence & BARE_FRAME for b in bases)  # SVT-AV1's pictures are one frame OBU each
+    recovery_points = [b.frame_number for b in bases if b.sequence & RECOVERY_POINT]
     assert len(recovery_points) >= 2  # 60 frames at 30 fps, one every 0.5 s
     for base in bases:
-        if base.sequence & 0x80:
+        if base.sequence & RECOVERY_POINT:
             sequence = PictureDecoder(176, 144, image_codec=key.image_codec)
             sequence.decode(key.image, "keyframe")
-        pictures[base.frame_number] = sequence.decode(base.image)
+        pictures[base.frame_number] = sequence.decode(base_obus(base.image, bare=True))
     decoded = list(Decoder(out))
     assert len(decoded) == len(frames)
     for number, picture in pictures.items():
@@ -330,6 +334,52 @@ def test_the_decoder_shows_each_base_picture_as_it_is_for_its_frame(suzie_appear
             np.testing.assert_array_equal(a, b)
     between = [n for n in range(1, len(frames)) if n not in pictures]
     assert any(not np.array_equal(decoded[n].y, decoded[n - 1].y) for n in between if n - 1 in pictures)
+
+
+def test_a_bare_frame_is_the_one_frame_obus_payload_and_nothing_else_is():
+    """§4.4: a BASE image is sent bare only when its OBUs are one frame OBU (header 0x32, no
+    extension) whose size runs to the end; restoring the header and size gives the OBU back."""
+    payload = bytes(range(200))
+    obu = bytes([0x32, 0xC8, 0x01]) + payload  # obu_size 200 as a two-byte leb128
+    assert bare_frame(obu) == payload and base_obus(payload, bare=True) == obu
+    assert bare_frame(bytes([0x32, 0x03]) + b"abc") == b"abc"
+    assert bare_frame(bytes([0x32, 0x04]) + b"abc") is None            # size past the end
+    assert bare_frame(bytes([0x32, 0x01]) + b"a" + bytes([0x32, 0x01]) + b"b") is None  # two OBUs
+    assert bare_frame(bytes([0x36, 0x00, 0x03]) + b"abc") is None      # an extension header
+    assert bare_frame(bytes([0x0A, 0x01, 0x00])) is None                # a sequence header
+    assert bare_frame(b"") is None and base_obus(b"xy", bare=False) == b"xy"
+
+
+def as_version_5(data: bytes) -> bytes:
+    """A version-6 stream as 5.0 wrote it: the header says 5.0, and every BASE packet carries its
+    image as whole OBUs and counts in bits 0-6 of its sequence, modulo 128 (spec §7)."""
+    out, count, stream = SIGNATURE, 0, io.BytesIO(data)
+    read_signature(stream, "t")
+    for packet in read_packets(stream, "t"):
+        payload = packet.payload
+        if packet.type == PacketType.HEADER:
+            payload = bytes([5, 0]) + payload[2:]
+        elif packet.type == PacketType.KEYFRAME:
+            count = 0
+        elif packet.type == PacketType.BASE:
+            base = BasePicture.from_payload(payload, "t")
+            count += 1
+            payload = BasePicture(base.frame_number, count % 128 | base.sequence & RECOVERY_POINT,
+                                  base_obus(base.image, bool(base.sequence & BARE_FRAME))).to_payload()
+        out += build_packet(packet.type, payload)
+    return out
+
+
+def test_a_version_5_stream_decodes_as_it_did(suzie_appearance, tmp_path):
+    """§7: a 6.0 decoder reads a 5.x stream by 5.0's rule (whole OBUs, a count modulo 128), so
+    the same pictures written as 5.0 wrote them decode to the same frames."""
+    frames, out, _ = suzie_appearance
+    old = tmp_path / "v5.fcb"
+    old.write_bytes(as_version_5(out.read_bytes()))
+    assert old.stat().st_size > out.stat().st_size  # the header and size of every picture
+    for a, b in zip(Decoder(old), Decoder(out), strict=True):
+        for p, q in zip(a.planes, b.planes):
+            np.testing.assert_array_equal(p, q)
 
 
 def test_a_lost_base_packet_breaks_the_sequence_until_the_next_recovery_point(suzie_appearance, tmp_path):

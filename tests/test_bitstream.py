@@ -126,7 +126,7 @@ def test_header_round_trip():
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda p: bytes([6, 0]) + p[2:], "unsupported .fcb version 6.0"),
+        (lambda p: bytes([7, 0]) + p[2:], "unsupported .fcb version 7.0"),
         (lambda p: bytes([3, 0]) + p[2:], "unsupported .fcb version 3.0"),
         (lambda p: p[:-1] + bytes([0]), "level interval or group length of 0"),
         (lambda p: p[:-2] + bytes([0]) + p[-1:], "level interval or group length of 0"),

@@ -69,7 +69,7 @@ N_POSE, N_GROUPS, N_COEFFS = 5, 4, 4         # §5.1
 def parse_header(payload):
     r = Bytes(payload)
     major, minor = r.uint(1), r.uint(1)
-    if major not in (4, 5):                 # §3: versions 4.x and 5.x
+    if major not in (4, 5, 6):              # §3: versions 4.x, 5.x and 6.x
         raise Reject(f"unsupported version {major}.{minor}")
     width, height = r.uint(2), r.uint(2)
     fps = [r.uint(4), r.uint(4)]

@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO))
 from codec import Frame, StreamInfo, encode  # noqa: E402
 from codec.bitstream.container import build_packet, read_packets, read_signature  # noqa: E402
 from codec.bitstream.packets import BasePicture, StreamHeader  # noqa: E402
-from codec.bitstream.syntax import SEQUENCE_MODULUS, SIGNATURE, PacketType  # noqa: E402
+from codec.bitstream.syntax import BARE_FRAME, SEQUENCE_MODULUS, SIGNATURE, PacketType  # noqa: E402
 
 
 def hostile_stream(width: int, height: int, pictures: int) -> bytes:
@@ -52,7 +52,7 @@ def hostile_stream(width: int, height: int, pictures: int) -> bytes:
     hostile = SIGNATURE + build_packet(PacketType.HEADER, replace(header, group_frames=255).to_payload())
     hostile += data[key.offset:key.offset + key.size]
     for i in range(pictures):
-        picture = BasePicture(10 + i, (i + 1) % SEQUENCE_MODULUS, base.image)
+        picture = BasePicture(10 + i, (i + 1) % SEQUENCE_MODULUS | base.sequence & BARE_FRAME, base.image)
         hostile += build_packet(PacketType.BASE, picture.to_payload())
     return hostile
 

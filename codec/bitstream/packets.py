@@ -139,7 +139,7 @@ class StreamHeader:
         if len(payload) >= 2 and payload[0] not in READ_MAJORS:
             raise BitstreamError(
                 f"{name}: unsupported .fcb version {payload[0]}.{payload[1]} "
-                f"(this decoder reads {' and '.join(f'{m}.x' for m in READ_MAJORS)})"
+                f"(this decoder reads {', '.join(f'{m}.x' for m in READ_MAJORS[:-1])} and {READ_MAJORS[-1]}.x)"
             )
         p = parse_payload(HeaderPayload, payload, name, "stream header")
         if isinstance(p.chroma_siting, int) or isinstance(p.mode, int):

@@ -19,11 +19,48 @@ from codec.bitstream.syntax import ImageCodec
 from codec.errors import BitstreamError
 from codec.frame import Frame
 
-__all__ = ["MIN_CODED_WIDTH", "PictureDecoder", "coded_width", "decode_keyframe", "frame_of", "half_size", "upsample2"]
+__all__ = ["FRAME_OBU_HEADER", "MIN_CODED_WIDTH", "PictureDecoder", "bare_frame", "base_obus", "coded_width",
+           "decode_keyframe", "frame_of", "half_size", "upsample2"]
 
 #: Narrowest AV1 frame a picture is coded in, luma samples (spec §4.1): a 2-pixel-wide picture is
 #: coded 4 wide, its last column repeated, because SVT-AV1 4.3 fails on some 2x2 pictures.
 MIN_CODED_WIDTH = 4
+
+
+#: The OBU header byte a bare frame is restored with (spec §4.4): obu_type 6 (OBU_FRAME), no
+#: extension, obu_has_size_field 1.
+FRAME_OBU_HEADER = 0x32
+
+
+def _leb128(value: int) -> bytes:
+    """``value`` as AV1's leb128, in the fewest bytes."""
+    out = bytearray()
+    while True:
+        out.append(value & 0x7F | (0x80 if value > 0x7F else 0))
+        value >>= 7
+        if not value:
+            return bytes(out)
+
+
+def bare_frame(obus: bytes) -> bytes | None:
+    """The payload of ``obus`` if they are one AV1 frame OBU without an extension, as SVT-AV1's
+    base pictures are (a *bare frame*, spec §4.4: a BASE image without the OBU's header and size,
+    2-3 bytes of a 30-300 byte picture); None for any other OBUs."""
+    if len(obus) < 2 or obus[0] != FRAME_OBU_HEADER:
+        return None
+    size, at, shift = 0, 1, 0
+    while at < len(obus) and at <= 8:
+        size |= (obus[at] & 0x7F) << shift
+        at, shift = at + 1, shift + 7
+        if not obus[at - 1] & 0x80:
+            return obus[at:] if at + size == len(obus) else None
+    return None
+
+
+def base_obus(image: bytes, bare: bool) -> bytes:
+    """The AV1 OBUs of a BASE packet's image (spec §4.4): a bare frame with its OBU header
+    (:data:`FRAME_OBU_HEADER`) and size (leb128, fewest bytes) put back; other images as they are."""
+    return bytes([FRAME_OBU_HEADER]) + _leb128(len(image)) + image if bare else image
 
 
 def coded_width(width: int) -> int:

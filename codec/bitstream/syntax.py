@@ -40,11 +40,12 @@ from codec.errors import BitstreamError
 SIGNATURE = b"\x89FCB"
 
 #: The version this implementation writes.  A reader accepts any minor version of its major.
-VERSION_MAJOR = 5
+VERSION_MAJOR = 6
 VERSION_MINOR = 0
-#: The major versions this implementation reads: 4.x differs only in BASE packets' sequence
-#: numbers, which count from the KEYFRAME and wrap, with no recovery points (spec §4.4, §7).
-READ_MAJORS = (4, 5)
+#: The major versions this implementation reads: 5.x and 4.x differ only in BASE packets'
+#: sequence byte and image (spec §4.4, §7): in 5.x the count takes 7 bits and every image is
+#: whole AV1 OBUs; in 4.x all 8 bits count and there are no recovery points.
+READ_MAJORS = (4, 5, 6)
 
 #: Largest payload a reader accepts, in bytes (checked before reading the payload).
 MAX_PAYLOAD = 1 << 24
@@ -203,14 +204,20 @@ FramePayload = Struct(
 
 #: BASE payload: a picture of the appearance channel's base layer (spec §4.4), the
 #: next frame of the AV1 sequence the last KEYFRAME's picture began, shown at ``frame_number``.
-#: ``sequence``'s low 7 bits count the BASE packets since that KEYFRAME (modulo 128), so a decoder
-#: knows when one is lost; its high bit marks a recovery point, a picture predicted from the
-#: keyframe picture alone, where a broken sequence begins again.  (Version 4: all 8 bits count,
-#: modulo 256, and there are no recovery points.)
+#: ``sequence``'s low 6 bits count the BASE packets since that KEYFRAME (modulo 64), so a decoder
+#: knows when one is lost; bit 6 says the image is a *bare frame*, the payload of one AV1 frame
+#: OBU whose header and size a decoder restores (:func:`codec.bitstream.picture.base_obus`);
+#: bit 7 marks a recovery point, a picture predicted from the keyframe picture alone, where a
+#: broken sequence begins again.  (Version 5: the low 7 bits count, modulo 128, and images are
+#: whole OBUs; version 4: all 8 bits count, modulo 256, and there are no recovery points.)
 #: The high bit of a BASE packet's sequence: a recovery point (from version 5 on).
 RECOVERY_POINT = 0x80
-#: What the rest of a BASE packet's sequence counts modulo (from version 5 on).
-SEQUENCE_MODULUS = 0x80
+#: Bit 6 of a BASE packet's sequence: its image is a bare frame (from version 6 on).
+BARE_FRAME = 0x40
+#: What the rest of a BASE packet's sequence counts modulo, by major version.
+SEQUENCE_MODULI = {4: 0x100, 5: 0x80, 6: 0x40}
+#: ... in the version this implementation writes.
+SEQUENCE_MODULUS = SEQUENCE_MODULI[VERSION_MAJOR]
 BasePayload = Struct(
     "frame_number" / VarInt,
     "sequence" / Int8ul,

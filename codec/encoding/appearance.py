@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from codec.bitstream.packets import BasePicture
-from codec.bitstream.picture import PictureDecoder, half_size
-from codec.bitstream.syntax import RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec
+from codec.bitstream.picture import PictureDecoder, bare_frame, half_size
+from codec.bitstream.syntax import BARE_FRAME, RECOVERY_POINT, SEQUENCE_MODULUS, ImageCodec
 from codec.encoding.pictures import MAX_CRF, BaseLayerEncoder
 from codec.frame import Frame
 
@@ -314,7 +314,8 @@ class AppearanceLayer:
     def picture(self, number: int, frame: Frame) -> tuple[BasePicture, Frame]:
         """Frame ``number`` as the sequence's next picture: the BASE packet and the picture the
         decoder will show.  A recovery point (spec §4.4) when the last one, or the keyframe, is
-        ``recovery_s`` or more behind."""
+        ``recovery_s`` or more behind.  The picture goes as a bare frame (spec §4.4) where its
+        OBUs are one frame OBU, as SVT-AV1's always have been."""
         recovery = (self.recovery_s is not None and self._sequence > 0
                     and number - self._recovered >= self.recovery_s * self.fps)
         if recovery:
@@ -323,8 +324,10 @@ class AppearanceLayer:
         data = self._encoder.encode(frame)
         self._sequence, self._last = self._sequence + 1, number
         self.pictures += 1
-        sequence = self._sequence % SEQUENCE_MODULUS | (RECOVERY_POINT if recovery else 0)
-        return BasePicture(number, sequence, data), self._decoder.decode(data)
+        bare = bare_frame(data)
+        sequence = (self._sequence % SEQUENCE_MODULUS | (RECOVERY_POINT if recovery else 0)
+                    | (BARE_FRAME if bare is not None else 0))
+        return BasePicture(number, sequence, data if bare is None else bare), self._decoder.decode(data)
 
     def sent(self, base: BasePicture) -> None:
         """Count a base picture written to the stream in the sequence's cost (called where it is
