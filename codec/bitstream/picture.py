@@ -13,7 +13,10 @@ normative too and is computed in integers here.
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
+from construct import ConstructError, VarInt
 
 from codec.bitstream.syntax import ImageCodec
 from codec.errors import BitstreamError
@@ -32,35 +35,26 @@ MIN_CODED_WIDTH = 4
 FRAME_OBU_HEADER = 0x32
 
 
-def _leb128(value: int) -> bytes:
-    """``value`` as AV1's leb128, in the fewest bytes."""
-    out = bytearray()
-    while True:
-        out.append(value & 0x7F | (0x80 if value > 0x7F else 0))
-        value >>= 7
-        if not value:
-            return bytes(out)
-
-
 def bare_frame(obus: bytes) -> bytes | None:
     """The payload of ``obus`` if they are one AV1 frame OBU without an extension, as SVT-AV1's
     base pictures are (a *bare frame*, spec §4.4: a BASE image without the OBU's header and size,
-    2-3 bytes of a 30-300 byte picture); None for any other OBUs."""
+    2-3 bytes of a 30-300 byte picture); None for any other OBUs.  AV1's leb128 is the stream's
+    own varint (construct's ``VarInt``), of at most 8 bytes."""
     if len(obus) < 2 or obus[0] != FRAME_OBU_HEADER:
         return None
-    size, at, shift = 0, 1, 0
-    while at < len(obus) and at <= 8:
-        size |= (obus[at] & 0x7F) << shift
-        at, shift = at + 1, shift + 7
-        if not obus[at - 1] & 0x80:
-            return obus[at:] if at + size == len(obus) else None
-    return None
+    rest = io.BytesIO(obus[1:])
+    try:
+        size = VarInt.parse_stream(rest)
+    except ConstructError:  # the size field runs past the end
+        return None
+    at = 1 + rest.tell()
+    return obus[at:] if at <= 9 and at + size == len(obus) else None
 
 
 def base_obus(image: bytes, bare: bool) -> bytes:
     """The AV1 OBUs of a BASE packet's image (spec §4.4): a bare frame with its OBU header
     (:data:`FRAME_OBU_HEADER`) and size (leb128, fewest bytes) put back; other images as they are."""
-    return bytes([FRAME_OBU_HEADER]) + _leb128(len(image)) + image if bare else image
+    return bytes([FRAME_OBU_HEADER]) + VarInt.build(len(image)) + image if bare else image
 
 
 def coded_width(width: int) -> int:
