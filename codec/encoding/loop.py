@@ -3,12 +3,14 @@
 A state machine of two states.  **Face**: the tracker measures the frame (the five feature
 points, the pose of eq. 3.5, the contours) and the coder codes its parameters; a lost track, a
 jump of the synthesis error or a drift (:mod:`codec.encoding.refit`) asks for a re-fit, and a
-re-fit that finds the face again sends a new face keyframe.  After a re-fit, the next re-fit and
-the switch to the scene wait while the picture strategy cannot pay for another keyframe
+re-fit that finds the face again sends a new face keyframe.  After a re-fit, the next re-fit
+waits while the picture strategy cannot pay for another keyframe
 (:meth:`codec.encoding.appearance.AppearanceLayer.affords_key`: the last keyframe's loan still
 being repaid), so a face the tracker loses again and again does not re-key every few frames.
-A lost frame is coded with the last frame's levels (``held``), so the mesh stays where it was
-and the base pictures show the scene as it is.
+Meanwhile a lost frame is coded with the last frame's levels (``held``), so the mesh stays where
+it was and the base pictures show the scene as it is; but once the synthesis error jumps (the
+render missed the face: it has gone) the scene is coded at once, or the last pose would be
+animated over whatever came after it.
 
 **Scene**: no face to animate (from the first frame on, or once a lost face is not found again);
 the coder sends scene keyframes (an empty fit, spec §4.3) and FRAME packets without parameters,
@@ -139,19 +141,21 @@ class EncodeLoop:
             return
         analysis = self.tracker.track(frame)
         self.lost_for = self.lost_for + 1 if analysis.lost else 0
-        if ((analysis.lost or self.refit_due) and not keyframe
-                and (not self.refitted or self.coder.affords_keyframe(number))):  # the last re-fit is paid
-            found = self._find(frame)
+        if (analysis.lost or self.refit_due) and not keyframe:
+            # a re-fit waits for the last one's loan, and so does the switch to the scene of a lost
+            # face whose render still matches; one the last render missed goes to the scene at once
+            may_refit = not self.refitted or self.coder.affords_keyframe(number)
+            found = self._find(frame) if may_refit else None
             if found is not None:
                 self._face_keyframe(number, frame, found, refit=True)
                 keyframe, self.lost_for = True, 0
                 analysis = self.tracker.track(frame)
-            elif analysis.lost and (self.lost_for >= self.policy.lost_frames or self.watch.off):
+            elif analysis.lost and ((may_refit and self.lost_for >= self.policy.lost_frames) or self.watch.off):
                 # the face is gone, or the last render missed it: code the scene
                 self.fit, self.lost_for = None, 0
                 self._scene_frame(number, frame, True)
                 return
-            elif self.refit_due:
+            elif self.refit_due and may_refit:
                 self.watch.relearn()  # a failed re-fit waits for another jump
                 self.drift_retry = number + self.policy.check_frames
         self._face_frame(number, frame, analysis, keyframe)
