@@ -124,8 +124,11 @@ class BaseLayerEncoder:
         context.framerate = Fraction(frame_rate)
         context.time_base = 1 / Fraction(frame_rate)
         context.gop_size = (1 << 31) - 1  # key frames only where asked for (a KEYFRAME packet)
-        # tune=1: PSNR tuning; one thread; pred-struct=1: low delay, each frame out as it goes in.
-        context.options = {"preset": str(BASE_PRESET), "crf": str(crf), "svtav1-params": "tune=1:lp=1:pred-struct=1"}
+        # tune=1: PSNR tuning; one thread; pred-struct=1: low delay, each frame out as it goes in;
+        # no loop restoration: its per-unit filter parameters cost more than they gain in pictures
+        # of a few hundred bytes (docs/experiments.md, "Loop restoration off in the base layer").
+        context.options = {"preset": str(BASE_PRESET), "crf": str(crf),
+                           "svtav1-params": "tune=1:lp=1:pred-struct=1:enable-restoration=0"}
         self._context, self._pts = context, 0
 
     def encode(self, frame: Frame, key: bool = False) -> bytes:
