@@ -17,7 +17,7 @@ from codec.bitstream.container import build_packet, read_packets, read_signature
 from codec.bitstream.packets import BasePicture, Keyframe
 from codec.bitstream.picture import PictureDecoder, bare_frame, base_obus, upsample2
 from codec.bitstream.reader import FcbReader
-from codec.bitstream.syntax import BARE_FRAME, RECOVERY_POINT, SEQUENCE_MODULUS, SIGNATURE, PacketType
+from codec.bitstream.syntax import BARE_FRAME, RECOVERY_POINT, SEQUENCE_MODULUS, SIGNATURE, ImageCodec, PacketType
 from codec.bitstream.walk import BasePacket, FramePacket, KeyframePacket, walk_packets
 from codec.decoder import Decoder
 from codec.encoder import encode
@@ -132,6 +132,35 @@ def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_
         assert layer.crf <= first - 5
     finally:
         layer.close()
+
+@pytest.mark.parametrize("clip, half_after", [("suzie_qcif_120f", False), ("foreman_qcif_100f", True)])
+def test_a_half_size_plans_next_sequence_is_full_size_where_the_face_costs_less_than_a_typical_one(clip, half_after):
+    """At 4 kbit/s the plan codes half-size pictures.  suzie's still start costs so little that
+    full-size pictures would fit at REFERENCE_CRF or finer, so her next sequence is full size,
+    without the half-size layer's recovery points; foreman, who moves, stays at half size.  The
+    keyframe decodes at its new size as the decoder reads it (its image_codec)."""
+    from codec.encoding.config import RECOVERY_PERIOD_S, EncoderConfig
+
+    info, frames = frames_of(clip, 41)
+    layer = AppearanceLayer(176, 144, float(info.fps), 4000, recovery_s=EncoderConfig().recovery_seconds)
+    try:
+        assert layer.plan.half and layer.image_codec == ImageCodec.AV1_HALF
+        assert layer.recovery_s == RECOVERY_PERIOD_S
+        layer.key(0, frames[0])
+        for number in range(1, 40):
+            if layer.due(number, 0):
+                layer.sent(layer.picture(number, frames[number])[0])
+        assert (layer.measured_crf(half=False) > REFERENCE_CRF) == half_after
+        data, shown = layer.key(40, frames[40])
+        assert layer.half == half_after
+        assert layer.image_codec == (ImageCodec.AV1_HALF if half_after else ImageCodec.AV1)
+        assert layer.recovery_s == (RECOVERY_PERIOD_S if half_after else None)
+        decoded = PictureDecoder(176, 144, image_codec=layer.image_codec).decode(data)
+        assert np.array_equal(decoded.y, shown.y) and decoded.y.shape == (144, 176)
+        assert psnr(shown.y, frames[40].y) > 25
+    finally:
+        layer.close()
+
 
 def test_a_keyframe_the_stream_has_saved_for_may_cost_more_than_the_loan():
     """A keyframe over the base layer's bits of KEYFRAME_LOAN_S is coded again coarser when the

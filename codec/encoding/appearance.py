@@ -17,7 +17,9 @@ costs, the next keyframe takes the CRF that fits, a keyframe coming early when t
 off (:meth:`AppearanceLayer.wants_key`).  A budget line over the whole stream holds the total:
 a base picture waits while the stream's bytes are past ``target x elapsed time``
 (:meth:`AppearanceLayer.due`), and keyframes are paid for by later pictures, over
-KEYFRAME_LOAN_S or, for a large keyframe after the first, longer.
+KEYFRAME_LOAN_S or, for a large keyframe after the first, longer.  Below
+HALF_SIZE_BELOW_BITS_PER_FRAME the first sequence codes half-size pictures; a later one codes
+full-size pictures where the face's measured cost lets them fit at REFERENCE_CRF or finer.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Callable
 
 from codec.bitstream.packets import BasePicture
 from codec.bitstream.picture import PictureDecoder, bare_frame, half_size
@@ -96,6 +99,13 @@ LOAN_REPAID_SHARE = 0.5
 MAX_KEYFRAME_LOAN_S = 4.0
 
 
+def picture_scale(width: int, height: int, half: bool) -> float:
+    """The square root of a base picture's pixels, at half size or not: what its bits are
+    measured against (REFERENCE_PICTURE_BITS)."""
+    coded = half_size(width, height) if half else (width, height)
+    return math.sqrt(coded[0] * coded[1])
+
+
 @dataclass(frozen=True)
 class RatePlan:
     """How the appearance channel spends a target rate.
@@ -149,7 +159,8 @@ class AppearanceLayer:
     Every KEYFRAME picture starts a sequence (:meth:`key`); :meth:`due` says whether a frame
     gets a base picture; :meth:`picture` codes it as the sequence's next frame and returns the
     BASE packet with the decoded picture the decoder will show.  ``target`` is the stream's
-    total in bits per second.
+    total in bits per second; ``recovery_s`` gives the seconds between recovery points of a
+    sequence of half-size pictures or not (None: none).
     """
 
     #: Base pictures keep the scene up to date: scene keyframes only where a face comes or goes.
@@ -158,15 +169,13 @@ class AppearanceLayer:
     follows_mesh = True
 
     def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan | None = None,
-                 recovery_s: float | None = None):
+                 recovery_s: Callable[[bool], float | None] = lambda half: None):
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
-        self.recovery_s = recovery_s
-        coded = half_size(width, height) if plan.half else (width, height)
-        self._scale = math.sqrt(coded[0] * coded[1])  # bits per picture are measured against it
+        self._recovery_by_size = recovery_s
+        self._set_size(plan.half)  # the running sequence's, or the first's
         self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the running sequence's, or the first's
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
-        self.image_codec = ImageCodec.AV1_HALF if plan.half else ImageCodec.AV1
         self._decoder: PictureDecoder | None = None
         self._key: tuple[Frame, bytes] | None = None  # the keyframe's source and picture
         self._sequence = 0
@@ -182,9 +191,15 @@ class AppearanceLayer:
         self._measured_bits = self._pictures_measured = 0  # its pictures written: their bits, their number
         self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
+    def _set_size(self, half: bool) -> None:
+        """Code the next sequence's pictures at half size or not."""
+        self.half = half
+        self.image_codec = ImageCodec.AV1_HALF if half else ImageCodec.AV1
+        self._scale = picture_scale(self.width, self.height, half)
+        self.recovery_s = self._recovery_by_size(half)
+
     def _new_encoder(self) -> BaseLayerEncoder:
-        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf,
-                                self.plan.half)
+        return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf, self.half)
 
     def _line(self, number: int) -> float:
         """The budget line at the end of frame ``number``, bits: ``target`` bits a second."""
@@ -201,16 +216,19 @@ class AppearanceLayer:
         the stream has saved (:meth:`_saved`)."""
         return max(self.plan.base_rate * KEYFRAME_LOAN_S, self._saved(number, spent_bytes))
 
-    def measured_crf(self) -> int | None:
+    def measured_crf(self, half: bool | None = None) -> int | None:
         """The CRF at which this sequence's pictures would cost the plan's bits per picture
         (:func:`crf_for_bits` from what they cost at the sequence's own CRF, at most
         RETUNE_MAX_STEPS away), once RETUNE_PICTURES have been sent over RETUNE_AFTER_S; None
-        before."""
+        before.  ``half``: what the same face would take in pictures of that size (4x the
+        pixels cost 2x the bits at one CRF), RETUNE_MAX_STEPS from the sequence's CRF there."""
         if self._pictures_measured < RETUNE_PICTURES or self._sent_last - self._key_number < RETUNE_AFTER_S * self.fps:
             return None
+        scale = self._scale if half is None else picture_scale(self.width, self.height, half)
         cost = self._measured_bits / self._pictures_measured / self._scale
-        crf = crf_for_bits(self.plan.picture_bits(self.fps) / self._scale, self.crf, cost)
-        return min(self.crf + RETUNE_MAX_STEPS, max(self.crf - RETUNE_MAX_STEPS, crf))
+        crf = crf_for_bits(self.plan.picture_bits(self.fps) / scale, self.crf, cost)
+        here = round(self.crf + CRF_STEPS_PER_DOUBLING * math.log2(scale / self._scale))
+        return min(MAX_CRF, here + RETUNE_MAX_STEPS, max(here - RETUNE_MAX_STEPS, crf))
 
     def wants_key(self, number: int, spent_bytes: int) -> bool:
         """Whether frame ``number`` should be a keyframe, to begin a sequence at a CRF
@@ -231,12 +249,19 @@ class AppearanceLayer:
     def key(self, number: int, frame: Frame, decoded: bool = True, spent_bytes: int = 0) -> tuple[bytes, Frame]:
         """A KEYFRAME picture for frame ``number``: an AV1 key frame that starts a new sequence,
         at the CRF the last sequence's pictures measured (the planned one at the first); returns
-        its bytes and the decoded picture (always: the sequence's decoder needs it).
+        its bytes and the decoded picture (always: the sequence's decoder needs it).  Where the
+        plan codes half-size pictures, the new sequence's are full size if that CRF at full size
+        is REFERENCE_CRF or finer (a face that costs less than a typical one: half-size pictures
+        would lose the detail the bits could carry), and half size otherwise.
 
         A keyframe over :meth:`_keyframe_budget` would hold back every picture until the budget
         line has it back: it is coded again coarser, by the CRF steps that should bring it within
         that, and its sequence goes on at that CRF."""
         measured = self.measured_crf()
+        if measured is not None and self.plan.half:
+            full, half = self.measured_crf(half=False), self.measured_crf(half=True)
+            self._set_size(full > REFERENCE_CRF)
+            measured = half if self.half else full
         self.crf = self.crf if measured is None else measured
         data = self._begin_sequence(frame)
         allowed = self._keyframe_budget(number, spent_bytes)
