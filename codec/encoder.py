@@ -91,7 +91,7 @@ def _coder(config: EncoderConfig, writer: FcbWriter, info: StreamInfo, on_levels
         target = config.target_bit_rate(info)
         plan = plan_rate(target, info.width, info.height, float(info.fps))
         pictures = AppearanceLayer(info.width, info.height, float(info.fps), target, plan,
-                                   recovery_s=config.recovery_seconds)
+                                   recovery_s=config.recovery_seconds(plan.half))
     else:
         pictures = KeyframePictures(config.keyframe_quality)
     coder = ModelStreamEncoder(writer, info, default_model(), config.quantiser, intra_period=config.intra_period,

@@ -137,12 +137,12 @@ def test_a_face_cheaper_than_planned_gets_a_finer_sequence_once_the_budget_pays_
 def test_a_half_size_plans_next_sequence_is_full_size_where_the_face_costs_less_than_a_typical_one(clip, half_after):
     """At 4 kbit/s the plan codes half-size pictures.  suzie's still start costs so little that
     full-size pictures would fit at REFERENCE_CRF or finer, so her next sequence is full size,
-    without the half-size layer's recovery points; foreman, who moves, stays at half size.  The
+    with the stream's recovery points still; foreman, who moves, stays at half size.  The
     keyframe decodes at its new size as the decoder reads it (its image_codec)."""
     from codec.encoding.config import RECOVERY_PERIOD_S, EncoderConfig
 
-    info, frames = frames_of(clip, 41)
-    layer = AppearanceLayer(176, 144, float(info.fps), 4000, recovery_s=EncoderConfig().recovery_seconds)
+    info, frames = frames_of(clip, 60)
+    layer = AppearanceLayer(176, 144, float(info.fps), 4000, recovery_s=EncoderConfig().recovery_seconds(True))
     try:
         assert layer.plan.half and layer.image_codec == ImageCodec.AV1_HALF
         assert layer.recovery_s == RECOVERY_PERIOD_S
@@ -154,7 +154,8 @@ def test_a_half_size_plans_next_sequence_is_full_size_where_the_face_costs_less_
         data, shown = layer.key(40, frames[40])
         assert layer.half == half_after
         assert layer.image_codec == (ImageCodec.AV1_HALF if half_after else ImageCodec.AV1)
-        assert layer.recovery_s == (RECOVERY_PERIOD_S if half_after else None)
+        sequence = [layer.picture(number, frames[number])[0].sequence for number in range(41, 60, 2)]
+        assert any(flags & RECOVERY_POINT for flags in sequence)  # recovery points at either size
         decoded = PictureDecoder(176, 144, image_codec=layer.image_codec).decode(data)
         assert np.array_equal(decoded.y, shown.y) and decoded.y.shape == (144, 176)
         assert psnr(shown.y, frames[40].y) > 25

@@ -115,7 +115,7 @@ def appearance_stream(n: int, target: float, recovery_s: float | None = None, re
         sources = [reader.read_frame() for _ in range(n)]
     poses, coeffs = motion(n)
     fps = float(info.fps)
-    appearance = AppearanceLayer(info.width, info.height, fps, target, recovery_s=lambda half: recovery_s)
+    appearance = AppearanceLayer(info.width, info.height, fps, target, recovery_s=recovery_s)
     buf = io.BytesIO()
     writer = FcbWriter(buf, 6)
     enc = ModelStreamEncoder(writer, info, MODEL, quantiser_for_quality(50), intra_period=10, pictures=appearance)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Callable
 
 from codec.bitstream.packets import BasePicture
 from codec.bitstream.picture import PictureDecoder, bare_frame, half_size
@@ -159,8 +158,8 @@ class AppearanceLayer:
     Every KEYFRAME picture starts a sequence (:meth:`key`); :meth:`due` says whether a frame
     gets a base picture; :meth:`picture` codes it as the sequence's next frame and returns the
     BASE packet with the decoded picture the decoder will show.  ``target`` is the stream's
-    total in bits per second; ``recovery_s`` gives the seconds between recovery points of a
-    sequence of half-size pictures or not (None: none).
+    total in bits per second; ``recovery_s`` the seconds between recovery points (None: none),
+    in every sequence, whatever its picture size.
     """
 
     #: Base pictures keep the scene up to date: scene keyframes only where a face comes or goes.
@@ -169,10 +168,10 @@ class AppearanceLayer:
     follows_mesh = True
 
     def __init__(self, width: int, height: int, fps: float, target: float, plan: RatePlan | None = None,
-                 recovery_s: Callable[[bool], float | None] = lambda half: None):
+                 recovery_s: float | None = None):
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
-        self._recovery_by_size = recovery_s
+        self.recovery_s = recovery_s
         self._set_size(plan.half)  # the running sequence's, or the first's
         self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the running sequence's, or the first's
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
@@ -196,7 +195,6 @@ class AppearanceLayer:
         self.half = half
         self.image_codec = ImageCodec.AV1_HALF if half else ImageCodec.AV1
         self._scale = picture_scale(self.width, self.height, half)
-        self.recovery_s = self._recovery_by_size(half)
 
     def _new_encoder(self) -> BaseLayerEncoder:
         return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf, self.half)
