@@ -172,7 +172,7 @@ class AppearanceLayer:
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
         self.recovery_s = recovery_s
-        self._set_size(plan.half)  # the running sequence's, or the first's
+        self._set_size(plan.half)  # the first sequence takes the plan's size
         self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the running sequence's, or the first's
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
         self._decoder: PictureDecoder | None = None
