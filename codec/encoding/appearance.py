@@ -172,7 +172,7 @@ class AppearanceLayer:
         plan = plan_rate(target, width, height, fps) if plan is None else plan
         self.plan, self.width, self.height, self.fps, self.target = plan, width, height, fps, target
         self.recovery_s = recovery_s
-        self._set_size(plan.half)  # the first sequence takes the plan's size
+        self.half = plan.half  # the running sequence's picture size; the first takes the plan's
         self.crf = crf_for_bits(plan.picture_bits(fps) / self._scale)  # the running sequence's, or the first's
         self._encoder: BaseLayerEncoder | None = None  # one for each keyframe's sequence
         self._decoder: PictureDecoder | None = None
@@ -190,11 +190,14 @@ class AppearanceLayer:
         self._measured_bits = self._pictures_measured = 0  # its pictures written: their bits, their number
         self._sent_last, self._ask_after = 0, 0  # the frame of the last picture written; when to ask for a key
 
-    def _set_size(self, half: bool) -> None:
-        """Code the next sequence's pictures at half size or not."""
-        self.half = half
-        self.image_codec = ImageCodec.AV1_HALF if half else ImageCodec.AV1
-        self._scale = picture_scale(self.width, self.height, half)
+    @property
+    def image_codec(self) -> ImageCodec:
+        """The running sequence's image codec (spec §4.1): its pictures at half size or not."""
+        return ImageCodec.AV1_HALF if self.half else ImageCodec.AV1
+
+    @property
+    def _scale(self) -> float:
+        return picture_scale(self.width, self.height, self.half)
 
     def _new_encoder(self) -> BaseLayerEncoder:
         return BaseLayerEncoder(self.width, self.height, self.plan.base_frame_rate(self.fps), self.crf, self.half)
@@ -222,7 +225,7 @@ class AppearanceLayer:
         pixels cost 2x the bits at one CRF), RETUNE_MAX_STEPS from the sequence's CRF there."""
         if self._pictures_measured < RETUNE_PICTURES or self._sent_last - self._key_number < RETUNE_AFTER_S * self.fps:
             return None
-        scale = self._scale if half is None else picture_scale(self.width, self.height, half)
+        scale = picture_scale(self.width, self.height, self.half if half is None else half)
         cost = self._measured_bits / self._pictures_measured / self._scale
         crf = crf_for_bits(self.plan.picture_bits(self.fps) / scale, self.crf, cost)
         here = round(self.crf + CRF_STEPS_PER_DOUBLING * math.log2(scale / self._scale))
@@ -257,8 +260,8 @@ class AppearanceLayer:
         that, and its sequence goes on at that CRF."""
         measured = self.measured_crf()
         if measured is not None and self.plan.half:
-            full, half = self.measured_crf(half=False), self.measured_crf(half=True)
-            self._set_size(full > REFERENCE_CRF)
+            full, half = self.measured_crf(half=False), self.measured_crf(half=True)  # before the size changes
+            self.half = full > REFERENCE_CRF
             measured = half if self.half else full
         self.crf = self.crf if measured is None else measured
         data = self._begin_sequence(frame)
